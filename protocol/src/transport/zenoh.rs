@@ -1,0 +1,269 @@
+//! zenoh backend: peer mode, multicast scouting off, loopback only by default.
+//!
+//! Without endpoint flags, processes on one host meet on a loopback rendezvous port
+//! ([`ZenohOptions::rendezvous_port`]): every process keeps trying to listen on it (in
+//! the background, so the first one wins and a survivor takes over when it dies), and
+//! every process connects to it; gossip then meshes the peers through their own
+//! ephemeral loopback listeners. With `connect`/`listen` endpoints, exactly those are
+//! used (this is how nodes join a `zenohd` router on another host). A config file, when
+//! given, is the base that the flags then amend.
+//!
+//! Publications use reliable, blocking congestion control, so nothing is dropped on a
+//! congested link; subscriptions hand samples to a channel from the callback (no work is
+//! done on zenoh's receive path).
+
+use std::path::PathBuf;
+use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
+use std::time::Duration;
+
+use zenoh::Wait;
+use zenoh::qos::CongestionControl;
+
+use super::{
+    Publisher, Received, Subscriber, TRANSPORT_MAX_PAYLOAD, Transport, TransportError,
+    TransportKind,
+};
+
+const BACKEND: &str = "zenoh";
+
+/// zenoh session settings.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ZenohOptions {
+    /// Endpoints to connect to, e.g. `tcp/10.0.0.5:7447` (a router).
+    pub connect: Vec<String>,
+    /// Endpoints to listen on.
+    pub listen: Vec<String>,
+    /// A zenoh JSON5 config file used as the base configuration.
+    pub config_file: Option<PathBuf>,
+    /// Loopback rendezvous port used when no endpoint is given.
+    pub rendezvous_port: u16,
+}
+
+impl Default for ZenohOptions {
+    fn default() -> Self {
+        Self {
+            connect: Vec::new(),
+            listen: Vec::new(),
+            config_file: None,
+            rendezvous_port: 17447,
+        }
+    }
+}
+
+impl ZenohOptions {
+    /// The zenoh configuration these options describe.
+    pub fn to_config(&self) -> Result<zenoh::Config, TransportError> {
+        let bad = |e: &dyn std::fmt::Display| TransportError::Open {
+            backend: BACKEND,
+            reason: e.to_string(),
+        };
+        let mut c = match &self.config_file {
+            Some(f) => zenoh::Config::from_file(f)
+                .map_err(|e| bad(&format!("config file {}: {e}", f.display())))?,
+            None => {
+                let mut c = zenoh::Config::default();
+                c.insert_json5("mode", r#""peer""#).map_err(|e| bad(&e))?;
+                c.insert_json5("scouting/multicast/enabled", "false")
+                    .map_err(|e| bad(&e))?;
+                c
+            }
+        };
+        let json = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
+        if !self.connect.is_empty() || !self.listen.is_empty() {
+            if !self.connect.is_empty() {
+                c.insert_json5("connect/endpoints", &json(&self.connect))
+                    .map_err(|e| bad(&e))?;
+            }
+            if !self.listen.is_empty() {
+                c.insert_json5("listen/endpoints", &json(&self.listen))
+                    .map_err(|e| bad(&e))?;
+            } else if self.config_file.is_none() {
+                c.insert_json5("listen/endpoints", r#"["tcp/127.0.0.1:0"]"#)
+                    .map_err(|e| bad(&e))?;
+            }
+        } else if self.config_file.is_none() {
+            let hub = format!("tcp/127.0.0.1:{}", self.rendezvous_port);
+            c.insert_json5(
+                "listen/endpoints",
+                &json(&["tcp/127.0.0.1:0".into(), hub.clone()]),
+            )
+            .map_err(|e| bad(&e))?;
+            c.insert_json5("listen/timeout_ms", "-1")
+                .map_err(|e| bad(&e))?;
+            c.insert_json5("listen/exit_on_failure", "false")
+                .map_err(|e| bad(&e))?;
+            c.insert_json5(
+                "listen/retry",
+                r#"{ period_init_ms: 200, period_max_ms: 1000, period_increase_factor: 2 }"#,
+            )
+            .map_err(|e| bad(&e))?;
+            c.insert_json5("connect/endpoints", &json(&[hub]))
+                .map_err(|e| bad(&e))?;
+            c.insert_json5("connect/timeout_ms", "-1")
+                .map_err(|e| bad(&e))?;
+            c.insert_json5("connect/exit_on_failure", "false")
+                .map_err(|e| bad(&e))?;
+            c.insert_json5(
+                "connect/retry",
+                r#"{ period_init_ms: 200, period_max_ms: 1000, period_increase_factor: 2 }"#,
+            )
+            .map_err(|e| bad(&e))?;
+        }
+        Ok(c)
+    }
+}
+
+/// Network transport.
+pub struct ZenohTransport {
+    session: zenoh::Session,
+    // Owns the multi-thread runtime zenoh runs on; dropped last.
+    _rt: tokio::runtime::Runtime,
+}
+
+impl ZenohTransport {
+    /// Opens a zenoh session with `opts`.
+    pub fn open(opts: &ZenohOptions) -> Result<Self, TransportError> {
+        let cfg = opts.to_config()?;
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .thread_name("zenoh-app")
+            .build()
+            .map_err(|e| TransportError::Open {
+                backend: BACKEND,
+                reason: e.to_string(),
+            })?;
+        let session =
+            rt.block_on(async { zenoh::open(cfg).await })
+                .map_err(|e| TransportError::Open {
+                    backend: BACKEND,
+                    reason: e.to_string(),
+                })?;
+        Ok(Self { session, _rt: rt })
+    }
+}
+
+impl Drop for ZenohTransport {
+    fn drop(&mut self) {
+        // close() can hang on a lossy link (zenoh#2675): bound it.
+        let s = self.session.clone();
+        let h = std::thread::spawn(move || {
+            let _ = s.close().wait();
+        });
+        let t0 = std::time::Instant::now();
+        while !h.is_finished() && t0.elapsed() < Duration::from_secs(2) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+}
+
+struct ZPublisher {
+    topic: String,
+    publisher: zenoh::pubsub::Publisher<'static>,
+}
+
+impl Publisher for ZPublisher {
+    fn put(&mut self, payload: &[u8]) -> Result<(), TransportError> {
+        if payload.len() > TRANSPORT_MAX_PAYLOAD {
+            return Err(TransportError::TooLarge {
+                backend: BACKEND,
+                len: payload.len(),
+                limit: TRANSPORT_MAX_PAYLOAD,
+            });
+        }
+        self.publisher
+            .put(payload.to_vec())
+            .wait()
+            .map_err(|e| TransportError::Send {
+                backend: BACKEND,
+                topic: self.topic.clone(),
+                reason: e.to_string(),
+            })
+    }
+    fn topic(&self) -> &str {
+        &self.topic
+    }
+}
+
+struct ZSubscriber {
+    pattern: String,
+    rx: Receiver<Received>,
+    _sub: zenoh::pubsub::Subscriber<()>,
+}
+
+impl Subscriber for ZSubscriber {
+    fn recv(&mut self, timeout: Duration) -> Result<Option<Received>, TransportError> {
+        match self.rx.recv_timeout(timeout) {
+            Ok(r) => Ok(Some(r)),
+            Err(RecvTimeoutError::Timeout) => Ok(None),
+            Err(RecvTimeoutError::Disconnected) => Err(TransportError::Receive {
+                backend: BACKEND,
+                reason: "subscription closed".into(),
+            }),
+        }
+    }
+    fn pattern(&self) -> &str {
+        &self.pattern
+    }
+}
+
+impl Transport for ZenohTransport {
+    fn kind(&self) -> TransportKind {
+        TransportKind::Zenoh
+    }
+
+    fn publisher(&self, topic: &str) -> Result<Box<dyn Publisher>, TransportError> {
+        let ke = zenoh::key_expr::KeyExpr::try_from(topic.to_string()).map_err(|e| {
+            TransportError::Topic {
+                backend: BACKEND,
+                topic: topic.into(),
+                reason: e.to_string(),
+            }
+        })?;
+        let publisher = self
+            .session
+            .declare_publisher(ke)
+            .congestion_control(CongestionControl::Block)
+            .wait()
+            .map_err(|e| TransportError::Port {
+                backend: BACKEND,
+                topic: topic.into(),
+                reason: e.to_string(),
+            })?;
+        Ok(Box::new(ZPublisher {
+            topic: topic.to_string(),
+            publisher,
+        }))
+    }
+
+    fn subscriber(&self, pattern: &str) -> Result<Box<dyn Subscriber>, TransportError> {
+        let ke = zenoh::key_expr::KeyExpr::try_from(pattern.to_string()).map_err(|e| {
+            TransportError::Topic {
+                backend: BACKEND,
+                topic: pattern.into(),
+                reason: e.to_string(),
+            }
+        })?;
+        let (tx, rx) = channel();
+        let sub = self
+            .session
+            .declare_subscriber(ke)
+            .callback(move |s| {
+                let _ = tx.send(Received {
+                    topic: s.key_expr().as_str().to_string(),
+                    payload: s.payload().to_bytes().into_owned(),
+                });
+            })
+            .wait()
+            .map_err(|e| TransportError::Port {
+                backend: BACKEND,
+                topic: pattern.into(),
+                reason: e.to_string(),
+            })?;
+        Ok(Box::new(ZSubscriber {
+            pattern: pattern.to_string(),
+            rx,
+            _sub: sub,
+        }))
+    }
+}
