@@ -1,1 +1,21 @@
-//! x
+//! What the macro-node knows about impacts: the closure table and the analytic
+//! correlation that is its prior and the baseline of the multiscale result.
+//!
+//! * [`correlation::evaluate`]: restitution from Thornton's elastic-plastic contact
+//!   theory ([`thornton`]) and erosion rate from Oka (2005) ([`oka`]);
+//! * [`table::ClosureTable`]: samples with provenance, validated, saved as versioned JSON.
+//!
+//! ```
+//! use protocol::{ImpactCondition, MaterialCard, SedimentCard};
+//! let v = closure::correlation::evaluate(
+//!     &ImpactCondition { speed: 10.0, angle: 30.0, diameter: 1e-4 },
+//!     &MaterialCard::builtin("copper-c1020").unwrap(),
+//!     &SedimentCard::builtin("silica").unwrap(),
+//! ).unwrap();
+//! assert!(v.erosion_rate > 0.0 && v.restitution_normal < 1.0);
+//! ```
+
+pub mod correlation;
+pub mod oka;
+pub mod table;
+pub mod thornton;
