@@ -1,1 +1,164 @@
-fn main() {}
+//! `micro-node`: serve closure requests, or compute one closure and print it.
+
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use micro_node::compute::{Control, compute};
+use micro_node::serve::{ServeOptions, serve};
+use protocol::cli::BusArgs;
+use protocol::{ClosureRequest, Fidelity, ImpactCondition, MaterialCard, SedimentCard};
+
+#[derive(Parser)]
+#[command(name = "micro-node", version, about = "Micro-scale erosion node: restitution and erosion rate of one impact condition")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Serve closure requests addressed to this node until SIGINT/SIGTERM (or idle exit).
+    Serve(ServeArgs),
+    /// Compute one closure in-process and print it.
+    Run(RunArgs),
+}
+
+#[derive(clap::Args)]
+struct ServeArgs {
+    #[command(flatten)]
+    bus: BusArgs,
+    /// This node's id (unique on the bus).
+    #[arg(long = "node-id")]
+    node_id: String,
+    /// Exit after this many seconds without work (for workers spawned on demand).
+    #[arg(long = "idle-exit", value_name = "SECS")]
+    idle_exit: Option<f64>,
+    /// Heartbeat period, s.
+    #[arg(long, default_value_t = 1.0, hide = true)]
+    heartbeat: f64,
+    /// Hold every request this long before computing it, ms (tests only).
+    #[arg(long = "test-delay-ms", default_value_t = 0, hide = true)]
+    test_delay_ms: u64,
+}
+
+#[derive(clap::Args)]
+#[command(allow_negative_numbers = true)]
+struct RunArgs {
+    /// Impact speed, m/s.
+    #[arg(long)]
+    speed: f64,
+    /// Impact angle from the surface, degrees (90 = normal).
+    #[arg(long)]
+    angle: f64,
+    /// Sediment diameter, m.
+    #[arg(long)]
+    diameter: f64,
+    /// Target material card.
+    #[arg(long, default_value = "copper-c1020")]
+    target: String,
+    /// Sediment material card.
+    #[arg(long, default_value = "silica")]
+    sediment: String,
+    /// Fidelity: correlation or fvpm.
+    #[arg(long, default_value = "correlation")]
+    fidelity: String,
+    /// FVPM: particles per sediment diameter.
+    #[arg(long, default_value_t = 16)]
+    resolution: u32,
+    /// FVPM: maximum impacts.
+    #[arg(long, default_value_t = 200)]
+    impacts: u32,
+    /// FVPM: requested relative error of the erosion rate.
+    #[arg(long, default_value_t = 0.05)]
+    tolerance: f64,
+    /// FVPM: seed of the impact-point stream.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+fn fidelity(a: &RunArgs) -> Result<Fidelity> {
+    Ok(match a.fidelity.as_str() {
+        "correlation" => Fidelity::Correlation,
+        "fvpm" => Fidelity::Fvpm { resolution: a.resolution, max_impacts: a.impacts, tolerance: a.tolerance, seed: a.seed },
+        other => bail!("unknown fidelity {other:?}: use correlation or fvpm"),
+    })
+}
+
+/// Resolves card names, naming the built-in ones on failure.
+pub fn cards(target: &str, sediment: &str) -> Result<(MaterialCard, SedimentCard)> {
+    let t = MaterialCard::builtin(target)
+        .with_context(|| format!("unknown target card {target:?} (built in: {})", protocol::cards::BUILTIN_TARGETS.join(", ")))?;
+    let s = SedimentCard::builtin(sediment)
+        .with_context(|| format!("unknown sediment card {sediment:?} (built in: {})", protocol::cards::BUILTIN_SEDIMENTS.join(", ")))?;
+    Ok((t, s))
+}
+
+fn run(a: RunArgs) -> Result<i32> {
+    let (target, sediment) = cards(&a.target, &a.sediment)?;
+    let condition = ImpactCondition { speed: a.speed, angle: a.angle, diameter: a.diameter };
+    condition.validate().context("invalid impact condition")?;
+    let req = ClosureRequest { request_id: 0, node_id: "local".into(), run_id: "local".into(), condition, target, sediment, fidelity: fidelity(&a)? };
+    let r = compute(&req, "local", &Control::default());
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else if let Some(f) = &r.failure {
+        eprintln!("micro-node: {f}");
+    } else {
+        println!(
+            "{} m/s, {}°, {} m, {} on {} ({}):\n  restitution normal     {:.4}\n  restitution tangential {:.4}\n  erosion rate           {:.4e} kg/kg ({:.4} mg/kg)",
+            a.speed, a.angle, a.diameter, a.sediment, a.target, req.fidelity.name(),
+            r.restitution_normal, r.restitution_tangential, r.erosion_rate, r.erosion_rate * 1e6
+        );
+    }
+    Ok(if r.failure.is_some() { 3 } else { 0 })
+}
+
+fn serve_cmd(a: ServeArgs) -> Result<i32> {
+    let topics = a.bus.topics()?;
+    protocol::topics::check_name("node id", &a.node_id)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone()).context("installing signal handlers")?;
+    }
+    let transport = protocol::transport::open(&a.bus.transport_config(&format!("micro-{}", a.node_id)))
+        .with_context(|| format!("opening the {} transport", a.bus.transport))?;
+    let mut opts = ServeOptions::new(&a.node_id);
+    if let Some(s) = a.idle_exit {
+        if !(s.is_finite() && s >= 0.0) {
+            bail!("--idle-exit {s}: must be a number of seconds >= 0");
+        }
+        opts.idle_exit = Some(Duration::from_secs_f64(s));
+    }
+    if !(a.heartbeat.is_finite() && a.heartbeat > 0.0) {
+        bail!("--heartbeat {}: must be > 0", a.heartbeat);
+    }
+    opts.heartbeat = Duration::from_secs_f64(a.heartbeat);
+    opts.test_delay_ms = a.test_delay_ms;
+    serve(transport, &topics, &opts, stop).context("serving")?;
+    Ok(0)
+}
+
+fn main() {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info,zenoh=warn".into()))
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let r = match cli.cmd {
+        Cmd::Serve(a) => serve_cmd(a),
+        Cmd::Run(a) => run(a),
+    };
+    match r {
+        Ok(code) => std::process::exit(code),
+        Err(e) => {
+            eprintln!("micro-node: {e:#}");
+            std::process::exit(2);
+        }
+    }
+}

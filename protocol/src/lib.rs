@@ -22,6 +22,7 @@
 //! ```
 
 pub mod cards;
+pub mod cli;
 pub mod envelope;
 pub mod messages;
 pub mod topics;

@@ -335,6 +335,31 @@ impl ClosureResponse {
         r
     }
 
+    /// A failure that answers no decodable request (e.g. a payload of another protocol
+    /// version): request id 0, NaN condition, empty card names.
+    pub fn unanswerable(node_id: &str, failure: ClosureFailure) -> Self {
+        let nan = f64::NAN;
+        Self {
+            request_id: 0,
+            node_id: node_id.to_string(),
+            run_id: String::new(),
+            condition: ImpactCondition { speed: nan, angle: nan, diameter: nan },
+            target: String::new(),
+            sediment: String::new(),
+            fidelity: Fidelity::Correlation,
+            restitution_normal: nan,
+            restitution_tangential: nan,
+            erosion_rate: nan,
+            restitution_normal_stderr: nan,
+            restitution_tangential_stderr: nan,
+            erosion_rate_stderr: nan,
+            incubation_mass: nan,
+            impacts_simulated: 0,
+            wall_time: 0.0,
+            failure: Some(failure),
+        }
+    }
+
     /// The values, or the failure.
     pub fn outcome(&self) -> Result<ClosureValues, &ClosureFailure> {
         match &self.failure {

@@ -1,0 +1,22 @@
+//! The micro-scale node: answers closure requests addressed to it.
+//!
+//! * [`compute::compute`]: one closure in-process (the `correlation` fidelity now; the
+//!   `fvpm` fidelity answers a typed `Unsupported` failure until the FVPM campaign lands);
+//! * [`serve::serve`]: the serving loop (queue, worker, heartbeats, graceful stop).
+//!
+//! ```
+//! use micro_node::compute::{compute, Control};
+//! use protocol::*;
+//! let req = ClosureRequest {
+//!     request_id: 1, node_id: "local".into(), run_id: "doc".into(),
+//!     condition: ImpactCondition { speed: 10.0, angle: 90.0, diameter: 1e-4 },
+//!     target: MaterialCard::builtin("copper-c1020").unwrap(),
+//!     sediment: SedimentCard::builtin("silica").unwrap(),
+//!     fidelity: Fidelity::Correlation,
+//! };
+//! let r = compute(&req, "local", &Control::default());
+//! assert!(r.failure.is_none() && r.erosion_rate > 0.0);
+//! ```
+
+pub mod compute;
+pub mod serve;

@@ -1,0 +1,67 @@
+//! Command-line flags every node shares: the transport, the namespace and the zenoh
+//! endpoints. Parsed with clap, turned into a [`TransportConfig`].
+
+use std::path::PathBuf;
+
+use crate::transport::{TransportConfig, TransportKind};
+use crate::topics::{NameError, Topics};
+
+/// Bus flags (`--transport`, `--ns`, `--zenoh-connect`, `--zenoh-listen`, `--zenoh-config`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct BusArgs {
+    /// Transport: iceoryx2 (shared memory, one host) or zenoh (network).
+    #[arg(long, default_value = "iceoryx2", value_parser = parse_kind)]
+    pub transport: TransportKind,
+    /// Namespace that keeps runs sharing a bus apart.
+    #[arg(long, default_value = "default")]
+    pub ns: String,
+    /// zenoh endpoint to connect to, e.g. tcp/10.0.0.5:7447 (repeatable).
+    #[arg(long = "zenoh-connect", value_name = "ENDPOINT")]
+    pub zenoh_connect: Vec<String>,
+    /// zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7448 (repeatable).
+    #[arg(long = "zenoh-listen", value_name = "ENDPOINT")]
+    pub zenoh_listen: Vec<String>,
+    /// zenoh JSON5 configuration file used as the base configuration.
+    #[arg(long = "zenoh-config", value_name = "FILE")]
+    pub zenoh_config: Option<PathBuf>,
+}
+
+fn parse_kind(s: &str) -> Result<TransportKind, String> {
+    s.parse()
+}
+
+impl BusArgs {
+    /// The transport configuration for a process called `node_name`.
+    pub fn transport_config(&self, node_name: &str) -> TransportConfig {
+        let mut c = TransportConfig::new(self.transport, node_name);
+        c.zenoh.connect = self.zenoh_connect.clone();
+        c.zenoh.listen = self.zenoh_listen.clone();
+        c.zenoh.config_file = self.zenoh_config.clone();
+        c
+    }
+
+    /// The topics of the namespace (fails on an invalid namespace).
+    pub fn topics(&self) -> Result<Topics, NameError> {
+        Topics::new(&self.ns)
+    }
+
+    /// The same flags as arguments, to pass on to a child process on this host. A child
+    /// cannot listen where its parent does: it connects to the parent's listen endpoints
+    /// instead (unspecified addresses replaced by loopback), plus the parent's connects.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a = vec!["--transport".into(), self.transport.to_string(), "--ns".into(), self.ns.clone()];
+        let from_listen = self
+            .zenoh_listen
+            .iter()
+            .map(|l| l.replace("0.0.0.0", "127.0.0.1").replace("[::]", "127.0.0.1"));
+        for c in self.zenoh_connect.iter().cloned().chain(from_listen) {
+            a.push("--zenoh-connect".into());
+            a.push(c.clone());
+        }
+        if let Some(f) = &self.zenoh_config {
+            a.push("--zenoh-config".into());
+            a.push(f.display().to_string());
+        }
+        a
+    }
+}
