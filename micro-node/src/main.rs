@@ -146,7 +146,7 @@ fn serve_cmd(a: ServeArgs) -> Result<i32> {
 
 fn main() {
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info,zenoh=warn".into()))
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info,zenoh=warn,zenoh_transport=warn,zenoh::net::runtime::orchestrator=error,zenoh_transport::unicast=off".into()))
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();

@@ -65,3 +65,8 @@ impl BusArgs {
         a
     }
 }
+
+/// Default log filter of the binaries: warnings, without zenoh's expected noise (the
+/// loopback rendezvous port refusing a second listener, a process meeting itself).
+pub const DEFAULT_LOG_FILTER: &str =
+    "warn,zenoh::net::runtime::orchestrator=error,zenoh_transport::unicast=off";

@@ -7,15 +7,20 @@
 //! * Dead nodes left by crashed processes are cleaned up when a transport opens.
 //! * Pattern subscribers discover new services under their pattern every
 //!   [`Iceoryx2Qos::discovery_period`] (and on every wake-up that brought nothing).
+//! * Late subscribers (a recorder discovering a new topic) still get what was sent
+//!   before they connected: each service keeps a history of [`Iceoryx2Qos::history`]
+//!   samples, and a maintenance thread connects every publisher to new subscribers every
+//!   [`Iceoryx2Qos::connection_period`], which is when iceoryx2 delivers that history.
 
 use std::collections::HashSet;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, Weak};
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher as IoxPub;
 use iceoryx2::port::subscriber::Subscriber as IoxSub;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
@@ -42,6 +47,10 @@ pub struct Iceoryx2Qos {
     pub initial_slice_len: usize,
     /// How often a pattern subscriber looks for new services.
     pub discovery_period: Duration,
+    /// Samples kept per publisher for subscribers that connect late.
+    pub history: usize,
+    /// How often publishers connect to new subscribers (and deliver their history).
+    pub connection_period: Duration,
 }
 
 impl Default for Iceoryx2Qos {
@@ -52,6 +61,8 @@ impl Default for Iceoryx2Qos {
             buffer_size: 128,
             initial_slice_len: 4096,
             discovery_period: Duration::from_millis(100),
+            history: 32,
+            connection_period: Duration::from_millis(50),
         }
     }
 }
@@ -62,6 +73,26 @@ pub struct Iceoryx2Transport {
     qos: Iceoryx2Qos,
     notifier: Arc<Notifier<Svc>>,
     wake: iceoryx2::service::port_factory::event::PortFactory<Svc>,
+    publishers: Arc<Mutex<Vec<Weak<IoxPub<Svc, [u8], ()>>>>>,
+    maintenance: Mutex<Option<std::thread::JoinHandle<()>>>,
+}
+
+type Registry = Mutex<Vec<Weak<IoxPub<Svc, [u8], ()>>>>;
+
+/// Connects live publishers to new subscribers until the transport is dropped.
+fn maintain(registry: Weak<Registry>, notifier: Arc<Notifier<Svc>>, period: Duration) {
+    while let Some(reg) = registry.upgrade() {
+        {
+            let mut list = reg.lock().unwrap_or_else(|p| p.into_inner());
+            list.retain(|w| w.strong_count() > 0);
+            for p in list.iter().filter_map(Weak::upgrade) {
+                let _ = p.update_connections();
+            }
+        }
+        drop(reg);
+        let _ = notifier.notify();
+        std::thread::sleep(period);
+    }
 }
 
 fn err_open(e: impl std::fmt::Debug) -> TransportError {
@@ -82,6 +113,10 @@ fn service_name(topic: &str) -> Result<ServiceName, TransportError> {
 impl Iceoryx2Transport {
     /// Creates the iceoryx2 node `name` and removes what dead nodes left behind.
     pub fn open(name: &str, qos: Iceoryx2Qos) -> Result<Self, TransportError> {
+        // iceoryx2 warns on stdout that no config file exists; defaults are what we want.
+        if std::env::var_os("IOX2_LOG_LEVEL").is_none() {
+            set_log_level(LogLevel::Error);
+        }
         let node_name = NodeName::new(name).map_err(err_open)?;
         let node = NodeBuilder::new()
             .name(&node_name)
@@ -103,6 +138,8 @@ impl Iceoryx2Transport {
             qos,
             notifier: Arc::new(notifier),
             wake,
+            publishers: Arc::new(Mutex::new(Vec::new())),
+            maintenance: Mutex::new(None),
         })
     }
 
@@ -113,7 +150,7 @@ impl Iceoryx2Transport {
 
 struct IoxPublisher {
     topic: String,
-    port: IoxPub<Svc, [u8], ()>,
+    port: Arc<IoxPub<Svc, [u8], ()>>,
     notifier: Arc<Notifier<Svc>>,
     _service: PubSubFactory<Svc, [u8], ()>,
 }
@@ -202,7 +239,7 @@ impl Iceoryx2Transport {
             .max_subscribers(qos.max_subscribers)
             .subscriber_max_buffer_size(qos.buffer_size)
             .max_nodes(256)
-            .history_size(0)
+            .history_size(qos.history)
             .enable_safe_overflow(true)
             .open_or_create()
             .map_err(|e| TransportError::Port {
@@ -296,12 +333,12 @@ impl Subscriber for IoxSubscriber {
             if self.wildcard {
                 wait = wait.min(self.transport.qos.discovery_period);
             }
-            self.listener
-                .timed_wait(|_| {}, wait)
-                .map_err(|e| TransportError::Receive {
-                    backend: BACKEND,
-                    reason: format!("{e:?}"),
-                })?;
+            match self.listener.timed_wait(|_| {}, wait) {
+                Ok(_) => {}
+                // A signal (SIGINT/SIGTERM) ends the wait early: let the caller look at its stop flag.
+                Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => return self.try_take(),
+                Err(e) => return Err(TransportError::Receive { backend: BACKEND, reason: format!("{e:?}") }),
+            }
             if let Some(r) = self.try_take()? {
                 return Ok(Some(r));
             }
@@ -336,6 +373,13 @@ impl Transport for Iceoryx2Transport {
                 topic: topic.to_string(),
                 reason: format!("{e:?}"),
             })?;
+        let port = Arc::new(port);
+        self.publishers.lock().unwrap_or_else(|p| p.into_inner()).push(Arc::downgrade(&port));
+        let mut m = self.maintenance.lock().unwrap_or_else(|p| p.into_inner());
+        if m.is_none() {
+            let (reg, n, period) = (Arc::downgrade(&self.publishers), self.notifier.clone(), self.qos.connection_period);
+            *m = std::thread::Builder::new().name("iox2-connect".into()).spawn(move || maintain(reg, n, period)).ok();
+        }
         Ok(Box::new(IoxPublisher {
             topic: topic.to_string(),
             port,

@@ -1,0 +1,324 @@
+//! `macro-node closure sweep` and `macro-node closure query`.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use clap::Subcommand;
+use indicatif::{ProgressBar, ProgressStyle};
+use macro_node::dispatch::{DispatchOptions, Dispatcher};
+use macro_node::pool::{PoolOptions, WorkerPool};
+use macro_node::sweep::{Grid, Progress, run_sweep};
+use protocol::cli::BusArgs;
+use protocol::{Fidelity, ImpactCondition, MaterialCard, SedimentCard};
+
+#[derive(Subcommand)]
+pub enum ClosureCmd {
+    /// Fill a closure table over a grid of conditions, with the micro-node pool.
+    Sweep(SweepArgs),
+    /// One closure request over the pool, printed.
+    Query(QueryArgs),
+}
+
+#[derive(clap::Args)]
+pub struct PoolArgs {
+    #[command(flatten)]
+    bus: BusArgs,
+    /// Use only micro-nodes launched by hand (on this host or others); spawn none.
+    #[arg(long = "no-spawn")]
+    no_spawn: bool,
+    /// Local micro-nodes to spawn at most (default: number of cores).
+    #[arg(long = "max-local-micro", value_name = "N")]
+    max_local_micro: Option<usize>,
+    /// The micro-node executable (default: the one next to this executable).
+    #[arg(long = "micro-bin", value_name = "PATH")]
+    micro_bin: Option<PathBuf>,
+    /// Spawned micro-nodes exit after this many idle seconds.
+    #[arg(long = "worker-idle-exit", default_value_t = 10.0, value_name = "SECS")]
+    worker_idle_exit: f64,
+    /// Target material card.
+    #[arg(long, default_value = "copper-c1020")]
+    target: String,
+    /// Sediment material card.
+    #[arg(long, default_value = "silica")]
+    sediment: String,
+    /// Fidelity: correlation or fvpm.
+    #[arg(long, default_value = "correlation")]
+    fidelity: String,
+    /// FVPM: particles per sediment diameter.
+    #[arg(long, default_value_t = 16)]
+    resolution: u32,
+    /// FVPM: maximum impacts per campaign.
+    #[arg(long, default_value_t = 200)]
+    impacts: u32,
+    /// FVPM: requested relative error of the erosion rate.
+    #[arg(long, default_value_t = 0.05)]
+    tolerance: f64,
+    /// FVPM: seed of the impact-point stream.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Give up after this many seconds (answers so far are kept).
+    #[arg(long, value_name = "SECS")]
+    timeout: Option<f64>,
+    /// Record every message of the namespace to this MCAP file (spawns `recorder record`).
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
+    /// Run id (default: random).
+    #[arg(long = "run-id")]
+    run_id: Option<String>,
+    /// Extra arguments for spawned micro-nodes (tests).
+    #[arg(long = "worker-arg", hide = true, allow_hyphen_values = true)]
+    worker_args: Vec<String>,
+}
+
+#[derive(clap::Args)]
+pub struct SweepArgs {
+    #[command(flatten)]
+    pool: PoolArgs,
+    /// Speeds, m/s, comma-separated.
+    #[arg(long, value_name = "LIST")]
+    speeds: String,
+    /// Angles from the surface, degrees, comma-separated.
+    #[arg(long, value_name = "LIST")]
+    angles: String,
+    /// Diameters, m, comma-separated.
+    #[arg(long, value_name = "LIST")]
+    diameters: String,
+    /// Closure table to write (exactly this path).
+    #[arg(short = 'o', long = "output", value_name = "TABLE")]
+    output: PathBuf,
+}
+
+#[derive(clap::Args)]
+#[command(allow_negative_numbers = true)]
+pub struct QueryArgs {
+    #[command(flatten)]
+    pool: PoolArgs,
+    /// Impact speed, m/s.
+    #[arg(long)]
+    speed: f64,
+    /// Impact angle from the surface, degrees.
+    #[arg(long)]
+    angle: f64,
+    /// Sediment diameter, m.
+    #[arg(long)]
+    diameter: f64,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(cmd: ClosureCmd) -> Result<i32> {
+    match cmd {
+        ClosureCmd::Sweep(a) => sweep(a),
+        ClosureCmd::Query(a) => query(a),
+    }
+}
+
+fn parse_list(flag: &str, s: &str) -> Result<Vec<f64>> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>().with_context(|| format!("--{flag}: {x:?} is not a number")))
+        .collect::<Result<_>>()?;
+    if v.is_empty() {
+        bail!("--{flag}: empty list");
+    }
+    Ok(v)
+}
+
+fn fidelity(a: &PoolArgs) -> Result<Fidelity> {
+    Ok(match a.fidelity.as_str() {
+        "correlation" => Fidelity::Correlation,
+        "fvpm" => Fidelity::Fvpm { resolution: a.resolution, max_impacts: a.impacts, tolerance: a.tolerance, seed: a.seed },
+        other => bail!("unknown fidelity {other:?}: use correlation or fvpm"),
+    })
+}
+
+fn cards(a: &PoolArgs) -> Result<(MaterialCard, SedimentCard)> {
+    let t = MaterialCard::builtin(&a.target)
+        .with_context(|| format!("unknown target card {:?} (built in: {})", a.target, protocol::cards::BUILTIN_TARGETS.join(", ")))?;
+    let s = SedimentCard::builtin(&a.sediment)
+        .with_context(|| format!("unknown sediment card {:?} (built in: {})", a.sediment, protocol::cards::BUILTIN_SEDIMENTS.join(", ")))?;
+    Ok((t, s))
+}
+
+/// A `recorder record` child, stopped (and its file finished) on drop.
+struct RecorderChild(Child);
+
+impl RecorderChild {
+    fn start(bus: &BusArgs, out: &Path) -> Result<Self> {
+        let exe = std::env::current_exe()?.with_file_name("recorder");
+        let _ = std::fs::remove_file(out);
+        let child = Command::new(&exe)
+            .arg("record")
+            .args(bus.to_args())
+            .arg("-o")
+            .arg(out)
+            .stdin(Stdio::null())
+            .spawn()
+            .with_context(|| format!("starting {}", exe.display()))?;
+        let mut rc = RecorderChild(child);
+        let t0 = Instant::now();
+        while !out.exists() {
+            if let Some(s) = rc.0.try_wait()? {
+                bail!("recorder exited early: {s}");
+            }
+            if t0.elapsed() > Duration::from_secs(20) {
+                bail!("recorder did not start within 20 s");
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        // Let its subscriptions reach the other peers before traffic starts.
+        std::thread::sleep(Duration::from_millis(500));
+        Ok(rc)
+    }
+}
+
+impl Drop for RecorderChild {
+    fn drop(&mut self) {
+        let pid = nix::unistd::Pid::from_raw(self.0.id() as i32);
+        // Give late messages time to arrive, then ask for a clean finish.
+        std::thread::sleep(Duration::from_millis(500));
+        let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
+        let t0 = Instant::now();
+        while t0.elapsed() < Duration::from_secs(10) {
+            if let Ok(Some(_)) = self.0.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn dispatcher(a: &PoolArgs, prefix: &str) -> Result<(Dispatcher, String, Arc<AtomicBool>)> {
+    let run_id = match &a.run_id {
+        Some(r) => r.clone(),
+        None => format!("{prefix}-{:08x}", protocol::envelope::random_u64() as u32),
+    };
+    protocol::topics::check_name("run id", &run_id)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone()).context("installing signal handlers")?;
+    }
+    let transport = protocol::transport::open(&a.bus.transport_config(&format!("macro-{run_id}")))
+        .with_context(|| format!("opening the {} transport", a.bus.transport))?;
+    let pool = if a.no_spawn {
+        None
+    } else {
+        let micro_bin = match &a.micro_bin {
+            Some(p) => p.clone(),
+            None => WorkerPool::sibling_binary().context("no micro-node executable next to macro-node; pass --micro-bin or --no-spawn")?,
+        };
+        let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+        Some(WorkerPool::new(PoolOptions {
+            max_local: a.max_local_micro.unwrap_or(cores).max(1),
+            micro_bin,
+            bus_args: a.bus.to_args(),
+            idle_exit: a.worker_idle_exit,
+            id_prefix: run_id.clone(),
+            extra_args: a.worker_args.clone(),
+        }))
+    };
+    let d = Dispatcher::new(transport, a.bus.topics().context("--ns")?, &run_id, DispatchOptions::default(), pool)?;
+    Ok((d, run_id, stop))
+}
+
+struct Bar(ProgressBar);
+
+impl Progress for Bar {
+    fn update(&mut self, done: usize, total: usize, nodes: usize) {
+        self.0.set_length(total as u64);
+        self.0.set_position(done as u64);
+        self.0.set_message(format!("{nodes} micro-node(s)"));
+    }
+}
+
+fn timeout(a: &PoolArgs) -> Result<Option<Duration>> {
+    a.timeout
+        .map(|t| {
+            if t.is_finite() && t > 0.0 { Ok(Duration::from_secs_f64(t)) } else { bail!("--timeout {t}: must be > 0 seconds") }
+        })
+        .transpose()
+}
+
+fn sweep(a: SweepArgs) -> Result<i32> {
+    let grid = Grid {
+        speeds: parse_list("speeds", &a.speeds)?,
+        angles: parse_list("angles", &a.angles)?,
+        diameters: parse_list("diameters", &a.diameters)?,
+    };
+    for c in grid.conditions() {
+        c.validate().context("invalid grid point")?;
+    }
+    let (target, sediment) = cards(&a.pool)?;
+    let fid = fidelity(&a.pool)?;
+    let limit = timeout(&a.pool)?;
+    let recorder = a.pool.record.as_ref().map(|f| RecorderChild::start(&a.pool.bus, f)).transpose()?;
+    let (mut d, run_id, stop) = dispatcher(&a.pool, "sweep")?;
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} sweep [{bar:40}] {pos}/{len} {msg} ({elapsed})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut prog = Bar(bar);
+    let outcome = run_sweep(&mut d, &grid, &target, &sediment, fid, &a.output, &stop, limit, &mut prog)
+        .with_context(|| format!("sweep {run_id}"))?;
+    prog.0.finish_and_clear();
+    d.shutdown();
+    let stats = d.stats().clone();
+    drop(d);
+    drop(recorder);
+    println!(
+        "sweep {run_id}: {} sample(s) written to {} in {:.2} s; {} failure(s), {} unanswered; {} re-assignment(s), {} re-send(s), {} ignored response(s)",
+        outcome.table.samples.len(),
+        a.output.display(),
+        outcome.wall_time,
+        outcome.failures.len(),
+        outcome.unanswered,
+        stats.reassignments,
+        stats.resends,
+        stats.ignored_responses
+    );
+    for f in &outcome.failures {
+        if let Some(e) = &f.failure {
+            eprintln!("  {:?}: {e}", f.condition);
+        }
+    }
+    Ok(if outcome.failures.is_empty() && outcome.unanswered == 0 { 0 } else { 1 })
+}
+
+fn query(a: QueryArgs) -> Result<i32> {
+    let (target, sediment) = cards(&a.pool)?;
+    let c = ImpactCondition { speed: a.speed, angle: a.angle, diameter: a.diameter };
+    c.validate().context("invalid impact condition")?;
+    let fid = fidelity(&a.pool)?;
+    let limit = timeout(&a.pool)?.unwrap_or(Duration::from_secs(3600 * 24 * 365));
+    let recorder = a.pool.record.as_ref().map(|f| RecorderChild::start(&a.pool.bus, f)).transpose()?;
+    let (mut d, _run, stop) = dispatcher(&a.pool, "query")?;
+    d.submit(c, &target, &sediment, fid);
+    let t0 = Instant::now();
+    let mut answer = None;
+    while answer.is_none() && !stop.load(std::sync::atomic::Ordering::Relaxed) && t0.elapsed() < limit {
+        answer = d.poll(Duration::from_millis(200))?.into_iter().next();
+    }
+    d.shutdown();
+    drop(d);
+    drop(recorder);
+    let Some(r) = answer else { bail!("no answer (stopped or timed out after {:.1} s)", t0.elapsed().as_secs_f64()) };
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else if let Some(f) = &r.failure {
+        eprintln!("macro-node: {f}");
+    } else {
+        println!(
+            "{:?} from {}: restitution normal {:.4}, tangential {:.4}, erosion rate {:.4e} kg/kg",
+            r.condition, r.node_id, r.restitution_normal, r.restitution_tangential, r.erosion_rate
+        );
+    }
+    Ok(if r.failure.is_some() { 3 } else { 0 })
+}

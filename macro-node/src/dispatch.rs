@@ -1,0 +1,436 @@
+//! The dispatcher: a registry of live micro-nodes built from their heartbeats, one node
+//! per request, re-assignment when a node dies, stops or loses a request, and responses
+//! deduplicated by request id.
+//!
+//! Rules, in the order [`Dispatcher::poll`] applies them:
+//! 1. Heartbeats update the registry; a `Stopping` heartbeat removes the node at once.
+//! 2. A response to one of our pending requests completes it, unless it is a transient
+//!    failure (`Interrupted`), which puts the request back for another node. Responses
+//!    to anything else (late, duplicate, other runs) change nothing and are counted.
+//! 3. A node silent for [`DispatchOptions::node_timeout`] is dead: its requests go back.
+//! 4. A request not listed by its node's heartbeats (running or queued) within
+//!    [`DispatchOptions::ack_timeout`] is sent again to the same node; the node answers a
+//!    request it already finished from its cache, so re-sending is always safe.
+//! 5. Unassigned requests go to the least loaded live node, at most
+//!    [`DispatchOptions::max_in_flight`] per node, so that nodes spawned later get work.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use protocol::envelope::{self, Stamper};
+use protocol::transport::{Publisher, Subscriber, Transport, TransportError};
+use protocol::{
+    ClosureRequest, ClosureResponse, Fidelity, ImpactCondition, MaterialCard, Message, NodeState, NodeStatus,
+    RejectCounts, RunPhase, RunStatus, SedimentCard, Topics,
+};
+
+use crate::pool::WorkerPool;
+
+/// Timing and load limits of the dispatcher.
+#[derive(Debug, Clone)]
+pub struct DispatchOptions {
+    /// A node silent this long is dead.
+    pub node_timeout: Duration,
+    /// A request its node does not acknowledge this long is re-sent.
+    pub ack_timeout: Duration,
+    /// Requests outstanding per node.
+    pub max_in_flight: usize,
+    /// Largest payload accepted, bytes.
+    pub max_payload: usize,
+}
+
+impl Default for DispatchOptions {
+    fn default() -> Self {
+        Self {
+            node_timeout: Duration::from_millis(3500),
+            ack_timeout: Duration::from_millis(3000),
+            max_in_flight: 2,
+            max_payload: envelope::DEFAULT_MAX_SIZE,
+        }
+    }
+}
+
+/// Counters of what the dispatcher did.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
+pub struct DispatchStats {
+    /// Requests submitted.
+    pub submitted: u64,
+    /// Requests completed (success or permanent failure).
+    pub completed: u64,
+    /// Requests moved to another node (death, stop, interruption).
+    pub reassignments: u64,
+    /// Requests sent again to the same node (not acknowledged in time).
+    pub resends: u64,
+    /// Responses that changed nothing (late, duplicate, or of other runs).
+    pub ignored_responses: u64,
+    /// Nodes declared dead.
+    pub nodes_lost: u64,
+    /// Payloads refused.
+    pub rejected: RejectCounts,
+}
+
+struct NodeEntry {
+    last_seen: Instant,
+    status: NodeStatus,
+    assigned: BTreeSet<u64>,
+}
+
+struct Pending {
+    request: ClosureRequest,
+    assigned: Option<(String, Instant)>,
+    excluded: BTreeSet<String>,
+}
+
+/// Dispatcher failure.
+#[derive(Debug, thiserror::Error)]
+pub enum DispatchError {
+    /// Transport failure.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// Invalid name.
+    #[error(transparent)]
+    Name(#[from] protocol::topics::NameError),
+    /// Spawning a local micro-node failed.
+    #[error("spawning a micro-node: {0}")]
+    Spawn(String),
+}
+
+/// Sends closure requests to micro-nodes and collects their answers.
+pub struct Dispatcher {
+    transport: Arc<dyn Transport>,
+    topics: Topics,
+    run_id: String,
+    opts: DispatchOptions,
+    responses: Box<dyn Subscriber>,
+    statuses: Box<dyn Subscriber>,
+    outboxes: BTreeMap<String, (Box<dyn Publisher>, Stamper)>,
+    run_status: (Box<dyn Publisher>, Stamper),
+    last_run_status: Option<Instant>,
+    nodes: BTreeMap<String, NodeEntry>,
+    pending: BTreeMap<u64, Pending>,
+    id_base: u64,
+    next_id: u64,
+    stats: DispatchStats,
+    pool: Option<WorkerPool>,
+    phase: RunPhase,
+}
+
+impl Dispatcher {
+    /// A dispatcher for run `run_id`, with an optional local worker pool.
+    pub fn new(
+        transport: Arc<dyn Transport>,
+        topics: Topics,
+        run_id: &str,
+        opts: DispatchOptions,
+        pool: Option<WorkerPool>,
+    ) -> Result<Self, DispatchError> {
+        let responses = transport.subscriber(&topics.response())?;
+        let statuses = transport.subscriber(&topics.all_status())?;
+        let run_status = (transport.publisher(&topics.run_status(run_id)?)?, Stamper::new());
+        Ok(Self {
+            transport,
+            topics,
+            run_id: run_id.into(),
+            opts,
+            responses,
+            statuses,
+            outboxes: BTreeMap::new(),
+            run_status,
+            last_run_status: None,
+            nodes: BTreeMap::new(),
+            pending: BTreeMap::new(),
+            // Request ids are unique across runs sharing a namespace: random high bits.
+            id_base: envelope::random_u64() & 0xffff_ffff_0000_0000,
+            next_id: 1,
+            stats: DispatchStats::default(),
+            pool,
+            phase: RunPhase::Starting,
+        })
+    }
+
+    /// Sets the phase reported in `RunStatus`.
+    pub fn set_phase(&mut self, p: RunPhase) {
+        self.phase = p;
+        self.last_run_status = None;
+    }
+
+    /// Queues one request; returns its id.
+    pub fn submit(&mut self, condition: ImpactCondition, target: &MaterialCard, sediment: &SedimentCard, fidelity: Fidelity) -> u64 {
+        let id = self.id_base | self.next_id;
+        self.next_id += 1;
+        let request = ClosureRequest {
+            request_id: id,
+            node_id: String::new(),
+            run_id: self.run_id.clone(),
+            condition,
+            target: target.clone(),
+            sediment: sediment.clone(),
+            fidelity,
+        };
+        self.pending.insert(id, Pending { request, assigned: None, excluded: BTreeSet::new() });
+        self.stats.submitted += 1;
+        id
+    }
+
+    /// Requests not answered yet.
+    pub fn pending(&self) -> usize {
+        self.pending.len()
+    }
+
+    /// Live micro-nodes.
+    pub fn nodes_alive(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// What happened so far.
+    pub fn stats(&self) -> &DispatchStats {
+        &self.stats
+    }
+
+    /// Progress (0-1) of the requests in flight, by node.
+    pub fn node_progress(&self) -> Vec<(String, NodeState, f64)> {
+        self.nodes.iter().map(|(k, n)| (k.clone(), n.status.state, n.status.progress)).collect()
+    }
+
+    /// Runs the rules once, waiting up to `wait` for responses; returns the requests
+    /// completed in this call (successes and permanent failures).
+    pub fn poll(&mut self, wait: Duration) -> Result<Vec<ClosureResponse>, DispatchError> {
+        let t_end = Instant::now() + wait;
+        let mut done = Vec::new();
+        loop {
+            self.drain_statuses()?;
+            let step = t_end.saturating_duration_since(Instant::now()).min(Duration::from_millis(20));
+            while let Some(rx) = self.responses.recv(step)? {
+                self.on_response(&rx.payload, &mut done);
+                if self.pending.is_empty() {
+                    break;
+                }
+            }
+            self.expire_nodes();
+            self.resend_unacknowledged()?;
+            self.assign()?;
+            self.grow_pool()?;
+            self.publish_run_status();
+            if !done.is_empty() || Instant::now() >= t_end || self.pending.is_empty() {
+                return Ok(done);
+            }
+        }
+    }
+
+    fn drain_statuses(&mut self) -> Result<(), DispatchError> {
+        while let Some(rx) = self.statuses.recv(Duration::ZERO)? {
+            let st = match envelope::decode(&rx.payload, self.opts.max_payload) {
+                Ok((_, Message::NodeStatus(s))) => s,
+                Ok((h, _)) => {
+                    self.stats.rejected.other += 1;
+                    tracing::warn!("{}: not a NodeStatus ({:?})", rx.topic, h.kind);
+                    continue;
+                }
+                Err(e) => {
+                    e.count(&mut self.stats.rejected);
+                    tracing::warn!("{}: refused heartbeat: {e}", rx.topic);
+                    continue;
+                }
+            };
+            if st.state == NodeState::Stopping {
+                self.forget_node(&st.node_id.clone(), "stopping");
+                continue;
+            }
+            if let Some(pool) = &mut self.pool {
+                pool.seen(&st.node_id);
+            }
+            let entry = self.nodes.entry(st.node_id.clone()).or_insert_with(|| {
+                tracing::info!("micro-node {} joined (host {}, pid {})", st.node_id, st.host, st.pid);
+                NodeEntry { last_seen: Instant::now(), status: st.clone(), assigned: BTreeSet::new() }
+            });
+            entry.last_seen = Instant::now();
+            entry.status = st;
+        }
+        Ok(())
+    }
+
+    fn on_response(&mut self, payload: &[u8], done: &mut Vec<ClosureResponse>) {
+        let r = match envelope::decode(payload, self.opts.max_payload) {
+            Ok((_, Message::ClosureResponse(r))) => r,
+            Ok(_) => {
+                self.stats.rejected.other += 1;
+                return;
+            }
+            Err(e) => {
+                e.count(&mut self.stats.rejected);
+                tracing::warn!("refused response payload: {e}");
+                return;
+            }
+        };
+        if r.run_id != self.run_id || !self.pending.contains_key(&r.request_id) {
+            self.stats.ignored_responses += 1;
+            if let Some(f) = r.failure.as_ref().filter(|_| r.request_id == 0) {
+                tracing::warn!("micro-node {} could not read a request: {f}", r.node_id);
+            }
+            return;
+        }
+        if let Some(n) = self.nodes.get_mut(&r.node_id) {
+            n.assigned.remove(&r.request_id);
+        }
+        if let Some(f) = r.failure.as_ref().filter(|f| f.is_transient()) {
+            tracing::info!("request {:#x}: {f}; re-assigning", r.request_id);
+            if let Some(p) = self.pending.get_mut(&r.request_id) {
+                if let Some((node, _)) = p.assigned.take() {
+                    p.excluded.insert(node);
+                }
+                self.stats.reassignments += 1;
+            }
+            return;
+        }
+        // An answer from a node other than the assignee (after a re-assignment) is as good.
+        if let Some(p) = self.pending.remove(&r.request_id) {
+            if let Some((node, _)) = p.assigned {
+                if let Some(n) = self.nodes.get_mut(&node) {
+                    n.assigned.remove(&r.request_id);
+                }
+            }
+        }
+        self.stats.completed += 1;
+        done.push(r);
+    }
+
+    fn forget_node(&mut self, node: &str, why: &str) {
+        let Some(entry) = self.nodes.remove(node) else { return };
+        tracing::info!("micro-node {node} left ({why}); re-assigning {} request(s)", entry.assigned.len());
+        self.stats.nodes_lost += 1;
+        for id in entry.assigned {
+            if let Some(p) = self.pending.get_mut(&id) {
+                p.assigned = None;
+                p.excluded.insert(node.to_string());
+                self.stats.reassignments += 1;
+            }
+        }
+        self.outboxes.remove(node);
+    }
+
+    fn expire_nodes(&mut self) {
+        let dead: Vec<String> =
+            self.nodes.iter().filter(|(_, n)| n.last_seen.elapsed() > self.opts.node_timeout).map(|(k, _)| k.clone()).collect();
+        for d in dead {
+            self.forget_node(&d, "heartbeat timeout");
+        }
+    }
+
+    fn send(&mut self, node: &str, req: &ClosureRequest) -> Result<(), DispatchError> {
+        if !self.outboxes.contains_key(node) {
+            let p = self.transport.publisher(&self.topics.request(node)?)?;
+            self.outboxes.insert(node.to_string(), (p, Stamper::new()));
+        }
+        if let Some((p, stamp)) = self.outboxes.get_mut(node) {
+            let bytes = stamp.encode(&Message::ClosureRequest(req.clone()), 0.0);
+            p.put(&bytes)?;
+        }
+        Ok(())
+    }
+
+    fn resend_unacknowledged(&mut self) -> Result<(), DispatchError> {
+        let mut again = Vec::new();
+        for (id, p) in &self.pending {
+            let Some((node, at)) = &p.assigned else { continue };
+            let Some(n) = self.nodes.get(node) else { continue };
+            let listed = n.status.request_id == Some(*id) || n.status.queued.contains(id);
+            if !listed && at.elapsed() > self.opts.ack_timeout {
+                again.push((*id, node.clone()));
+            }
+        }
+        for (id, node) in again {
+            let req = match self.pending.get_mut(&id) {
+                Some(p) => {
+                    p.assigned = Some((node.clone(), Instant::now()));
+                    p.request.clone()
+                }
+                None => continue,
+            };
+            tracing::info!("request {id:#x} not acknowledged by {node}; sending again");
+            self.stats.resends += 1;
+            self.send(&node, &req)?;
+        }
+        Ok(())
+    }
+
+    fn assign(&mut self) -> Result<(), DispatchError> {
+        let unassigned: Vec<u64> = self.pending.iter().filter(|(_, p)| p.assigned.is_none()).map(|(k, _)| *k).collect();
+        for id in unassigned {
+            let Some(p) = self.pending.get(&id) else { continue };
+            let fidelity = p.request.fidelity.name().to_string();
+            let choice = self
+                .nodes
+                .iter()
+                .filter(|(k, n)| {
+                    n.assigned.len() < self.opts.max_in_flight
+                        && n.status.capabilities.fidelities.contains(&fidelity)
+                        && (!p.excluded.contains(*k) || p.excluded.len() >= self.nodes.len())
+                })
+                .min_by_key(|(k, n)| (n.assigned.len(), (*k).clone()))
+                .map(|(k, _)| k.clone());
+            let Some(node) = choice else { continue };
+            let mut req = p.request.clone();
+            req.node_id = node.clone();
+            if let Some(p) = self.pending.get_mut(&id) {
+                p.request.node_id = node.clone();
+                p.assigned = Some((node.clone(), Instant::now()));
+            }
+            if let Some(n) = self.nodes.get_mut(&node) {
+                n.assigned.insert(id);
+            }
+            self.send(&node, &req)?;
+        }
+        Ok(())
+    }
+
+    fn grow_pool(&mut self) -> Result<(), DispatchError> {
+        let waiting = self.pending.values().filter(|p| p.assigned.is_none()).count();
+        if let Some(pool) = &mut self.pool {
+            pool.reap();
+            if waiting > 0 {
+                pool.spawn_for(waiting).map_err(DispatchError::Spawn)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn publish_run_status(&mut self) {
+        if self.last_run_status.is_some_and(|t| t.elapsed() < Duration::from_secs(1)) {
+            return;
+        }
+        self.last_run_status = Some(Instant::now());
+        let s = RunStatus {
+            run_id: self.run_id.clone(),
+            phase: self.phase,
+            requests_total: self.stats.submitted,
+            requests_done: self.stats.completed,
+            requests_pending: self.pending.len() as u64,
+            reassignments: self.stats.reassignments,
+            nodes_alive: self.nodes.len() as u32,
+            sediments: 0,
+            impacts: 0,
+        };
+        let bytes = self.run_status.1.encode(&Message::RunStatus(s), 0.0);
+        if let Err(e) = self.run_status.0.put(&bytes) {
+            tracing::warn!("run status: {e}");
+        }
+    }
+
+    /// Stops the local workers (SIGTERM, then SIGKILL after a grace period).
+    pub fn shutdown(&mut self) {
+        self.last_run_status = None;
+        self.publish_run_status();
+        if let Some(pool) = &mut self.pool {
+            pool.shutdown();
+        }
+    }
+}
+
+impl Drop for Dispatcher {
+    fn drop(&mut self) {
+        if let Some(pool) = &mut self.pool {
+            pool.shutdown();
+        }
+    }
+}
