@@ -19,7 +19,11 @@ use protocol::{ClosureValues, ImpactCondition, MaterialCard, SedimentCard, Valid
 use crate::{oka, thornton};
 
 /// Closure values of the correlation at `c`.
-pub fn evaluate(c: &ImpactCondition, target: &MaterialCard, sediment: &SedimentCard) -> Result<ClosureValues, ValidationError> {
+pub fn evaluate(
+    c: &ImpactCondition,
+    target: &MaterialCard,
+    sediment: &SedimentCard,
+) -> Result<ClosureValues, ValidationError> {
     c.validate()?;
     target.validate()?;
     sediment.validate()?;

@@ -42,7 +42,13 @@ pub struct OkaConstants {
 }
 
 /// SiO2 constants (Oka & Yoshida 2005).
-pub const SIO2: OkaConstants = OkaConstants { k: 65.0, k1: -0.12, k3: 0.19, v_ref: 104.0, d_ref: 326e-6 };
+pub const SIO2: OkaConstants = OkaConstants {
+    k: 65.0,
+    k1: -0.12,
+    k3: 0.19,
+    v_ref: 104.0,
+    d_ref: 326e-6,
+};
 
 /// Angle function g(α) for hardness `hv_gpa` (GPa), α in degrees from the surface.
 pub fn angle_function(hv_gpa: f64, angle_deg: f64) -> f64 {
@@ -62,7 +68,10 @@ pub fn speed_exponent(hv_gpa: f64) -> f64 {
 pub fn erosion_rate(target: &MaterialCard, speed: f64, angle_deg: f64, diameter: f64) -> f64 {
     let hv = target.vickers_hardness / 1e9;
     let c = SIO2;
-    let e90 = c.k * hv.powf(c.k1) * (speed / c.v_ref).powf(speed_exponent(hv)) * (diameter / c.d_ref).powf(c.k3);
+    let e90 = c.k
+        * hv.powf(c.k1)
+        * (speed / c.v_ref).powf(speed_exponent(hv))
+        * (diameter / c.d_ref).powf(c.k3);
     angle_function(hv, angle_deg) * e90 * 1e-9 * target.density
 }
 

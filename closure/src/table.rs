@@ -76,7 +76,9 @@ pub enum TableError {
         reason: String,
     },
     /// Another format version.
-    #[error("{path}: closure table format {name:?} version {got}, this build reads {FORMAT_NAME:?} version {FORMAT_VERSION}")]
+    #[error(
+        "{path}: closure table format {name:?} version {got}, this build reads {FORMAT_NAME:?} version {FORMAT_VERSION}"
+    )]
     FormatVersion {
         /// File.
         path: String,
@@ -146,9 +148,21 @@ impl ClosureTable {
     /// Adds a sample after validating it. Returns `false` (and changes nothing) when a
     /// sample with the same condition and fidelity is already there.
     pub fn insert(&mut self, s: Sample) -> Result<bool, TableError> {
-        s.condition.validate().map_err(|e| TableError::InvalidSample { condition: s.condition, source: e })?;
-        s.values.validate().map_err(|e| TableError::InvalidSample { condition: s.condition, source: e })?;
-        if self.samples.iter().any(|o| o.condition == s.condition && o.provenance.fidelity == s.provenance.fidelity) {
+        s.condition
+            .validate()
+            .map_err(|e| TableError::InvalidSample {
+                condition: s.condition,
+                source: e,
+            })?;
+        s.values.validate().map_err(|e| TableError::InvalidSample {
+            condition: s.condition,
+            source: e,
+        })?;
+        if self
+            .samples
+            .iter()
+            .any(|o| o.condition == s.condition && o.provenance.fidelity == s.provenance.fidelity)
+        {
             return Ok(false);
         }
         self.samples.push(s);
@@ -157,7 +171,10 @@ impl ClosureTable {
 
     /// A sample from a successful response.
     pub fn sample_from(resp: &ClosureResponse) -> Result<Sample, TableError> {
-        let values = resp.outcome().map_err(|f| TableError::FailedResponse { request_id: resp.request_id, reason: f.to_string() })?;
+        let values = resp.outcome().map_err(|f| TableError::FailedResponse {
+            request_id: resp.request_id,
+            reason: f.to_string(),
+        })?;
         Ok(Sample {
             condition: resp.condition,
             values,
@@ -174,8 +191,14 @@ impl ClosureTable {
     /// Writes the table as pretty JSON (to a temporary file, then renamed, so a crash never
     /// leaves half a table).
     pub fn save(&self, path: &Path) -> Result<(), TableError> {
-        let io = |e| TableError::Io { path: path.display().to_string(), source: e };
-        let json = serde_json::to_vec_pretty(self).map_err(|e| TableError::Parse { path: path.display().to_string(), reason: e.to_string() })?;
+        let io = |e| TableError::Io {
+            path: path.display().to_string(),
+            source: e,
+        };
+        let json = serde_json::to_vec_pretty(self).map_err(|e| TableError::Parse {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
         let tmp = path.with_extension("tmp-write");
         std::fs::write(&tmp, json).map_err(io)?;
         std::fs::rename(&tmp, path).map_err(io)
@@ -184,16 +207,41 @@ impl ClosureTable {
     /// Reads and validates a table file.
     pub fn load(path: &Path) -> Result<Self, TableError> {
         let p = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|e| TableError::Io { path: p.clone(), source: e })?;
-        let v: serde_json::Value = serde_json::from_slice(&bytes).map_err(|e| TableError::Parse { path: p.clone(), reason: e.to_string() })?;
-        let name = v.get("format").and_then(|x| x.as_str()).unwrap_or("").to_string();
-        let ver = v.get("format_version").and_then(|x| x.as_u64()).unwrap_or(0) as u32;
+        let bytes = std::fs::read(path).map_err(|e| TableError::Io {
+            path: p.clone(),
+            source: e,
+        })?;
+        let v: serde_json::Value =
+            serde_json::from_slice(&bytes).map_err(|e| TableError::Parse {
+                path: p.clone(),
+                reason: e.to_string(),
+            })?;
+        let name = v
+            .get("format")
+            .and_then(|x| x.as_str())
+            .unwrap_or("")
+            .to_string();
+        let ver = v
+            .get("format_version")
+            .and_then(|x| x.as_u64())
+            .unwrap_or(0) as u32;
         if name != FORMAT_NAME || ver != FORMAT_VERSION {
-            return Err(TableError::FormatVersion { path: p, name, got: ver });
+            return Err(TableError::FormatVersion {
+                path: p,
+                name,
+                got: ver,
+            });
         }
-        let t: ClosureTable = serde_json::from_value(v).map_err(|e| TableError::Parse { path: p.clone(), reason: e.to_string() })?;
+        let t: ClosureTable = serde_json::from_value(v).map_err(|e| TableError::Parse {
+            path: p.clone(),
+            reason: e.to_string(),
+        })?;
         if t.protocol_version != protocol::PROTOCOL_VERSION {
-            return Err(TableError::ProtocolVersion { path: p, got: t.protocol_version, expected: protocol::PROTOCOL_VERSION });
+            return Err(TableError::ProtocolVersion {
+                path: p,
+                got: t.protocol_version,
+                expected: protocol::PROTOCOL_VERSION,
+            });
         }
         let mut checked = ClosureTable::new(&t.target, &t.sediment);
         for s in t.samples {
@@ -209,7 +257,11 @@ mod tests {
 
     fn sample(speed: f64, rate: f64) -> Sample {
         Sample {
-            condition: ImpactCondition { speed, angle: 45.0, diameter: 1e-4 },
+            condition: ImpactCondition {
+                speed,
+                angle: 45.0,
+                diameter: 1e-4,
+            },
             values: ClosureValues {
                 restitution_normal: 0.3,
                 restitution_tangential: 0.8,
@@ -253,17 +305,29 @@ mod tests {
         let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
         v["format_version"] = 99.into();
         std::fs::write(&p, v.to_string()).unwrap();
-        assert!(matches!(ClosureTable::load(&p), Err(TableError::FormatVersion { got: 99, .. })));
+        assert!(matches!(
+            ClosureTable::load(&p),
+            Err(TableError::FormatVersion { got: 99, .. })
+        ));
         v["format_version"] = 1.into();
         v["protocol_version"] = 7.into();
         std::fs::write(&p, v.to_string()).unwrap();
-        assert!(matches!(ClosureTable::load(&p), Err(TableError::ProtocolVersion { got: 7, .. })));
+        assert!(matches!(
+            ClosureTable::load(&p),
+            Err(TableError::ProtocolVersion { got: 7, .. })
+        ));
         v["protocol_version"] = 1.into();
         v["samples"][0]["values"]["erosion_rate"] = (-1.0).into();
         std::fs::write(&p, v.to_string()).unwrap();
-        assert!(matches!(ClosureTable::load(&p), Err(TableError::InvalidSample { .. })));
+        assert!(matches!(
+            ClosureTable::load(&p),
+            Err(TableError::InvalidSample { .. })
+        ));
         std::fs::write(&p, b"{not json").unwrap();
-        assert!(matches!(ClosureTable::load(&p), Err(TableError::Parse { .. })));
+        assert!(matches!(
+            ClosureTable::load(&p),
+            Err(TableError::Parse { .. })
+        ));
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -77,7 +77,10 @@ mod tests {
     use super::*;
 
     fn pair() -> (MaterialCard, SedimentCard) {
-        (MaterialCard::builtin("copper-c1020").unwrap(), SedimentCard::builtin("silica").unwrap())
+        (
+            MaterialCard::builtin("copper-c1020").unwrap(),
+            SedimentCard::builtin("silica").unwrap(),
+        )
     }
 
     #[test]
@@ -107,7 +110,10 @@ mod tests {
     #[test]
     fn tangential_slides_at_grazing_and_rolls_at_normal_incidence() {
         assert!((tangential_restitution(1e-6, 0.4, 0.5) - 1.0).abs() < 1e-6);
-        assert!((tangential_restitution(10.0, 0.4, 0.5) - (1.0 - 0.6 * 10f64.to_radians().tan())).abs() < 1e-12);
+        assert!(
+            (tangential_restitution(10.0, 0.4, 0.5) - (1.0 - 0.6 * 10f64.to_radians().tan())).abs()
+                < 1e-12
+        );
         assert_eq!(tangential_restitution(90.0, 0.4, 0.5), 5.0 / 7.0);
         assert_eq!(tangential_restitution(60.0, 0.4, 0.5), 5.0 / 7.0);
     }

@@ -21,8 +21,8 @@ use std::time::{Duration, Instant};
 use protocol::envelope::{self, Stamper};
 use protocol::transport::{Publisher, Subscriber, Transport, TransportError};
 use protocol::{
-    ClosureRequest, ClosureResponse, Fidelity, ImpactCondition, MaterialCard, Message, NodeState, NodeStatus,
-    RejectCounts, RunPhase, RunStatus, SedimentCard, Topics,
+    ClosureRequest, ClosureResponse, Fidelity, ImpactCondition, MaterialCard, Message, NodeState,
+    NodeStatus, RejectCounts, RunPhase, RunStatus, SedimentCard, Topics,
 };
 
 use crate::pool::WorkerPool;
@@ -127,7 +127,10 @@ impl Dispatcher {
     ) -> Result<Self, DispatchError> {
         let responses = transport.subscriber(&topics.response())?;
         let statuses = transport.subscriber(&topics.all_status())?;
-        let run_status = (transport.publisher(&topics.run_status(run_id)?)?, Stamper::new());
+        let run_status = (
+            transport.publisher(&topics.run_status(run_id)?)?,
+            Stamper::new(),
+        );
         Ok(Self {
             transport,
             topics,
@@ -156,7 +159,13 @@ impl Dispatcher {
     }
 
     /// Queues one request; returns its id.
-    pub fn submit(&mut self, condition: ImpactCondition, target: &MaterialCard, sediment: &SedimentCard, fidelity: Fidelity) -> u64 {
+    pub fn submit(
+        &mut self,
+        condition: ImpactCondition,
+        target: &MaterialCard,
+        sediment: &SedimentCard,
+        fidelity: Fidelity,
+    ) -> u64 {
         let id = self.id_base | self.next_id;
         self.next_id += 1;
         let request = ClosureRequest {
@@ -168,7 +177,14 @@ impl Dispatcher {
             sediment: sediment.clone(),
             fidelity,
         };
-        self.pending.insert(id, Pending { request, assigned: None, excluded: BTreeSet::new() });
+        self.pending.insert(
+            id,
+            Pending {
+                request,
+                assigned: None,
+                excluded: BTreeSet::new(),
+            },
+        );
         self.stats.submitted += 1;
         id
     }
@@ -190,7 +206,10 @@ impl Dispatcher {
 
     /// Progress (0-1) of the requests in flight, by node.
     pub fn node_progress(&self) -> Vec<(String, NodeState, f64)> {
-        self.nodes.iter().map(|(k, n)| (k.clone(), n.status.state, n.status.progress)).collect()
+        self.nodes
+            .iter()
+            .map(|(k, n)| (k.clone(), n.status.state, n.status.progress))
+            .collect()
     }
 
     /// Runs the rules once, waiting up to `wait` for responses; returns the requests
@@ -200,7 +219,9 @@ impl Dispatcher {
         let mut done = Vec::new();
         loop {
             self.drain_statuses()?;
-            let step = t_end.saturating_duration_since(Instant::now()).min(Duration::from_millis(20));
+            let step = t_end
+                .saturating_duration_since(Instant::now())
+                .min(Duration::from_millis(20));
             while let Some(rx) = self.responses.recv(step)? {
                 self.on_response(&rx.payload, &mut done);
                 if self.pending.is_empty() {
@@ -241,8 +262,17 @@ impl Dispatcher {
                 pool.seen(&st.node_id);
             }
             let entry = self.nodes.entry(st.node_id.clone()).or_insert_with(|| {
-                tracing::info!("micro-node {} joined (host {}, pid {})", st.node_id, st.host, st.pid);
-                NodeEntry { last_seen: Instant::now(), status: st.clone(), assigned: BTreeSet::new() }
+                tracing::info!(
+                    "micro-node {} joined (host {}, pid {})",
+                    st.node_id,
+                    st.host,
+                    st.pid
+                );
+                NodeEntry {
+                    last_seen: Instant::now(),
+                    status: st.clone(),
+                    assigned: BTreeSet::new(),
+                }
             });
             entry.last_seen = Instant::now();
             entry.status = st;
@@ -296,8 +326,13 @@ impl Dispatcher {
     }
 
     fn forget_node(&mut self, node: &str, why: &str) {
-        let Some(entry) = self.nodes.remove(node) else { return };
-        tracing::info!("micro-node {node} left ({why}); re-assigning {} request(s)", entry.assigned.len());
+        let Some(entry) = self.nodes.remove(node) else {
+            return;
+        };
+        tracing::info!(
+            "micro-node {node} left ({why}); re-assigning {} request(s)",
+            entry.assigned.len()
+        );
         self.stats.nodes_lost += 1;
         for id in entry.assigned {
             if let Some(p) = self.pending.get_mut(&id) {
@@ -310,8 +345,12 @@ impl Dispatcher {
     }
 
     fn expire_nodes(&mut self) {
-        let dead: Vec<String> =
-            self.nodes.iter().filter(|(_, n)| n.last_seen.elapsed() > self.opts.node_timeout).map(|(k, _)| k.clone()).collect();
+        let dead: Vec<String> = self
+            .nodes
+            .iter()
+            .filter(|(_, n)| n.last_seen.elapsed() > self.opts.node_timeout)
+            .map(|(k, _)| k.clone())
+            .collect();
         for d in dead {
             self.forget_node(&d, "heartbeat timeout");
         }
@@ -332,8 +371,12 @@ impl Dispatcher {
     fn resend_unacknowledged(&mut self) -> Result<(), DispatchError> {
         let mut again = Vec::new();
         for (id, p) in &self.pending {
-            let Some((node, at)) = &p.assigned else { continue };
-            let Some(n) = self.nodes.get(node) else { continue };
+            let Some((node, at)) = &p.assigned else {
+                continue;
+            };
+            let Some(n) = self.nodes.get(node) else {
+                continue;
+            };
             let listed = n.status.request_id == Some(*id) || n.status.queued.contains(id);
             if !listed && at.elapsed() > self.opts.ack_timeout {
                 again.push((*id, node.clone()));
@@ -355,9 +398,16 @@ impl Dispatcher {
     }
 
     fn assign(&mut self) -> Result<(), DispatchError> {
-        let unassigned: Vec<u64> = self.pending.iter().filter(|(_, p)| p.assigned.is_none()).map(|(k, _)| *k).collect();
+        let unassigned: Vec<u64> = self
+            .pending
+            .iter()
+            .filter(|(_, p)| p.assigned.is_none())
+            .map(|(k, _)| *k)
+            .collect();
         for id in unassigned {
-            let Some(p) = self.pending.get(&id) else { continue };
+            let Some(p) = self.pending.get(&id) else {
+                continue;
+            };
             let fidelity = p.request.fidelity.name().to_string();
             let choice = self
                 .nodes
@@ -385,7 +435,11 @@ impl Dispatcher {
     }
 
     fn grow_pool(&mut self) -> Result<(), DispatchError> {
-        let waiting = self.pending.values().filter(|p| p.assigned.is_none()).count();
+        let waiting = self
+            .pending
+            .values()
+            .filter(|p| p.assigned.is_none())
+            .count();
         if let Some(pool) = &mut self.pool {
             pool.reap();
             if waiting > 0 {
@@ -396,7 +450,10 @@ impl Dispatcher {
     }
 
     fn publish_run_status(&mut self) {
-        if self.last_run_status.is_some_and(|t| t.elapsed() < Duration::from_secs(1)) {
+        if self
+            .last_run_status
+            .is_some_and(|t| t.elapsed() < Duration::from_secs(1))
+        {
             return;
         }
         self.last_run_status = Some(Instant::now());

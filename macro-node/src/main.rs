@@ -5,7 +5,11 @@ mod commands;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "macro-node", version, about = "Macro-scale erosion node: dispatches closure requests to micro-nodes")]
+#[command(
+    name = "macro-node",
+    version,
+    about = "Macro-scale erosion node: dispatches closure requests to micro-nodes"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -20,7 +24,10 @@ enum Cmd {
 
 fn main() {
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| protocol::cli::DEFAULT_LOG_FILTER.into()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| protocol::cli::DEFAULT_LOG_FILTER.into()),
+        )
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();

@@ -51,7 +51,12 @@ const START_GRACE: Duration = Duration::from_secs(15);
 impl WorkerPool {
     /// An empty pool.
     pub fn new(opts: PoolOptions) -> Self {
-        Self { opts, workers: Vec::new(), spawned: 0, silent_exits: 0 }
+        Self {
+            opts,
+            workers: Vec::new(),
+            spawned: 0,
+            silent_exits: 0,
+        }
     }
 
     /// The `micro-node` next to the running executable.
@@ -82,7 +87,10 @@ impl WorkerPool {
                 tracing::debug!("worker {} exited: {status}", w.id);
                 if !w.seen {
                     *silent += 1;
-                    tracing::warn!("worker {} exited ({status}) without ever sending a heartbeat", w.id);
+                    tracing::warn!(
+                        "worker {} exited ({status}) without ever sending a heartbeat",
+                        w.id
+                    );
                 }
                 false
             }
@@ -100,7 +108,11 @@ impl WorkerPool {
                 self.opts.micro_bin.display()
             ));
         }
-        let starting = self.workers.iter().filter(|w| !w.seen && w.started.elapsed() < START_GRACE).count();
+        let starting = self
+            .workers
+            .iter()
+            .filter(|w| !w.seen && w.started.elapsed() < START_GRACE)
+            .count();
         let mut need = waiting.saturating_sub(starting);
         while need > 0 && self.workers.len() < self.opts.max_local {
             self.spawned += 1;
@@ -108,16 +120,28 @@ impl WorkerPool {
             let mut cmd = Command::new(&self.opts.micro_bin);
             cmd.arg("serve")
                 .args(&self.opts.bus_args)
-                .args(["--node-id", &id, "--idle-exit", &self.opts.idle_exit.to_string()])
+                .args([
+                    "--node-id",
+                    &id,
+                    "--idle-exit",
+                    &self.opts.idle_exit.to_string(),
+                ])
                 .args(&self.opts.extra_args)
                 .stdin(Stdio::null())
                 .stdout(Stdio::null());
             if std::env::var_os("RUST_LOG").is_none() {
                 cmd.env("RUST_LOG", protocol::cli::DEFAULT_LOG_FILTER);
             }
-            let child = cmd.spawn().map_err(|e| format!("{}: {e}", self.opts.micro_bin.display()))?;
+            let child = cmd
+                .spawn()
+                .map_err(|e| format!("{}: {e}", self.opts.micro_bin.display()))?;
             tracing::info!("spawned worker {id} (pid {})", child.id());
-            self.workers.push(Worker { id, child, started: Instant::now(), seen: false });
+            self.workers.push(Worker {
+                id,
+                child,
+                started: Instant::now(),
+                seen: false,
+            });
             need -= 1;
         }
         Ok(())

@@ -28,7 +28,11 @@ impl Grid {
         for &speed in &self.speeds {
             for &angle in &self.angles {
                 for &diameter in &self.diameters {
-                    out.push(ImpactCondition { speed, angle, diameter });
+                    out.push(ImpactCondition {
+                        speed,
+                        angle,
+                        diameter,
+                    });
                 }
             }
         }
@@ -87,13 +91,19 @@ pub fn run_sweep(
     let t0 = Instant::now();
     let conditions = grid.conditions();
     d.set_phase(RunPhase::Sweeping);
-    let order: Vec<u64> = conditions.iter().map(|c| d.submit(*c, target, sediment, fidelity)).collect();
+    let order: Vec<u64> = conditions
+        .iter()
+        .map(|c| d.submit(*c, target, sediment, fidelity))
+        .collect();
     let mut answers: std::collections::BTreeMap<u64, ClosureResponse> = Default::default();
     let mut last_save = Instant::now();
     let mut dirty = false;
     let total = order.len();
     progress.update(0, total, d.nodes_alive());
-    while d.pending() > 0 && !stop.load(Ordering::Relaxed) && timeout.is_none_or(|t| t0.elapsed() < t) {
+    while d.pending() > 0
+        && !stop.load(Ordering::Relaxed)
+        && timeout.is_none_or(|t| t0.elapsed() < t)
+    {
         for r in d.poll(Duration::from_millis(200))? {
             answers.insert(r.request_id, r);
             dirty = true;
@@ -105,11 +115,20 @@ pub fn run_sweep(
             dirty = false;
         }
     }
-    d.set_phase(if d.pending() == 0 { RunPhase::Done } else { RunPhase::Failed });
+    d.set_phase(if d.pending() == 0 {
+        RunPhase::Done
+    } else {
+        RunPhase::Failed
+    });
     let _ = d.poll(Duration::ZERO)?;
     let (table, failures) = table_of(&order, &answers, target, sediment);
     table.save(out)?;
-    Ok(SweepOutcome { table, failures, unanswered: d.pending(), wall_time: t0.elapsed().as_secs_f64() })
+    Ok(SweepOutcome {
+        table,
+        failures,
+        unanswered: d.pending(),
+        wall_time: t0.elapsed().as_secs_f64(),
+    })
 }
 
 fn table_of(

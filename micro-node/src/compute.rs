@@ -32,12 +32,26 @@ pub fn compute(req: &ClosureRequest, node_id: &str, ctl: &Control) -> ClosureRes
     let t0 = Instant::now();
     ctl.set_progress(0.0);
     if let Err(e) = req.validate() {
-        return ClosureResponse::failed(req, node_id, ClosureFailure::InvalidRequest { reason: e.to_string() }, 0.0);
+        return ClosureResponse::failed(
+            req,
+            node_id,
+            ClosureFailure::InvalidRequest {
+                reason: e.to_string(),
+            },
+            0.0,
+        );
     }
     let delay = Duration::from_millis(ctl.test_delay_ms.load(Ordering::Relaxed));
     while t0.elapsed() < delay {
         if ctl.cancel.load(Ordering::Relaxed) {
-            return ClosureResponse::failed(req, node_id, ClosureFailure::Interrupted { node_id: node_id.into() }, t0.elapsed().as_secs_f64());
+            return ClosureResponse::failed(
+                req,
+                node_id,
+                ClosureFailure::Interrupted {
+                    node_id: node_id.into(),
+                },
+                t0.elapsed().as_secs_f64(),
+            );
         }
         ctl.set_progress(t0.elapsed().as_secs_f64() / delay.as_secs_f64() * 0.99);
         std::thread::sleep(Duration::from_millis(10).min(delay.saturating_sub(t0.elapsed())));
@@ -59,5 +73,8 @@ pub fn compute(req: &ClosureRequest, node_id: &str, ctl: &Control) -> ClosureRes
 
 /// Fidelities this build computes.
 pub fn capabilities() -> protocol::Capabilities {
-    protocol::Capabilities { fidelities: vec!["correlation".into()], protocol_version: protocol::PROTOCOL_VERSION }
+    protocol::Capabilities {
+        fidelities: vec!["correlation".into()],
+        protocol_version: protocol::PROTOCOL_VERSION,
+    }
 }

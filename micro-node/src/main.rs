@@ -12,7 +12,11 @@ use protocol::cli::BusArgs;
 use protocol::{ClosureRequest, Fidelity, ImpactCondition, MaterialCard, SedimentCard};
 
 #[derive(Parser)]
-#[command(name = "micro-node", version, about = "Micro-scale erosion node: restitution and erosion rate of one impact condition")]
+#[command(
+    name = "micro-node",
+    version,
+    about = "Micro-scale erosion node: restitution and erosion rate of one impact condition"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -85,25 +89,50 @@ struct RunArgs {
 fn fidelity(a: &RunArgs) -> Result<Fidelity> {
     Ok(match a.fidelity.as_str() {
         "correlation" => Fidelity::Correlation,
-        "fvpm" => Fidelity::Fvpm { resolution: a.resolution, max_impacts: a.impacts, tolerance: a.tolerance, seed: a.seed },
+        "fvpm" => Fidelity::Fvpm {
+            resolution: a.resolution,
+            max_impacts: a.impacts,
+            tolerance: a.tolerance,
+            seed: a.seed,
+        },
         other => bail!("unknown fidelity {other:?}: use correlation or fvpm"),
     })
 }
 
 /// Resolves card names, naming the built-in ones on failure.
 pub fn cards(target: &str, sediment: &str) -> Result<(MaterialCard, SedimentCard)> {
-    let t = MaterialCard::builtin(target)
-        .with_context(|| format!("unknown target card {target:?} (built in: {})", protocol::cards::BUILTIN_TARGETS.join(", ")))?;
-    let s = SedimentCard::builtin(sediment)
-        .with_context(|| format!("unknown sediment card {sediment:?} (built in: {})", protocol::cards::BUILTIN_SEDIMENTS.join(", ")))?;
+    let t = MaterialCard::builtin(target).with_context(|| {
+        format!(
+            "unknown target card {target:?} (built in: {})",
+            protocol::cards::BUILTIN_TARGETS.join(", ")
+        )
+    })?;
+    let s = SedimentCard::builtin(sediment).with_context(|| {
+        format!(
+            "unknown sediment card {sediment:?} (built in: {})",
+            protocol::cards::BUILTIN_SEDIMENTS.join(", ")
+        )
+    })?;
     Ok((t, s))
 }
 
 fn run(a: RunArgs) -> Result<i32> {
     let (target, sediment) = cards(&a.target, &a.sediment)?;
-    let condition = ImpactCondition { speed: a.speed, angle: a.angle, diameter: a.diameter };
+    let condition = ImpactCondition {
+        speed: a.speed,
+        angle: a.angle,
+        diameter: a.diameter,
+    };
     condition.validate().context("invalid impact condition")?;
-    let req = ClosureRequest { request_id: 0, node_id: "local".into(), run_id: "local".into(), condition, target, sediment, fidelity: fidelity(&a)? };
+    let req = ClosureRequest {
+        request_id: 0,
+        node_id: "local".into(),
+        run_id: "local".into(),
+        condition,
+        target,
+        sediment,
+        fidelity: fidelity(&a)?,
+    };
     let r = compute(&req, "local", &Control::default());
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r)?);
@@ -112,8 +141,16 @@ fn run(a: RunArgs) -> Result<i32> {
     } else {
         println!(
             "{} m/s, {}°, {} m, {} on {} ({}):\n  restitution normal     {:.4}\n  restitution tangential {:.4}\n  erosion rate           {:.4e} kg/kg ({:.4} mg/kg)",
-            a.speed, a.angle, a.diameter, a.sediment, a.target, req.fidelity.name(),
-            r.restitution_normal, r.restitution_tangential, r.erosion_rate, r.erosion_rate * 1e6
+            a.speed,
+            a.angle,
+            a.diameter,
+            a.sediment,
+            a.target,
+            req.fidelity.name(),
+            r.restitution_normal,
+            r.restitution_tangential,
+            r.erosion_rate,
+            r.erosion_rate * 1e6
         );
     }
     Ok(if r.failure.is_some() { 3 } else { 0 })
@@ -126,8 +163,9 @@ fn serve_cmd(a: ServeArgs) -> Result<i32> {
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(sig, stop.clone()).context("installing signal handlers")?;
     }
-    let transport = protocol::transport::open(&a.bus.transport_config(&format!("micro-{}", a.node_id)))
-        .with_context(|| format!("opening the {} transport", a.bus.transport))?;
+    let transport =
+        protocol::transport::open(&a.bus.transport_config(&format!("micro-{}", a.node_id)))
+            .with_context(|| format!("opening the {} transport", a.bus.transport))?;
     let mut opts = ServeOptions::new(&a.node_id);
     if let Some(s) = a.idle_exit {
         if !(s.is_finite() && s >= 0.0) {

@@ -19,7 +19,8 @@ use std::time::{Duration, Instant};
 use protocol::envelope::{self, DecodeError, Stamper};
 use protocol::transport::{Publisher, Transport, TransportError};
 use protocol::{
-    ClosureFailure, ClosureRequest, ClosureResponse, Message, NodeState, NodeStatus, RejectCounts, Topics,
+    ClosureFailure, ClosureRequest, ClosureResponse, Message, NodeState, NodeStatus, RejectCounts,
+    Topics,
 };
 
 use crate::compute::{Control, capabilities, compute};
@@ -42,7 +43,13 @@ pub struct ServeOptions {
 impl ServeOptions {
     /// Defaults for node `id`: 1 Hz heartbeats, 1 MiB payloads, no idle exit.
     pub fn new(id: &str) -> Self {
-        Self { node_id: id.into(), idle_exit: None, heartbeat: Duration::from_secs(1), max_payload: envelope::DEFAULT_MAX_SIZE, test_delay_ms: 0 }
+        Self {
+            node_id: id.into(),
+            idle_exit: None,
+            heartbeat: Duration::from_secs(1),
+            max_payload: envelope::DEFAULT_MAX_SIZE,
+            test_delay_ms: 0,
+        }
     }
 }
 
@@ -150,43 +157,75 @@ fn worker(shared: Arc<Shared>, mut out: Outbox, node_id: String) {
 }
 
 /// Serves requests until `stop` is set or the node has been idle for `idle_exit`.
-pub fn serve(transport: Arc<dyn Transport>, topics: &Topics, opts: &ServeOptions, stop: Arc<AtomicBool>) -> Result<ServeReport, ServeError> {
+pub fn serve(
+    transport: Arc<dyn Transport>,
+    topics: &Topics,
+    opts: &ServeOptions,
+    stop: Arc<AtomicBool>,
+) -> Result<ServeReport, ServeError> {
     let node = opts.node_id.as_str();
     let mut requests = transport.subscriber(&topics.request(node)?)?;
-    let mut status = Outbox { publisher: transport.publisher(&topics.status(node)?)?, stamp: Stamper::new() };
-    let mut replies = Outbox { publisher: transport.publisher(&topics.response())?, stamp: Stamper::new() };
-    let worker_out = Outbox { publisher: transport.publisher(&topics.response())?, stamp: Stamper::new() };
+    let mut status = Outbox {
+        publisher: transport.publisher(&topics.status(node)?)?,
+        stamp: Stamper::new(),
+    };
+    let mut replies = Outbox {
+        publisher: transport.publisher(&topics.response())?,
+        stamp: Stamper::new(),
+    };
+    let worker_out = Outbox {
+        publisher: transport.publisher(&topics.response())?,
+        stamp: Stamper::new(),
+    };
     let shared = Arc::new(Shared {
-        state: Mutex::new(State { idle_since: Some(Instant::now()), ..Default::default() }),
+        state: Mutex::new(State {
+            idle_since: Some(Instant::now()),
+            ..Default::default()
+        }),
         wake: Condvar::new(),
         ctl: Control::default(),
     });
-    shared.ctl.test_delay_ms.store(opts.test_delay_ms, Ordering::Relaxed);
+    shared
+        .ctl
+        .test_delay_ms
+        .store(opts.test_delay_ms, Ordering::Relaxed);
     let handle = {
         let (s, id) = (shared.clone(), opts.node_id.clone());
         std::thread::Builder::new()
             .name("closure-worker".into())
             .spawn(move || worker(s, worker_out, id))
-            .map_err(|e| TransportError::Open { backend: "thread", reason: e.to_string() })?
+            .map_err(|e| TransportError::Open {
+                backend: "thread",
+                reason: e.to_string(),
+            })?
     };
     let host = hostname();
     let mut rejected = RejectCounts::default();
     let mut last_beat: Option<Instant> = None;
-    let heartbeat = |st: &State, rejected: RejectCounts, state: NodeState, out: &mut Outbox, ctl: &Control| {
-        out.send(&Message::NodeStatus(NodeStatus {
-            node_id: opts.node_id.clone(),
-            host: host.clone(),
-            pid: std::process::id(),
-            state,
-            request_id: st.current,
-            progress: if st.current.is_some() { ctl.progress() } else { 0.0 },
-            queued: st.queue.iter().map(|r| r.request_id).collect(),
-            served: st.served,
-            rejected,
-            capabilities: capabilities(),
-        }));
-    };
-    tracing::info!("micro-node {node} serving on {} ({})", topics.request(node)?, transport.kind());
+    let heartbeat =
+        |st: &State, rejected: RejectCounts, state: NodeState, out: &mut Outbox, ctl: &Control| {
+            out.send(&Message::NodeStatus(NodeStatus {
+                node_id: opts.node_id.clone(),
+                host: host.clone(),
+                pid: std::process::id(),
+                state,
+                request_id: st.current,
+                progress: if st.current.is_some() {
+                    ctl.progress()
+                } else {
+                    0.0
+                },
+                queued: st.queue.iter().map(|r| r.request_id).collect(),
+                served: st.served,
+                rejected,
+                capabilities: capabilities(),
+            }));
+        };
+    tracing::info!(
+        "micro-node {node} serving on {} ({})",
+        topics.request(node)?,
+        transport.kind()
+    );
     let reason = loop {
         if stop.load(Ordering::Relaxed) {
             break StopReason::Signal;
@@ -201,26 +240,42 @@ pub fn serve(transport: Arc<dyn Transport>, topics: &Topics, opts: &ServeOptions
             }
             if st.changed || last_beat.is_none_or(|t| t.elapsed() >= opts.heartbeat) {
                 st.changed = false;
-                let state = if busy { NodeState::Busy } else { NodeState::Idle };
+                let state = if busy {
+                    NodeState::Busy
+                } else {
+                    NodeState::Idle
+                };
                 heartbeat(&st, rejected, state, &mut status, &shared.ctl);
                 last_beat = Some(Instant::now());
             }
         }
-        let Some(rx) = requests.recv(Duration::from_millis(50))? else { continue };
+        let Some(rx) = requests.recv(Duration::from_millis(50))? else {
+            continue;
+        };
         let req = match envelope::decode(&rx.payload, opts.max_payload) {
             Ok((_, Message::ClosureRequest(r))) => r,
             Ok((h, _)) => {
-                let e = DecodeError::WrongKind { expected: protocol::MessageKind::ClosureRequest, got: h.kind };
+                let e = DecodeError::WrongKind {
+                    expected: protocol::MessageKind::ClosureRequest,
+                    got: h.kind,
+                };
                 e.count(&mut rejected);
                 tracing::warn!("{}: refused payload: {e}", rx.topic);
                 continue;
             }
             Err(e) => {
                 e.count(&mut rejected);
-                tracing::warn!("{}: refused {}-byte payload: {e}", rx.topic, rx.payload.len());
+                tracing::warn!(
+                    "{}: refused {}-byte payload: {e}",
+                    rx.topic,
+                    rx.payload.len()
+                );
                 if let DecodeError::VersionMismatch { got, expected } = e {
                     // Answer in our version, so the sender learns why it gets no result.
-                    let r = ClosureResponse::unanswerable(node, ClosureFailure::VersionMismatch { got, expected });
+                    let r = ClosureResponse::unanswerable(
+                        node,
+                        ClosureFailure::VersionMismatch { got, expected },
+                    );
                     replies.send(&Message::ClosureResponse(r));
                 }
                 shared.lock().changed = true;
@@ -228,11 +283,17 @@ pub fn serve(transport: Arc<dyn Transport>, topics: &Topics, opts: &ServeOptions
             }
         };
         if req.node_id != opts.node_id {
-            tracing::debug!("ignoring request {} addressed to {}", req.request_id, req.node_id);
+            tracing::debug!(
+                "ignoring request {} addressed to {}",
+                req.request_id,
+                req.node_id
+            );
             continue;
         }
         let mut st = shared.lock();
-        if st.current == Some(req.request_id) || st.queue.iter().any(|q| q.request_id == req.request_id) {
+        if st.current == Some(req.request_id)
+            || st.queue.iter().any(|q| q.request_id == req.request_id)
+        {
             continue;
         }
         if let Some(done) = st.done.iter().find(|d| d.request_id == req.request_id) {
@@ -256,12 +317,26 @@ pub fn serve(transport: Arc<dyn Transport>, topics: &Topics, opts: &ServeOptions
     shared.wake.notify_all();
     let _ = handle.join();
     for q in &queued {
-        replies.send(&Message::ClosureResponse(ClosureResponse::failed(q, node, ClosureFailure::Interrupted { node_id: node.into() }, 0.0)));
+        replies.send(&Message::ClosureResponse(ClosureResponse::failed(
+            q,
+            node,
+            ClosureFailure::Interrupted {
+                node_id: node.into(),
+            },
+            0.0,
+        )));
     }
     let st = shared.lock();
     heartbeat(&st, rejected, NodeState::Stopping, &mut status, &shared.ctl);
-    tracing::info!("micro-node {node} stopping ({reason:?}): served {}, refused {rejected:?}", st.served);
-    Ok(ServeReport { reason, served: st.served, rejected })
+    tracing::info!(
+        "micro-node {node} stopping ({reason:?}): served {}, refused {rejected:?}",
+        st.served
+    );
+    Ok(ServeReport {
+        reason,
+        served: st.served,
+        rejected,
+    })
 }
 
 /// This host's name (for status messages).

@@ -3,8 +3,8 @@
 
 use std::path::PathBuf;
 
-use crate::transport::{TransportConfig, TransportKind};
 use crate::topics::{NameError, Topics};
+use crate::transport::{TransportConfig, TransportKind};
 
 /// Bus flags (`--transport`, `--ns`, `--zenoh-connect`, `--zenoh-listen`, `--zenoh-config`).
 #[derive(Debug, Clone, clap::Args)]
@@ -49,11 +49,16 @@ impl BusArgs {
     /// cannot listen where its parent does: it connects to the parent's listen endpoints
     /// instead (unspecified addresses replaced by loopback), plus the parent's connects.
     pub fn to_args(&self) -> Vec<String> {
-        let mut a = vec!["--transport".into(), self.transport.to_string(), "--ns".into(), self.ns.clone()];
-        let from_listen = self
-            .zenoh_listen
-            .iter()
-            .map(|l| l.replace("0.0.0.0", "127.0.0.1").replace("[::]", "127.0.0.1"));
+        let mut a = vec![
+            "--transport".into(),
+            self.transport.to_string(),
+            "--ns".into(),
+            self.ns.clone(),
+        ];
+        let from_listen = self.zenoh_listen.iter().map(|l| {
+            l.replace("0.0.0.0", "127.0.0.1")
+                .replace("[::]", "127.0.0.1")
+        });
         for c in self.zenoh_connect.iter().cloned().chain(from_listen) {
             a.push("--zenoh-connect".into());
             a.push(c.clone());

@@ -343,7 +343,11 @@ impl ClosureResponse {
             request_id: 0,
             node_id: node_id.to_string(),
             run_id: String::new(),
-            condition: ImpactCondition { speed: nan, angle: nan, diameter: nan },
+            condition: ImpactCondition {
+                speed: nan,
+                angle: nan,
+                diameter: nan,
+            },
             target: String::new(),
             sediment: String::new(),
             fidelity: Fidelity::Correlation,

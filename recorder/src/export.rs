@@ -28,7 +28,10 @@ pub enum ExportError {
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> ExportError + '_ {
-    move |e| ExportError::Io { path: path.display().to_string(), source: e }
+    move |e| ExportError::Io {
+        path: path.display().to_string(),
+        source: e,
+    }
 }
 
 /// One message as JSON: topic, times, sequence, kind and the decoded message (or the
@@ -57,11 +60,20 @@ pub fn message_json(topic: &str, log_time: u64, publish_time: u64, data: &[u8]) 
 
 /// Writes the JSON document: `{"format", "metadata", "schemas", "messages", "truncated"}`.
 pub fn to_json(rec: &Recording, out: &Path) -> Result<usize, ExportError> {
-    let schemas: BTreeMap<&str, Value> =
-        protocol::MessageKind::ALL.iter().map(|k| (k.type_name(), k.json_schema())).collect();
-    let metadata: Vec<Value> = rec.metadata.iter().map(|(n, m)| json!({"name": n, "metadata": m})).collect();
-    let messages: Vec<Value> =
-        rec.messages.iter().map(|m| message_json(&m.topic, m.log_time, m.publish_time, &m.data)).collect();
+    let schemas: BTreeMap<&str, Value> = protocol::MessageKind::ALL
+        .iter()
+        .map(|k| (k.type_name(), k.json_schema()))
+        .collect();
+    let metadata: Vec<Value> = rec
+        .metadata
+        .iter()
+        .map(|(n, m)| json!({"name": n, "metadata": m}))
+        .collect();
+    let messages: Vec<Value> = rec
+        .messages
+        .iter()
+        .map(|m| message_json(&m.topic, m.log_time, m.publish_time, &m.data))
+        .collect();
     let doc = json!({
         "format": "erosion-json-export",
         "format_version": 1,
@@ -82,9 +94,14 @@ pub fn to_json(rec: &Recording, out: &Path) -> Result<usize, ExportError> {
 /// named after the message type; undecodable payloads are skipped and counted.
 pub fn to_foxglove_mcap(rec: &Recording, out: &Path) -> Result<(usize, usize), ExportError> {
     let f = std::fs::File::create(out).map_err(io(out))?;
-    let mut w = mcap::WriteOptions::new().compression(Some(mcap::Compression::Zstd)).create(BufWriter::new(f))?;
+    let mut w = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .create(BufWriter::new(f))?;
     for (name, md) in &rec.metadata {
-        w.write_metadata(&mcap::records::Metadata { name: name.clone(), metadata: md.clone() })?;
+        w.write_metadata(&mcap::records::Metadata {
+            name: name.clone(),
+            metadata: md.clone(),
+        })?;
     }
     let mut channels: BTreeMap<String, u16> = BTreeMap::new();
     let (mut ok, mut bad) = (0, 0);
@@ -105,7 +122,12 @@ pub fn to_foxglove_mcap(rec: &Recording, out: &Path) -> Result<(usize, usize), E
         };
         let body = serde_json::to_vec(&msg.body_json()).unwrap_or_default();
         w.write_to_known_channel(
-            &mcap::records::MessageHeader { channel_id: id, sequence: m.sequence, log_time: m.log_time, publish_time: m.publish_time },
+            &mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: m.sequence,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+            },
             &body,
         )?;
         ok += 1;
@@ -118,7 +140,11 @@ fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, String)>) {
     match v {
         Value::Object(m) => {
             for (k, x) in m {
-                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
                 flatten(&key, x, out);
             }
         }
@@ -130,7 +156,11 @@ fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, String)>) {
 }
 
 fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_string() }
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
 }
 
 /// Writes one CSV per topic into directory `out` (file name: the topic with `/` as `__`);
@@ -148,7 +178,10 @@ pub fn to_csv(rec: &Recording, out: &Path) -> Result<Vec<String>, ExportError> {
             }
             _ => {
                 row.push(("sequence".into(), String::new()));
-                row.push(("decode_error".into(), j["decode_error"].as_str().unwrap_or("").to_string()));
+                row.push((
+                    "decode_error".into(),
+                    j["decode_error"].as_str().unwrap_or("").to_string(),
+                ));
             }
         }
         rows.entry(m.topic.as_str()).or_default().push(row);
@@ -167,10 +200,21 @@ pub fn to_csv(rec: &Recording, out: &Path) -> Result<Vec<String>, ExportError> {
         let path = out.join(&name);
         let f = std::fs::File::create(&path).map_err(io(&path))?;
         let mut w = BufWriter::new(f);
-        writeln!(w, "{}", cols.iter().map(|c| csv_field(c)).collect::<Vec<_>>().join(",")).map_err(io(&path))?;
+        writeln!(
+            w,
+            "{}",
+            cols.iter()
+                .map(|c| csv_field(c))
+                .collect::<Vec<_>>()
+                .join(",")
+        )
+        .map_err(io(&path))?;
         for r in &rows {
             let m: BTreeMap<&str, &str> = r.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
-            let line: Vec<String> = cols.iter().map(|c| csv_field(m.get(c.as_str()).copied().unwrap_or(""))).collect();
+            let line: Vec<String> = cols
+                .iter()
+                .map(|c| csv_field(m.get(c.as_str()).copied().unwrap_or("")))
+                .collect();
             writeln!(w, "{}", line.join(",")).map_err(io(&path))?;
         }
         w.flush().map_err(io(&path))?;

@@ -15,7 +15,11 @@ use recorder::writer::{McapRecorder, now_ns};
 use recorder::{export, reader};
 
 #[derive(Parser)]
-#[command(name = "recorder", version, about = "Records erosion bus traffic to MCAP and works with the recordings")]
+#[command(
+    name = "recorder",
+    version,
+    about = "Records erosion bus traffic to MCAP and works with the recordings"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -92,11 +96,16 @@ fn record(bus: BusArgs, output: PathBuf) -> Result<i32> {
         signal_hook::flag::register(sig, stop.clone()).context("installing signal handlers")?;
     }
     let name = format!("recorder-{}", std::process::id());
-    let transport =
-        protocol::transport::open(&bus.transport_config(&name)).with_context(|| format!("opening the {} transport", bus.transport))?;
+    let transport = protocol::transport::open(&bus.transport_config(&name))
+        .with_context(|| format!("opening the {} transport", bus.transport))?;
     let mut sub = transport.subscriber(&topics.all()).context("subscribing")?;
     let mut rec = McapRecorder::create(&output, topics.ns(), &bus.transport.to_string())?;
-    eprintln!("recorder: recording {} ({}) to {}", topics.all(), bus.transport, output.display());
+    eprintln!(
+        "recorder: recording {} ({}) to {}",
+        topics.all(),
+        bus.transport,
+        output.display()
+    );
     let mut failure = None;
     while !stop.load(Ordering::Relaxed) {
         match sub.recv(Duration::from_millis(100)) {
@@ -133,7 +142,9 @@ fn info(file: PathBuf, json: bool) -> Result<i32> {
     let mut topics: BTreeMap<&str, (u64, u64, String)> = BTreeMap::new();
     let mut decode_errors = 0u64;
     for m in &rec.messages {
-        let e = topics.entry(m.topic.as_str()).or_insert((0, 0, String::new()));
+        let e = topics
+            .entry(m.topic.as_str())
+            .or_insert((0, 0, String::new()));
         e.0 += 1;
         match envelope::decode(&m.data, usize::MAX) {
             Ok((h, _)) => e.2 = h.kind.type_name().to_string(),
@@ -143,8 +154,14 @@ fn info(file: PathBuf, json: bool) -> Result<i32> {
             }
         }
     }
-    let (t0, t1) = rec.messages.iter().fold((u64::MAX, 0), |(a, b), m| (a.min(m.log_time), b.max(m.log_time)));
-    let span = if rec.messages.is_empty() { 0.0 } else { (t1 - t0) as f64 * 1e-9 };
+    let (t0, t1) = rec.messages.iter().fold((u64::MAX, 0), |(a, b), m| {
+        (a.min(m.log_time), b.max(m.log_time))
+    });
+    let span = if rec.messages.is_empty() {
+        0.0
+    } else {
+        (t1 - t0) as f64 * 1e-9
+    };
     if json {
         let v = serde_json::json!({
             "file": file.display().to_string(),
@@ -162,7 +179,14 @@ fn info(file: PathBuf, json: bool) -> Result<i32> {
         return Ok(0);
     }
     println!("file:          {}", file.display());
-    println!("state:         {}", if rec.finished { "finished" } else { "unfinished (no footer; `recorder recover` rewrites it)" });
+    println!(
+        "state:         {}",
+        if rec.finished {
+            "finished"
+        } else {
+            "unfinished (no footer; `recorder recover` rewrites it)"
+        }
+    );
     if let Some(t) = &rec.truncated {
         println!("reading ended: {t}");
     }
@@ -182,16 +206,23 @@ fn info(file: PathBuf, json: bool) -> Result<i32> {
 
 fn recover(file: PathBuf, output: PathBuf) -> Result<i32> {
     if output == file {
-        bail!("-o {}: choose an output other than the input", output.display());
+        bail!(
+            "-o {}: choose an output other than the input",
+            output.display()
+        );
     }
     let rec = reader::read(&file)?;
-    let f = std::fs::File::create(&output).with_context(|| format!("creating {}", output.display()))?;
+    let f =
+        std::fs::File::create(&output).with_context(|| format!("creating {}", output.display()))?;
     let mut w = mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
         .profile("erosion")
         .create(std::io::BufWriter::new(f))?;
     for (name, md) in &rec.metadata {
-        w.write_metadata(&mcap::records::Metadata { name: name.clone(), metadata: md.clone() })?;
+        w.write_metadata(&mcap::records::Metadata {
+            name: name.clone(),
+            metadata: md.clone(),
+        })?;
     }
     let mut schema_ids = BTreeMap::new();
     for (id, s) in &rec.schemas {
@@ -200,12 +231,22 @@ fn recover(file: PathBuf, output: PathBuf) -> Result<i32> {
     let mut channel_ids = BTreeMap::new();
     for (id, c) in &rec.channels {
         let sid = schema_ids.get(&c.schema_id).copied().unwrap_or(0);
-        channel_ids.insert(*id, w.add_channel(sid, &c.topic, &c.message_encoding, &c.metadata)?);
+        channel_ids.insert(
+            *id,
+            w.add_channel(sid, &c.topic, &c.message_encoding, &c.metadata)?,
+        );
     }
     for m in &rec.messages {
-        let Some(&cid) = channel_ids.get(&m.channel_id) else { continue };
+        let Some(&cid) = channel_ids.get(&m.channel_id) else {
+            continue;
+        };
         w.write_to_known_channel(
-            &mcap::records::MessageHeader { channel_id: cid, sequence: m.sequence, log_time: m.log_time, publish_time: m.publish_time },
+            &mcap::records::MessageHeader {
+                channel_id: cid,
+                sequence: m.sequence,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+            },
             &m.data,
         )?;
     }
@@ -216,12 +257,21 @@ fn recover(file: PathBuf, output: PathBuf) -> Result<i32> {
         rec.channels.len(),
         file.display(),
         output.display(),
-        rec.truncated.map(|t| format!(" (reading ended: {t})")).unwrap_or_default()
+        rec.truncated
+            .map(|t| format!(" (reading ended: {t})"))
+            .unwrap_or_default()
     );
     Ok(0)
 }
 
-fn replay(file: PathBuf, bus: BusArgs, rate: Option<f64>, max: bool, pattern: Option<String>, start_delay: f64) -> Result<i32> {
+fn replay(
+    file: PathBuf,
+    bus: BusArgs,
+    rate: Option<f64>,
+    max: bool,
+    pattern: Option<String>,
+    start_delay: f64,
+) -> Result<i32> {
     if let Some(r) = rate {
         if !(r.is_finite() && r > 0.0) {
             bail!("--rate {r}: must be > 0");
@@ -234,15 +284,25 @@ fn replay(file: PathBuf, bus: BusArgs, rate: Option<f64>, max: bool, pattern: Op
     let mut msgs: Vec<&reader::RecordedMessage> = rec
         .messages
         .iter()
-        .filter(|m| pattern.as_deref().is_none_or(|p| protocol::topics::matches(p, &m.topic)))
+        .filter(|m| {
+            pattern
+                .as_deref()
+                .is_none_or(|p| protocol::topics::matches(p, &m.topic))
+        })
         .collect();
     msgs.sort_by_key(|m| m.log_time);
-    let transport = protocol::transport::open(&bus.transport_config(&format!("replay-{}", std::process::id())))
-        .with_context(|| format!("opening the {} transport", bus.transport))?;
+    let transport =
+        protocol::transport::open(&bus.transport_config(&format!("replay-{}", std::process::id())))
+            .with_context(|| format!("opening the {} transport", bus.transport))?;
     let mut pubs = BTreeMap::new();
     for m in &msgs {
         if !pubs.contains_key(&m.topic) {
-            pubs.insert(m.topic.clone(), transport.publisher(&m.topic).with_context(|| format!("publisher on {}", m.topic))?);
+            pubs.insert(
+                m.topic.clone(),
+                transport
+                    .publisher(&m.topic)
+                    .with_context(|| format!("publisher on {}", m.topic))?,
+            );
         }
     }
     std::thread::sleep(Duration::from_secs_f64(start_delay));
@@ -257,12 +317,18 @@ fn replay(file: PathBuf, bus: BusArgs, rate: Option<f64>, max: bool, pattern: Op
             }
         }
         if let Some(p) = pubs.get_mut(&m.topic) {
-            p.put(&m.data).with_context(|| format!("publishing on {}", m.topic))?;
+            p.put(&m.data)
+                .with_context(|| format!("publishing on {}", m.topic))?;
         }
     }
     // Keep the publishers up a moment so subscribers can take the last messages.
     std::thread::sleep(Duration::from_millis(500));
-    eprintln!("replayed {} message(s) on {} topic(s) in {:.3} s", msgs.len(), pubs.len(), t0.elapsed().as_secs_f64());
+    eprintln!(
+        "replayed {} message(s) on {} topic(s) in {:.3} s",
+        msgs.len(),
+        pubs.len(),
+        t0.elapsed().as_secs_f64()
+    );
     Ok(0)
 }
 
@@ -271,7 +337,10 @@ fn export_cmd(file: PathBuf, output: PathBuf, format: Format) -> Result<i32> {
     match format {
         Format::Json if output.extension().is_some_and(|e| e == "mcap") => {
             let (ok, bad) = export::to_foxglove_mcap(&rec, &output)?;
-            println!("exported {ok} message(s) as JSON channels to {} ({bad} undecodable skipped)", output.display());
+            println!(
+                "exported {ok} message(s) as JSON channels to {} ({bad} undecodable skipped)",
+                output.display()
+            );
         }
         Format::Json => {
             let n = export::to_json(&rec, &output)?;
@@ -279,7 +348,12 @@ fn export_cmd(file: PathBuf, output: PathBuf, format: Format) -> Result<i32> {
         }
         Format::Csv => {
             let files = export::to_csv(&rec, &output)?;
-            println!("exported {} topic(s) to {}: {}", files.len(), output.display(), files.join(", "));
+            println!(
+                "exported {} topic(s) to {}: {}",
+                files.len(),
+                output.display(),
+                files.join(", ")
+            );
         }
     }
     Ok(0)
@@ -287,15 +361,29 @@ fn export_cmd(file: PathBuf, output: PathBuf, format: Format) -> Result<i32> {
 
 fn main() {
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| protocol::cli::DEFAULT_LOG_FILTER.into()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| protocol::cli::DEFAULT_LOG_FILTER.into()),
+        )
         .with_writer(std::io::stderr)
         .init();
     let r = match Cli::parse().cmd {
         Cmd::Record { bus, output } => record(bus, output),
         Cmd::Info { file, json } => info(file, json),
         Cmd::Recover { file, output } => recover(file, output),
-        Cmd::Replay { file, bus, rate, max, topics, start_delay } => replay(file, bus, rate, max, topics, start_delay),
-        Cmd::Export { file, output, format } => export_cmd(file, output, format),
+        Cmd::Replay {
+            file,
+            bus,
+            rate,
+            max,
+            topics,
+            start_delay,
+        } => replay(file, bus, rate, max, topics, start_delay),
+        Cmd::Export {
+            file,
+            output,
+            format,
+        } => export_cmd(file, output, format),
     };
     match r {
         Ok(code) => std::process::exit(code),

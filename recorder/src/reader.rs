@@ -91,7 +91,10 @@ pub enum ReadError {
 /// Reads `path`.
 pub fn read(path: &Path) -> Result<Recording, ReadError> {
     let p = path.display().to_string();
-    let buf = std::fs::read(path).map_err(|e| ReadError::Io { path: p.clone(), source: e })?;
+    let buf = std::fs::read(path).map_err(|e| ReadError::Io {
+        path: p.clone(),
+        source: e,
+    })?;
     read_bytes(&buf).map_err(|reason| ReadError::NotMcap { path: p, reason })
 }
 
@@ -101,23 +104,37 @@ pub fn read_bytes(buf: &[u8]) -> Result<Recording, String> {
         return Err("missing MCAP magic".into());
     }
     let mut rec = Recording::default();
-    let reader = ChunkFlattener::new_with_options(buf, Options::IgnoreEndMagic.into()).map_err(|e| e.to_string())?;
+    let reader = ChunkFlattener::new_with_options(buf, Options::IgnoreEndMagic.into())
+        .map_err(|e| e.to_string())?;
     for r in reader {
         match r {
             Ok(Record::Schema { header, data }) => {
                 rec.schemas.insert(
                     header.id,
-                    RecordedSchema { name: header.name, encoding: header.encoding, data: data.into_owned() },
+                    RecordedSchema {
+                        name: header.name,
+                        encoding: header.encoding,
+                        data: data.into_owned(),
+                    },
                 );
             }
             Ok(Record::Channel(c)) => {
                 rec.channels.insert(
                     c.id,
-                    RecordedChannel { topic: c.topic, schema_id: c.schema_id, message_encoding: c.message_encoding, metadata: c.metadata },
+                    RecordedChannel {
+                        topic: c.topic,
+                        schema_id: c.schema_id,
+                        message_encoding: c.message_encoding,
+                        metadata: c.metadata,
+                    },
                 );
             }
             Ok(Record::Message { header, data }) => {
-                let topic = rec.channels.get(&header.channel_id).map(|c| c.topic.clone()).unwrap_or_default();
+                let topic = rec
+                    .channels
+                    .get(&header.channel_id)
+                    .map(|c| c.topic.clone())
+                    .unwrap_or_default();
                 rec.messages.push(RecordedMessage {
                     topic,
                     channel_id: header.channel_id,

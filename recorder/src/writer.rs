@@ -63,14 +63,20 @@ pub struct McapRecorder {
 
 /// Nanoseconds since the Unix epoch, now (the recorder's receipt time).
 pub fn now_ns() -> u64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
 }
 
 impl McapRecorder {
     /// Creates `path` and writes the metadata record (`recorder`: protocol version,
     /// project version, host, start time, namespace, transport).
     pub fn create(path: &Path, ns: &str, transport: &str) -> Result<Self, RecordError> {
-        let f = File::create(path).map_err(|e| RecordError::Io { path: path.display().to_string(), source: e })?;
+        let f = File::create(path).map_err(|e| RecordError::Io {
+            path: path.display().to_string(),
+            source: e,
+        })?;
         let opts = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(1 << 20))
@@ -89,7 +95,10 @@ impl McapRecorder {
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
         .collect();
-        writer.write_metadata(&Metadata { name: "recorder".into(), metadata: md })?;
+        writer.write_metadata(&Metadata {
+            name: "recorder".into(),
+            metadata: md,
+        })?;
         writer.flush()?;
         Ok(Self {
             writer,
@@ -110,21 +119,33 @@ impl McapRecorder {
                 Some(id) => *id,
                 None => {
                     let schema = serde_json::to_vec(&kind.json_schema()).unwrap_or_default();
-                    let id = self.writer.add_schema(kind.type_name(), "jsonschema", &schema)?;
+                    let id = self
+                        .writer
+                        .add_schema(kind.type_name(), "jsonschema", &schema)?;
                     self.schemas.insert(kind.type_name(), id);
                     id
                 }
             },
             None => 0,
         };
-        let md = BTreeMap::from([("protocol_version".to_string(), protocol::PROTOCOL_VERSION.to_string())]);
-        let id = self.writer.add_channel(schema_id, topic, MESSAGE_ENCODING, &md)?;
+        let md = BTreeMap::from([(
+            "protocol_version".to_string(),
+            protocol::PROTOCOL_VERSION.to_string(),
+        )]);
+        let id = self
+            .writer
+            .add_channel(schema_id, topic, MESSAGE_ENCODING, &md)?;
         self.channels.insert(topic.to_string(), id);
         Ok(id)
     }
 
     /// Records one payload received on `topic` at `log_time` (ns).
-    pub fn record(&mut self, topic: &str, payload: &[u8], log_time: u64) -> Result<(), RecordError> {
+    pub fn record(
+        &mut self,
+        topic: &str,
+        payload: &[u8],
+        log_time: u64,
+    ) -> Result<(), RecordError> {
         let channel_id = self.channel(topic)?;
         let mut sequence = 0u32;
         match envelope::decode_header(payload, usize::MAX) {
@@ -141,7 +162,12 @@ impl McapRecorder {
             Err(_) => self.stats.decode_errors += 1,
         }
         self.writer.write_to_known_channel(
-            &MessageHeader { channel_id, sequence, log_time, publish_time: log_time },
+            &MessageHeader {
+                channel_id,
+                sequence,
+                log_time,
+                publish_time: log_time,
+            },
             payload,
         )?;
         self.stats.messages += 1;
@@ -175,7 +201,10 @@ impl McapRecorder {
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
         .collect();
-        self.writer.write_metadata(&Metadata { name: "recorder.stats".into(), metadata: md })?;
+        self.writer.write_metadata(&Metadata {
+            name: "recorder.stats".into(),
+            metadata: md,
+        })?;
         self.writer.finish()?;
         Ok(self.stats)
     }
@@ -183,5 +212,7 @@ impl McapRecorder {
 
 /// This host's name.
 pub fn hostname() -> String {
-    std::fs::read_to_string("/proc/sys/kernel/hostname").map(|s| s.trim().to_string()).unwrap_or_else(|_| "unknown".into())
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|_| "unknown".into())
 }

@@ -121,7 +121,11 @@ pub fn run(cmd: ClosureCmd) -> Result<i32> {
 fn parse_list(flag: &str, s: &str) -> Result<Vec<f64>> {
     let v: Vec<f64> = s
         .split(',')
-        .map(|x| x.trim().parse::<f64>().with_context(|| format!("--{flag}: {x:?} is not a number")))
+        .map(|x| {
+            x.trim()
+                .parse::<f64>()
+                .with_context(|| format!("--{flag}: {x:?} is not a number"))
+        })
         .collect::<Result<_>>()?;
     if v.is_empty() {
         bail!("--{flag}: empty list");
@@ -132,16 +136,31 @@ fn parse_list(flag: &str, s: &str) -> Result<Vec<f64>> {
 fn fidelity(a: &PoolArgs) -> Result<Fidelity> {
     Ok(match a.fidelity.as_str() {
         "correlation" => Fidelity::Correlation,
-        "fvpm" => Fidelity::Fvpm { resolution: a.resolution, max_impacts: a.impacts, tolerance: a.tolerance, seed: a.seed },
+        "fvpm" => Fidelity::Fvpm {
+            resolution: a.resolution,
+            max_impacts: a.impacts,
+            tolerance: a.tolerance,
+            seed: a.seed,
+        },
         other => bail!("unknown fidelity {other:?}: use correlation or fvpm"),
     })
 }
 
 fn cards(a: &PoolArgs) -> Result<(MaterialCard, SedimentCard)> {
-    let t = MaterialCard::builtin(&a.target)
-        .with_context(|| format!("unknown target card {:?} (built in: {})", a.target, protocol::cards::BUILTIN_TARGETS.join(", ")))?;
-    let s = SedimentCard::builtin(&a.sediment)
-        .with_context(|| format!("unknown sediment card {:?} (built in: {})", a.sediment, protocol::cards::BUILTIN_SEDIMENTS.join(", ")))?;
+    let t = MaterialCard::builtin(&a.target).with_context(|| {
+        format!(
+            "unknown target card {:?} (built in: {})",
+            a.target,
+            protocol::cards::BUILTIN_TARGETS.join(", ")
+        )
+    })?;
+    let s = SedimentCard::builtin(&a.sediment).with_context(|| {
+        format!(
+            "unknown sediment card {:?} (built in: {})",
+            a.sediment,
+            protocol::cards::BUILTIN_SEDIMENTS.join(", ")
+        )
+    })?;
     Ok((t, s))
 }
 
@@ -212,9 +231,13 @@ fn dispatcher(a: &PoolArgs, prefix: &str) -> Result<(Dispatcher, String, Arc<Ato
     } else {
         let micro_bin = match &a.micro_bin {
             Some(p) => p.clone(),
-            None => WorkerPool::sibling_binary().context("no micro-node executable next to macro-node; pass --micro-bin or --no-spawn")?,
+            None => WorkerPool::sibling_binary().context(
+                "no micro-node executable next to macro-node; pass --micro-bin or --no-spawn",
+            )?,
         };
-        let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+        let cores = std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1);
         Some(WorkerPool::new(PoolOptions {
             max_local: a.max_local_micro.unwrap_or(cores).max(1),
             micro_bin,
@@ -224,7 +247,13 @@ fn dispatcher(a: &PoolArgs, prefix: &str) -> Result<(Dispatcher, String, Arc<Ato
             extra_args: a.worker_args.clone(),
         }))
     };
-    let d = Dispatcher::new(transport, a.bus.topics().context("--ns")?, &run_id, DispatchOptions::default(), pool)?;
+    let d = Dispatcher::new(
+        transport,
+        a.bus.topics().context("--ns")?,
+        &run_id,
+        DispatchOptions::default(),
+        pool,
+    )?;
     Ok((d, run_id, stop))
 }
 
@@ -241,7 +270,11 @@ impl Progress for Bar {
 fn timeout(a: &PoolArgs) -> Result<Option<Duration>> {
     a.timeout
         .map(|t| {
-            if t.is_finite() && t > 0.0 { Ok(Duration::from_secs_f64(t)) } else { bail!("--timeout {t}: must be > 0 seconds") }
+            if t.is_finite() && t > 0.0 {
+                Ok(Duration::from_secs_f64(t))
+            } else {
+                bail!("--timeout {t}: must be > 0 seconds")
+            }
         })
         .transpose()
 }
@@ -258,7 +291,12 @@ fn sweep(a: SweepArgs) -> Result<i32> {
     let (target, sediment) = cards(&a.pool)?;
     let fid = fidelity(&a.pool)?;
     let limit = timeout(&a.pool)?;
-    let recorder = a.pool.record.as_ref().map(|f| RecorderChild::start(&a.pool.bus, f)).transpose()?;
+    let recorder = a
+        .pool
+        .record
+        .as_ref()
+        .map(|f| RecorderChild::start(&a.pool.bus, f))
+        .transpose()?;
     let (mut d, run_id, stop) = dispatcher(&a.pool, "sweep")?;
     let bar = ProgressBar::new(0);
     bar.set_style(
@@ -266,8 +304,10 @@ fn sweep(a: SweepArgs) -> Result<i32> {
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let mut prog = Bar(bar);
-    let outcome = run_sweep(&mut d, &grid, &target, &sediment, fid, &a.output, &stop, limit, &mut prog)
-        .with_context(|| format!("sweep {run_id}"))?;
+    let outcome = run_sweep(
+        &mut d, &grid, &target, &sediment, fid, &a.output, &stop, limit, &mut prog,
+    )
+    .with_context(|| format!("sweep {run_id}"))?;
     prog.0.finish_and_clear();
     d.shutdown();
     let stats = d.stats().clone();
@@ -289,27 +329,48 @@ fn sweep(a: SweepArgs) -> Result<i32> {
             eprintln!("  {:?}: {e}", f.condition);
         }
     }
-    Ok(if outcome.failures.is_empty() && outcome.unanswered == 0 { 0 } else { 1 })
+    Ok(if outcome.failures.is_empty() && outcome.unanswered == 0 {
+        0
+    } else {
+        1
+    })
 }
 
 fn query(a: QueryArgs) -> Result<i32> {
     let (target, sediment) = cards(&a.pool)?;
-    let c = ImpactCondition { speed: a.speed, angle: a.angle, diameter: a.diameter };
+    let c = ImpactCondition {
+        speed: a.speed,
+        angle: a.angle,
+        diameter: a.diameter,
+    };
     c.validate().context("invalid impact condition")?;
     let fid = fidelity(&a.pool)?;
     let limit = timeout(&a.pool)?.unwrap_or(Duration::from_secs(3600 * 24 * 365));
-    let recorder = a.pool.record.as_ref().map(|f| RecorderChild::start(&a.pool.bus, f)).transpose()?;
+    let recorder = a
+        .pool
+        .record
+        .as_ref()
+        .map(|f| RecorderChild::start(&a.pool.bus, f))
+        .transpose()?;
     let (mut d, _run, stop) = dispatcher(&a.pool, "query")?;
     d.submit(c, &target, &sediment, fid);
     let t0 = Instant::now();
     let mut answer = None;
-    while answer.is_none() && !stop.load(std::sync::atomic::Ordering::Relaxed) && t0.elapsed() < limit {
+    while answer.is_none()
+        && !stop.load(std::sync::atomic::Ordering::Relaxed)
+        && t0.elapsed() < limit
+    {
         answer = d.poll(Duration::from_millis(200))?.into_iter().next();
     }
     d.shutdown();
     drop(d);
     drop(recorder);
-    let Some(r) = answer else { bail!("no answer (stopped or timed out after {:.1} s)", t0.elapsed().as_secs_f64()) };
+    let Some(r) = answer else {
+        bail!(
+            "no answer (stopped or timed out after {:.1} s)",
+            t0.elapsed().as_secs_f64()
+        )
+    };
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r)?);
     } else if let Some(f) = &r.failure {

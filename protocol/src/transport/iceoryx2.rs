@@ -336,8 +336,15 @@ impl Subscriber for IoxSubscriber {
             match self.listener.timed_wait(|_| {}, wait) {
                 Ok(_) => {}
                 // A signal (SIGINT/SIGTERM) ends the wait early: let the caller look at its stop flag.
-                Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => return self.try_take(),
-                Err(e) => return Err(TransportError::Receive { backend: BACKEND, reason: format!("{e:?}") }),
+                Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
+                    return self.try_take();
+                }
+                Err(e) => {
+                    return Err(TransportError::Receive {
+                        backend: BACKEND,
+                        reason: format!("{e:?}"),
+                    });
+                }
             }
             if let Some(r) = self.try_take()? {
                 return Ok(Some(r));
@@ -374,11 +381,21 @@ impl Transport for Iceoryx2Transport {
                 reason: format!("{e:?}"),
             })?;
         let port = Arc::new(port);
-        self.publishers.lock().unwrap_or_else(|p| p.into_inner()).push(Arc::downgrade(&port));
+        self.publishers
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .push(Arc::downgrade(&port));
         let mut m = self.maintenance.lock().unwrap_or_else(|p| p.into_inner());
         if m.is_none() {
-            let (reg, n, period) = (Arc::downgrade(&self.publishers), self.notifier.clone(), self.qos.connection_period);
-            *m = std::thread::Builder::new().name("iox2-connect".into()).spawn(move || maintain(reg, n, period)).ok();
+            let (reg, n, period) = (
+                Arc::downgrade(&self.publishers),
+                self.notifier.clone(),
+                self.qos.connection_period,
+            );
+            *m = std::thread::Builder::new()
+                .name("iox2-connect".into())
+                .spawn(move || maintain(reg, n, period))
+                .ok();
         }
         Ok(Box::new(IoxPublisher {
             topic: topic.to_string(),

@@ -1,0 +1,528 @@
+//! Cross-process tests over both real transports (iceoryx2 and zenoh): micro-nodes,
+//! macro-node sweeps, the recorder, faults. Every test runs under a watchdog.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use erosion_tests::*;
+use protocol::envelope::{self, Stamper};
+use protocol::transport::TransportKind;
+use protocol::{Message, MessageKind};
+use serde_json::Value;
+
+const SPEEDS: &str = "5,20,80";
+const ANGLES: &str = "10,30,90";
+const DIAMETERS: &str = "5e-05,0.0002";
+const LIMIT: Duration = Duration::from_secs(120);
+
+fn s(v: &[&str]) -> Vec<String> {
+    v.iter().map(|x| x.to_string()).collect()
+}
+
+fn micro(kind: TransportKind, ns: &str, id: &str, extra: &[&str]) -> Proc {
+    let mut a = s(&["serve"]);
+    a.extend(bus(kind, ns));
+    a.extend(s(&["--node-id", id]));
+    a.extend(s(extra));
+    Proc::start("micro-node", &a)
+}
+
+fn recorder(kind: TransportKind, ns: &str, out: &Path) -> Proc {
+    let mut a = s(&["record"]);
+    a.extend(bus(kind, ns));
+    a.extend(s(&["-o", &out.display().to_string()]));
+    let p = Proc::start("recorder", &a);
+    wait_for_file(out, Duration::from_secs(30));
+    p
+}
+
+fn sweep(kind: TransportKind, ns: &str, table: &Path, extra: &[&str]) -> std::process::Output {
+    let mut a = s(&["closure", "sweep"]);
+    a.extend(bus(kind, ns));
+    a.extend(s(&[
+        "--speeds",
+        SPEEDS,
+        "--angles",
+        ANGLES,
+        "--diameters",
+        DIAMETERS,
+        "--fidelity",
+        "correlation",
+        "-o",
+    ]));
+    a.push(table.display().to_string());
+    a.extend(s(extra));
+    run("macro-node", &a, LIMIT)
+}
+
+/// The in-process answer of `micro-node run` at a condition.
+fn local_run(speed: f64, angle: f64, diameter: f64) -> Value {
+    let out = run(
+        "micro-node",
+        &s(&[
+            "run",
+            "--speed",
+            &speed.to_string(),
+            "--angle",
+            &angle.to_string(),
+            "--diameter",
+            &diameter.to_string(),
+            "--fidelity",
+            "correlation",
+            "--json",
+        ]),
+        Duration::from_secs(30),
+    );
+    assert!(out.status.success());
+    serde_json::from_slice(&out.stdout).expect("run --json prints JSON")
+}
+
+/// Every sample of the table equals `micro-node run` at its condition, bit for bit.
+fn assert_table_matches_run(table: &Path, expected_samples: usize) {
+    let t: Value = serde_json::from_slice(&std::fs::read(table).expect("table written"))
+        .expect("table is JSON");
+    let samples = t["samples"].as_array().expect("samples");
+    assert_eq!(samples.len(), expected_samples, "one sample per grid point");
+    for smp in samples {
+        let c = &smp["condition"];
+        let want = local_run(
+            c["speed"].as_f64().unwrap(),
+            c["angle"].as_f64().unwrap(),
+            c["diameter"].as_f64().unwrap(),
+        );
+        for f in [
+            "restitution_normal",
+            "restitution_tangential",
+            "erosion_rate",
+            "erosion_rate_stderr",
+        ] {
+            assert_eq!(smp["values"][f].as_f64(), want[f].as_f64(), "{f} at {c}");
+        }
+    }
+}
+
+fn recorded(file: &Path) -> recorder::reader::Recording {
+    recorder::reader::read(file).expect("recording readable")
+}
+
+/// Request ids in requests and in responses of a recording.
+fn ids(rec: &recorder::reader::Recording) -> (BTreeSet<u64>, BTreeSet<u64>, usize) {
+    let (mut req, mut resp, mut bad) = (BTreeSet::new(), BTreeSet::new(), 0);
+    for m in &rec.messages {
+        match envelope::decode(&m.data, usize::MAX) {
+            Ok((_, Message::ClosureRequest(r))) => {
+                req.insert(r.request_id);
+            }
+            Ok((_, Message::ClosureResponse(r))) => {
+                resp.insert(r.request_id);
+            }
+            Ok(_) => {}
+            Err(_) => bad += 1,
+        }
+    }
+    (req, resp, bad)
+}
+
+fn sweep_with_hand_launched_nodes_and_recording(kind: TransportKind) {
+    let n = ns("sweep");
+    let dir = tempdir("sweep");
+    let mcap = dir.join("traffic.mcap");
+    let mut rec = recorder(kind, &n, &mcap);
+    let _m1 = micro(kind, &n, "m1", &[]);
+    let _m2 = micro(kind, &n, "m2", &[]);
+    let table = dir.join("table.json");
+    let out = sweep(kind, &n, &table, &["--no-spawn"]);
+    assert!(
+        out.status.success(),
+        "sweep failed: {}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    assert_table_matches_run(&table, 18);
+    std::thread::sleep(Duration::from_millis(500));
+    rec.term();
+    assert_eq!(
+        rec.wait_exit(Duration::from_secs(20)),
+        Some(0),
+        "recorder exits 0 after SIGTERM"
+    );
+    let r = recorded(&mcap);
+    assert!(
+        r.finished && r.truncated.is_none(),
+        "finished file: {:?}",
+        r.truncated
+    );
+    let (req, resp, bad) = ids(&r);
+    assert_eq!(bad, 0);
+    assert_eq!(req.len(), 18, "every request recorded");
+    assert_eq!(
+        resp, req,
+        "every response recorded, for exactly the requests"
+    );
+    // The JSON export parses and keeps the Rust field names.
+    let json = dir.join("export.json");
+    let out = run(
+        "recorder",
+        &s(&[
+            "export",
+            &mcap.display().to_string(),
+            "-o",
+            &json.display().to_string(),
+            "--format",
+            "json",
+        ]),
+        LIMIT,
+    );
+    assert!(out.status.success());
+    let doc: Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).expect("export parses");
+    let responses: Vec<&Value> = doc["messages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|m| m["schema"] == "ClosureResponse")
+        .collect();
+    assert_eq!(responses.len(), 18);
+    for m in responses {
+        for f in [
+            "restitution_normal",
+            "restitution_tangential",
+            "erosion_rate",
+            "erosion_rate_stderr",
+        ] {
+            assert!(m["message"][f].is_f64(), "{f} in {m}");
+        }
+    }
+    let csv = dir.join("csv");
+    let out = run(
+        "recorder",
+        &s(&[
+            "export",
+            &mcap.display().to_string(),
+            "-o",
+            &csv.display().to_string(),
+            "--format",
+            "csv",
+        ]),
+        LIMIT,
+    );
+    assert!(out.status.success());
+    let resp_csv =
+        std::fs::read_to_string(csv.join(format!("erosion__{n}__closure__response.csv")))
+            .expect("response csv");
+    assert_eq!(resp_csv.lines().count(), 19, "header + 18 rows");
+    assert!(resp_csv.lines().next().unwrap().contains("erosion_rate"));
+}
+
+fn sweep_spawns_workers_on_demand(kind: TransportKind) {
+    let n = ns("spawn");
+    let dir = tempdir("spawn");
+    let table = dir.join("table.json");
+    let mcap = dir.join("traffic.mcap");
+    let out = sweep(
+        kind,
+        &n,
+        &table,
+        &[
+            "--max-local-micro",
+            "2",
+            "--record",
+            &mcap.display().to_string(),
+        ],
+    );
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(out.status.success(), "sweep failed: {text}");
+    assert_table_matches_run(&table, 18);
+    let (req, resp, _) = ids(&recorded(&mcap));
+    assert_eq!(resp, req);
+    assert_eq!(resp.len(), 18);
+}
+
+fn killed_node_request_is_reassigned(kind: TransportKind) {
+    let n = ns("kill");
+    let dir = tempdir("kill");
+    let table = dir.join("table.json");
+    // A slow node takes the first requests; it is killed while it holds them.
+    let mut slow = micro(kind, &n, "slow", &["--test-delay-ms", "60000"]);
+    let mut a = s(&["closure", "sweep"]);
+    a.extend(bus(kind, &n));
+    a.extend(s(&[
+        "--no-spawn",
+        "--speeds",
+        "10,40",
+        "--angles",
+        "20,90",
+        "--diameters",
+        "1e-4",
+        "-o",
+        &table.display().to_string(),
+    ]));
+    let mut sweep = Proc::start("macro-node", &a);
+    std::thread::sleep(Duration::from_secs(4));
+    assert!(
+        sweep.alive(),
+        "sweep cannot finish while the only node is stuck"
+    );
+    slow.kill9();
+    let _fast = micro(kind, &n, "fast", &[]);
+    assert_eq!(
+        sweep.wait_exit(LIMIT),
+        Some(0),
+        "sweep completes after re-assignment"
+    );
+    let mut stdout = String::new();
+    use std::io::Read;
+    sweep
+        .child
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut stdout)
+        .unwrap();
+    let words: Vec<&str> = stdout.split_whitespace().collect();
+    let reassigned: u32 = words
+        .iter()
+        .position(|w| w.starts_with("re-assignment(s)"))
+        .and_then(|i| words.get(i.wrapping_sub(1)))
+        .and_then(|x| x.parse().ok())
+        .unwrap_or(0);
+    assert!(
+        reassigned >= 1,
+        "at least one request re-assigned: {stdout}"
+    );
+    assert_table_matches_run(&table, 4);
+}
+
+fn bad_payloads_are_counted_and_the_node_keeps_serving(kind: TransportKind) {
+    let n = ns("bad");
+    let topics = protocol::Topics::new(&n).unwrap();
+    let bus_ep = endpoint(kind);
+    let mut statuses = bus_ep.subscriber(&topics.status("m1").unwrap()).unwrap();
+    let mut responses = bus_ep.subscriber(&topics.response()).unwrap();
+    let mut req_pub = bus_ep.publisher(&topics.request("m1").unwrap()).unwrap();
+    let mut node = micro(kind, &n, "m1", &[]);
+    let t0 = Instant::now();
+    while statuses.recv(Duration::from_millis(200)).unwrap().is_none() {
+        assert!(t0.elapsed() < Duration::from_secs(30), "no heartbeat");
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    let mut stamp = Stamper::new();
+    let mut good = protocol::ClosureRequest {
+        request_id: 77,
+        node_id: "m1".into(),
+        run_id: "bad".into(),
+        condition: protocol::ImpactCondition {
+            speed: 20.0,
+            angle: 30.0,
+            diameter: 1e-4,
+        },
+        target: protocol::MaterialCard::builtin("copper-c1020").unwrap(),
+        sediment: protocol::SedimentCard::builtin("silica").unwrap(),
+        fidelity: protocol::Fidelity::Correlation,
+    };
+    let valid = stamp.encode(&Message::ClosureRequest(good.clone()), 0.0);
+    let mut wrong_version = valid.clone();
+    wrong_version[4] = 9;
+    let payloads: Vec<Vec<u8>> = vec![
+        Vec::new(),
+        b"garbage, not an envelope".to_vec(),
+        valid[..valid.len() / 2].to_vec(),
+        vec![0u8; 2 << 20],
+        wrong_version,
+    ];
+    for p in &payloads {
+        req_pub.put(p).unwrap();
+    }
+    good.request_id = 78;
+    req_pub
+        .put(&stamp.encode(&Message::ClosureRequest(good), 0.0))
+        .unwrap();
+    // The valid request after the garbage is answered, and the version mismatch is answered with a typed failure.
+    let (mut answered, mut mismatch) = (false, false);
+    let t0 = Instant::now();
+    while !(answered && mismatch) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "answered={answered} mismatch={mismatch}"
+        );
+        if let Some(r) = responses.recv(Duration::from_millis(200)).unwrap() {
+            if let Ok((_, Message::ClosureResponse(r))) =
+                envelope::decode(&r.payload, envelope::DEFAULT_MAX_SIZE)
+            {
+                answered |= r.request_id == 78 && r.failure.is_none();
+                mismatch |= matches!(
+                    r.failure,
+                    Some(protocol::ClosureFailure::VersionMismatch { got: 9, .. })
+                );
+            }
+        }
+    }
+    let t0 = Instant::now();
+    let rejected = loop {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "no heartbeat with the counts"
+        );
+        if let Some(r) = statuses.recv(Duration::from_millis(200)).unwrap() {
+            if let Ok((_, Message::NodeStatus(st))) =
+                envelope::decode(&r.payload, envelope::DEFAULT_MAX_SIZE)
+            {
+                if st.served >= 1 {
+                    break st.rejected;
+                }
+            }
+        }
+    };
+    assert_eq!(rejected.empty, 1, "{rejected:?}");
+    assert_eq!(rejected.bad_magic, 1, "{rejected:?}");
+    assert_eq!(rejected.truncated, 1, "{rejected:?}");
+    assert_eq!(rejected.oversize, 1, "{rejected:?}");
+    assert_eq!(rejected.version_mismatch, 1, "{rejected:?}");
+    assert!(node.alive(), "the node survived");
+    node.term();
+    assert_eq!(node.wait_exit(Duration::from_secs(20)), Some(0));
+}
+
+fn killed_recorder_is_recovered(kind: TransportKind) {
+    let n = ns("recover");
+    let dir = tempdir("recover");
+    let mcap = dir.join("killed.mcap");
+    let topics = protocol::Topics::new(&n).unwrap();
+    let ep = endpoint(kind);
+    let mut p = ep.publisher(&topics.run_status("r1").unwrap()).unwrap();
+    let mut rec = recorder(kind, &n, &mcap);
+    let mut stamp = Stamper::new();
+    const N: u64 = 300;
+    for i in 0..N {
+        let m = Message::RunStatus(protocol::RunStatus {
+            run_id: "r1".into(),
+            phase: protocol::RunPhase::Sweeping,
+            requests_total: i,
+            requests_done: i,
+            requests_pending: 0,
+            reassignments: 0,
+            nodes_alive: 1,
+            sediments: 0,
+            impacts: 0,
+        });
+        p.put(&stamp.encode(&m, i as f64)).unwrap();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // Past the flush period, everything sent is on disk; then the recorder dies hard.
+    std::thread::sleep(Duration::from_millis(1500));
+    rec.kill9();
+    let broken = recorded(&mcap);
+    assert!(!broken.finished);
+    let fixed = dir.join("fixed.mcap");
+    let out = run(
+        "recorder",
+        &s(&[
+            "recover",
+            &mcap.display().to_string(),
+            "-o",
+            &fixed.display().to_string(),
+        ]),
+        LIMIT,
+    );
+    assert!(out.status.success());
+    let r = recorded(&fixed);
+    assert!(r.finished && r.truncated.is_none());
+    let seqs: Vec<u64> = r
+        .messages
+        .iter()
+        .filter_map(|m| envelope::decode(&m.data, usize::MAX).ok())
+        .filter(|(h, _)| h.kind == MessageKind::RunStatus)
+        .map(|(h, _)| h.sequence)
+        .collect();
+    assert_eq!(
+        seqs,
+        (0..N).collect::<Vec<_>>(),
+        "every message up to the last flush, in order"
+    );
+    assert!(
+        r.metadata
+            .iter()
+            .any(|(name, m)| name == "recorder" && m.contains_key("protocol_version"))
+    );
+    let out = run(
+        "recorder",
+        &s(&["info", &fixed.display().to_string(), "--json"]),
+        LIMIT,
+    );
+    let info: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(info["messages"].as_u64(), Some(N));
+}
+
+fn replay_into_second_recorder_gives_same_sequence(kind: TransportKind) {
+    let n = ns("replay");
+    let dir = tempdir("replay");
+    let first = dir.join("first.mcap");
+    let mut rec = recorder(kind, &n, &first);
+    let _m1 = micro(kind, &n, "m1", &[]);
+    let table = dir.join("t.json");
+    assert!(sweep(kind, &n, &table, &["--no-spawn"]).status.success());
+    std::thread::sleep(Duration::from_millis(500));
+    rec.term();
+    assert_eq!(rec.wait_exit(Duration::from_secs(20)), Some(0));
+    drop(_m1);
+    // Only what the macro and micro nodes said (heartbeats are periodic, so their count depends on timing).
+    let key = |r: &recorder::reader::Recording| -> BTreeMap<String, Vec<Vec<u8>>> {
+        let mut m: BTreeMap<String, Vec<Vec<u8>>> = BTreeMap::new();
+        for x in &r.messages {
+            m.entry(x.topic.clone()).or_default().push(x.data.clone());
+        }
+        m
+    };
+    let a = key(&recorded(&first));
+    let second = dir.join("second.mcap");
+    let mut rec2 = recorder(kind, &n, &second);
+    let out = run(
+        "recorder",
+        &s(&[
+            "replay",
+            &first.display().to_string(),
+            "--transport",
+            &kind.to_string(),
+            "--ns",
+            &n,
+            "--rate",
+            "4",
+        ]),
+        LIMIT,
+    );
+    assert!(out.status.success());
+    std::thread::sleep(Duration::from_millis(500));
+    rec2.term();
+    assert_eq!(rec2.wait_exit(Duration::from_secs(20)), Some(0));
+    let b = key(&recorded(&second));
+    assert_eq!(
+        a.keys().collect::<Vec<_>>(),
+        b.keys().collect::<Vec<_>>(),
+        "same topics"
+    );
+    for (topic, msgs) in &a {
+        assert_eq!(
+            &b[topic], msgs,
+            "same messages in the same order on {topic}"
+        );
+    }
+}
+
+macro_rules! over_both_transports {
+    ($($name:ident),*) => {
+        mod iceoryx2 {
+            $(#[test] fn $name() { erosion_tests::watchdog(super::LIMIT * 2, stringify!($name), || super::$name(protocol::transport::TransportKind::Iceoryx2)) })*
+        }
+        mod zenoh {
+            $(#[test] fn $name() { erosion_tests::watchdog(super::LIMIT * 2, stringify!($name), || super::$name(protocol::transport::TransportKind::Zenoh)) })*
+        }
+    };
+}
+
+over_both_transports!(
+    sweep_with_hand_launched_nodes_and_recording,
+    sweep_spawns_workers_on_demand,
+    killed_node_request_is_reassigned,
+    bad_payloads_are_counted_and_the_node_keeps_serving,
+    killed_recorder_is_recovered,
+    replay_into_second_recorder_gives_same_sequence
+);
