@@ -314,12 +314,11 @@ impl Dispatcher {
             return;
         }
         // An answer from a node other than the assignee (after a re-assignment) is as good.
-        if let Some(p) = self.pending.remove(&r.request_id) {
-            if let Some((node, _)) = p.assigned {
-                if let Some(n) = self.nodes.get_mut(&node) {
-                    n.assigned.remove(&r.request_id);
-                }
-            }
+        if let Some(p) = self.pending.remove(&r.request_id)
+            && let Some((node, _)) = p.assigned
+            && let Some(n) = self.nodes.get_mut(&node)
+        {
+            n.assigned.remove(&r.request_id);
         }
         self.stats.completed += 1;
         done.push(r);

@@ -233,10 +233,10 @@ pub fn serve(
         {
             let mut st = shared.lock();
             let busy = st.current.is_some() || !st.queue.is_empty();
-            if let (Some(limit), Some(since), false) = (opts.idle_exit, st.idle_since, busy) {
-                if since.elapsed() >= limit {
-                    break StopReason::Idle;
-                }
+            if let (Some(limit), Some(since), false) = (opts.idle_exit, st.idle_since, busy)
+                && since.elapsed() >= limit
+            {
+                break StopReason::Idle;
             }
             if st.changed || last_beat.is_none_or(|t| t.elapsed() >= opts.heartbeat) {
                 st.changed = false;

@@ -1,5 +1,6 @@
 //! One conformance suite over every transport backend: delivery, wildcards, late
 //! topics, ordering, empty and large payloads. Each test uses its own namespace.
+#![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -42,10 +43,10 @@ fn settle(p: &mut dyn Publisher, s: &mut dyn Subscriber) {
     let t0 = Instant::now();
     loop {
         p.put(b"probe").unwrap();
-        if let Some(r) = s.recv(Duration::from_millis(50)).unwrap() {
-            if r.payload == b"probe" {
-                break;
-            }
+        if let Some(r) = s.recv(Duration::from_millis(50)).unwrap()
+            && r.payload == b"probe"
+        {
+            break;
         }
         assert!(
             t0.elapsed() < Duration::from_secs(15),

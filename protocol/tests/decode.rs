@@ -1,4 +1,5 @@
 //! Strict decoding: each malformed payload gives its own error; random bytes never panic.
+#![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
 
 mod common;
 

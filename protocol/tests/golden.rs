@@ -1,5 +1,6 @@
 //! Golden bytes: the encoding of every message kind is pinned. A change here is a wire
 //! format change and must bump PROTOCOL_VERSION.
+#![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
 
 mod common;
 

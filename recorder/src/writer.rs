@@ -152,10 +152,10 @@ impl McapRecorder {
             Ok((h, _)) => {
                 sequence = h.sequence as u32;
                 let key = (topic.to_string(), h.publisher);
-                if let Some(prev) = self.last_seq.get(&key) {
-                    if h.sequence > prev + 1 {
-                        self.stats.lost += h.sequence - prev - 1;
-                    }
+                if let Some(prev) = self.last_seq.get(&key)
+                    && h.sequence > prev + 1
+                {
+                    self.stats.lost += h.sequence - prev - 1;
                 }
                 self.last_seq.insert(key, h.sequence);
             }

@@ -1,5 +1,6 @@
 //! Cross-process tests over both real transports (iceoryx2 and zenoh): micro-nodes,
 //! macro-node sweeps, the recorder, faults. Every test runs under a watchdog.
+#![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -344,16 +345,15 @@ fn bad_payloads_are_counted_and_the_node_keeps_serving(kind: TransportKind) {
             t0.elapsed() < Duration::from_secs(30),
             "answered={answered} mismatch={mismatch}"
         );
-        if let Some(r) = responses.recv(Duration::from_millis(200)).unwrap() {
-            if let Ok((_, Message::ClosureResponse(r))) =
+        if let Some(r) = responses.recv(Duration::from_millis(200)).unwrap()
+            && let Ok((_, Message::ClosureResponse(r))) =
                 envelope::decode(&r.payload, envelope::DEFAULT_MAX_SIZE)
-            {
-                answered |= r.request_id == 78 && r.failure.is_none();
-                mismatch |= matches!(
-                    r.failure,
-                    Some(protocol::ClosureFailure::VersionMismatch { got: 9, .. })
-                );
-            }
+        {
+            answered |= r.request_id == 78 && r.failure.is_none();
+            mismatch |= matches!(
+                r.failure,
+                Some(protocol::ClosureFailure::VersionMismatch { got: 9, .. })
+            );
         }
     }
     let t0 = Instant::now();
@@ -362,14 +362,12 @@ fn bad_payloads_are_counted_and_the_node_keeps_serving(kind: TransportKind) {
             t0.elapsed() < Duration::from_secs(30),
             "no heartbeat with the counts"
         );
-        if let Some(r) = statuses.recv(Duration::from_millis(200)).unwrap() {
-            if let Ok((_, Message::NodeStatus(st))) =
+        if let Some(r) = statuses.recv(Duration::from_millis(200)).unwrap()
+            && let Ok((_, Message::NodeStatus(st))) =
                 envelope::decode(&r.payload, envelope::DEFAULT_MAX_SIZE)
-            {
-                if st.served >= 1 {
-                    break st.rejected;
-                }
-            }
+            && st.served >= 1
+        {
+            break st.rejected;
         }
     };
     assert_eq!(rejected.empty, 1, "{rejected:?}");

@@ -73,7 +73,7 @@ pub struct Iceoryx2Transport {
     qos: Iceoryx2Qos,
     notifier: Arc<Notifier<Svc>>,
     wake: iceoryx2::service::port_factory::event::PortFactory<Svc>,
-    publishers: Arc<Mutex<Vec<Weak<IoxPub<Svc, [u8], ()>>>>>,
+    publishers: Arc<Registry>,
     maintenance: Mutex<Option<std::thread::JoinHandle<()>>>,
 }
 

@@ -1,4 +1,5 @@
 //! Sample messages of every kind, shared by the wire tests.
+#![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
 #![allow(dead_code)]
 
 use protocol::*;
