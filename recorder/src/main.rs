@@ -272,10 +272,10 @@ fn replay(
     pattern: Option<String>,
     start_delay: f64,
 ) -> Result<i32> {
-    if let Some(r) = rate {
-        if !(r.is_finite() && r > 0.0) {
-            bail!("--rate {r}: must be > 0");
-        }
+    if let Some(r) = rate
+        && !(r.is_finite() && r > 0.0)
+    {
+        bail!("--rate {r}: must be > 0");
     }
     if !(start_delay.is_finite() && start_delay >= 0.0) {
         bail!("--start-delay {start_delay}: must be >= 0");
