@@ -51,6 +51,11 @@ pub struct Iceoryx2Qos {
     pub history: usize,
     /// How often publishers connect to new subscribers (and deliver their history).
     pub connection_period: Duration,
+    /// How long a receive polls before it sleeps on the wake-up event. Speed against
+    /// CPU: a reply that arrives within this window skips a kernel wake-up, which costs
+    /// 10-80 µs on this VM (more when the peer runs on the other core); each receive
+    /// that finds nothing burns this much CPU before sleeping.
+    pub spin_before_wait: Duration,
 }
 
 impl Default for Iceoryx2Qos {
@@ -63,6 +68,7 @@ impl Default for Iceoryx2Qos {
             discovery_period: Duration::from_millis(100),
             history: 32,
             connection_period: Duration::from_millis(50),
+            spin_before_wait: Duration::from_micros(50),
         }
     }
 }
@@ -324,6 +330,18 @@ impl Subscriber for IoxSubscriber {
             let _ = self.listener.try_wait(|_| {});
             if let Some(r) = self.try_take()? {
                 return Ok(Some(r));
+            }
+            let spin_end = Instant::now()
+                + self
+                    .transport
+                    .qos
+                    .spin_before_wait
+                    .min(deadline.saturating_duration_since(Instant::now()));
+            while Instant::now() < spin_end {
+                std::hint::spin_loop();
+                if let Some(r) = self.try_take()? {
+                    return Ok(Some(r));
+                }
             }
             let now = Instant::now();
             if now >= deadline {
