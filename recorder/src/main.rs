@@ -106,21 +106,42 @@ fn record(bus: BusArgs, output: PathBuf) -> Result<i32> {
         bus.transport,
         output.display()
     );
+    // Receiving runs on its own thread, so that compressing and writing a chunk never
+    // stalls the subscriber (whose buffer would overflow at high rates).
+    let (tx, rx) = std::sync::mpsc::channel();
+    let receiving = {
+        let stop = stop.clone();
+        std::thread::spawn(move || -> Result<(), protocol::transport::TransportError> {
+            while !stop.load(Ordering::Relaxed) {
+                if let Some(m) = sub.recv(Duration::from_millis(100))? {
+                    if tx.send((m, now_ns())).is_err() {
+                        break;
+                    }
+                }
+            }
+            Ok(())
+        })
+    };
     let mut failure = None;
-    while !stop.load(Ordering::Relaxed) {
-        match sub.recv(Duration::from_millis(100)) {
-            Ok(Some(m)) => {
-                if let Err(e) = rec.record(&m.topic, &m.payload, now_ns()) {
+    loop {
+        match rx.recv_timeout(Duration::from_millis(100)) {
+            Ok((m, t)) => {
+                if let Err(e) = rec.record(&m.topic, &m.payload, t) {
                     failure = Some(anyhow::Error::from(e));
+                    stop.store(true, Ordering::Relaxed);
                     break;
                 }
             }
-            Ok(None) => rec.maybe_flush()?,
-            Err(e) => {
-                failure = Some(anyhow::Error::from(e).context("receiving"));
-                break;
-            }
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => rec.maybe_flush()?,
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
         }
+    }
+    match receiving.join() {
+        Ok(Err(e)) if failure.is_none() => {
+            failure = Some(anyhow::Error::from(e).context("receiving"))
+        }
+        Err(_) if failure.is_none() => failure = Some(anyhow::anyhow!("receiving thread panicked")),
+        _ => {}
     }
     let stats = rec.finish(0).context("finishing the MCAP file")?;
     eprintln!(

@@ -62,8 +62,8 @@ impl Default for Iceoryx2Qos {
     fn default() -> Self {
         Self {
             max_publishers: 64,
-            max_subscribers: 16,
-            buffer_size: 128,
+            max_subscribers: 8,
+            buffer_size: 256,
             initial_slice_len: 4096,
             discovery_period: Duration::from_millis(100),
             history: 32,
@@ -326,7 +326,12 @@ impl Subscriber for IoxSubscriber {
             {
                 self.discover();
             }
-            // Drain pending wake-ups before looking, so none that arrives after the look is lost.
+            // Data waiting: take it without a system call.
+            if let Some(r) = self.try_take()? {
+                return Ok(Some(r));
+            }
+            // Drain pending wake-ups before looking again, so that none sent after this
+            // look is lost (stale ones only cause a spurious wake-up later).
             let _ = self.listener.try_wait(|_| {});
             if let Some(r) = self.try_take()? {
                 return Ok(Some(r));
