@@ -81,11 +81,15 @@ impl WorkerPool {
 
     /// Forgets workers that exited.
     pub fn reap(&mut self) {
+        self.reap_inner(true);
+    }
+
+    fn reap_inner(&mut self, judge: bool) {
         let silent = &mut self.silent_exits;
         self.workers.retain_mut(|w| match w.child.try_wait() {
             Ok(Some(status)) => {
                 tracing::debug!("worker {} exited: {status}", w.id);
-                if !w.seen {
+                if judge && !w.seen {
                     *silent += 1;
                     tracing::warn!(
                         "worker {} exited ({status}) without ever sending a heartbeat",
@@ -155,7 +159,7 @@ impl WorkerPool {
         }
         let t0 = Instant::now();
         while t0.elapsed() < Duration::from_secs(3) {
-            self.reap();
+            self.reap_inner(false);
             if self.workers.is_empty() {
                 return;
             }

@@ -127,6 +127,33 @@ fn empty_and_large_payloads(kind: TransportKind) {
     }
 }
 
+/// A subscriber that never reads must not stall its publishers: they wait a bounded
+/// time for its buffer, then drop what it cannot take (and keep delivering to others).
+fn idle_subscriber_does_not_stall_publishers(kind: TransportKind) {
+    let (a, b) = pair(kind);
+    let topic = format!("erosion/{}/macro/r/status", ns("stall"));
+    let mut reader = b.subscriber(&topic).unwrap();
+    let _idle = b.subscriber(&topic).unwrap();
+    let mut p = a.publisher(&topic).unwrap();
+    settle(p.as_mut(), reader.as_mut());
+    let t0 = Instant::now();
+    let mut got = 0;
+    for i in 0u32..2000 {
+        p.put(&i.to_le_bytes()).unwrap();
+        while reader.recv(Duration::ZERO).unwrap().is_some() {
+            got += 1;
+        }
+    }
+    got += recv_n(reader.as_mut(), 2000 - got).len();
+    assert_eq!(got, 2000, "the reading subscriber gets everything");
+    // Bound: one max_block (20 ms) wait per second per stuck subscriber; 2000 waits would be 40 s.
+    assert!(
+        t0.elapsed() < Duration::from_secs(5),
+        "publisher stalled for {:?}",
+        t0.elapsed()
+    );
+}
+
 macro_rules! suite {
     ($m:ident, $kind:expr) => {
         mod $m {
@@ -142,6 +169,10 @@ macro_rules! suite {
             fn empty_and_large_payloads() {
                 super::empty_and_large_payloads($kind)
             }
+            #[test]
+            fn idle_subscriber_does_not_stall_publishers() {
+                super::idle_subscriber_does_not_stall_publishers($kind)
+            }
         }
     };
 }
@@ -149,3 +180,23 @@ macro_rules! suite {
 suite!(memory, protocol::transport::TransportKind::Memory);
 suite!(iceoryx2, protocol::transport::TransportKind::Iceoryx2);
 suite!(zenoh, protocol::transport::TransportKind::Zenoh);
+
+/// iceoryx2: a subscriber that appears after messages were sent (a recorder discovering
+/// a new topic) still receives them, from the service history.
+#[test]
+fn iceoryx2_late_subscriber_gets_history() {
+    let (a, b) = pair(TransportKind::Iceoryx2);
+    let topic = format!("erosion/{}/micro/n/request", ns("late"));
+    let mut p = a.publisher(&topic).unwrap();
+    for i in 0u32..5 {
+        p.put(&i.to_le_bytes()).unwrap();
+    }
+    let mut s = b
+        .subscriber(&format!("erosion/{}/**", topic.split('/').nth(1).unwrap()))
+        .unwrap();
+    let got: Vec<u32> = recv_n(s.as_mut(), 5)
+        .iter()
+        .map(|r| u32::from_le_bytes(r.payload[..4].try_into().unwrap()))
+        .collect();
+    assert_eq!(got, vec![0, 1, 2, 3, 4]);
+}

@@ -155,7 +155,12 @@ fn sweep_with_hand_launched_nodes_and_recording(kind: TransportKind) {
     );
     let (req, resp, bad) = ids(&r);
     assert_eq!(bad, 0);
-    assert_eq!(req.len(), 18, "every request recorded");
+    assert_eq!(
+        req.len(),
+        18,
+        "every request recorded; responses recorded: {}",
+        resp.len()
+    );
     assert_eq!(
         resp, req,
         "every response recorded, for exactly the requests"

@@ -3,6 +3,8 @@
 //! subscribers sleep in the kernel instead of spinning.
 //!
 //! * Service limits are raised above the iceoryx2 defaults (2 publishers, buffer 2).
+//! * No silent overwrite: a publisher facing a full subscriber buffer retries for up to
+//!   [`Iceoryx2Qos::max_block`], then drops the sample for that subscriber only.
 //! * Slices grow on demand (power-of-two allocation), up to [`TRANSPORT_MAX_PAYLOAD`].
 //! * Dead nodes left by crashed processes are cleaned up when a transport opens.
 //! * Pattern subscribers discover new services under their pattern every
@@ -56,6 +58,11 @@ pub struct Iceoryx2Qos {
     /// 10-80 µs on this VM (more when the peer runs on the other core); each receive
     /// that finds nothing burns this much CPU before sleeping.
     pub spin_before_wait: Duration,
+    /// How long a publisher waits for a subscriber whose buffer is full before that
+    /// subscriber loses the sample. A busy recorder slows publishers down by at most this
+    /// much per message instead of losing data; a stuck one cannot stall the simulation
+    /// for longer. Receivers count what was lost from sequence gaps.
+    pub max_block: Duration,
 }
 
 impl Default for Iceoryx2Qos {
@@ -69,6 +76,7 @@ impl Default for Iceoryx2Qos {
             history: 32,
             connection_period: Duration::from_millis(50),
             spin_before_wait: Duration::from_micros(50),
+            max_block: Duration::from_millis(20),
         }
     }
 }
@@ -86,8 +94,22 @@ pub struct Iceoryx2Transport {
 type Registry = Mutex<Vec<Weak<IoxPub<Svc, [u8], ()>>>>;
 
 /// Connects live publishers to new subscribers until the transport is dropped.
-fn maintain(registry: Weak<Registry>, notifier: Arc<Notifier<Svc>>, period: Duration) {
+fn maintain(
+    registry: Weak<Registry>,
+    node: Weak<Node<Svc>>,
+    notifier: Arc<Notifier<Svc>>,
+    period: Duration,
+) {
+    let mut last_cleanup = Instant::now();
     while let Some(reg) = registry.upgrade() {
+        if last_cleanup.elapsed() >= Duration::from_secs(1) {
+            // Ports of crashed processes would otherwise hold samples (and make
+            // publishers wait on their full buffers) until someone else cleans up.
+            if let Some(n) = node.upgrade() {
+                let _ = n.try_cleanup_dead_nodes();
+            }
+            last_cleanup = Instant::now();
+        }
         {
             let mut list = reg.lock().unwrap_or_else(|p| p.into_inner());
             list.retain(|w| w.strong_count() > 0);
@@ -246,7 +268,7 @@ impl Iceoryx2Transport {
             .subscriber_max_buffer_size(qos.buffer_size)
             .max_nodes(256)
             .history_size(qos.history)
-            .enable_safe_overflow(true)
+            .enable_safe_overflow(false)
             .open_or_create()
             .map_err(|e| TransportError::Port {
                 backend: BACKEND,
@@ -393,10 +415,28 @@ impl Transport for Iceoryx2Transport {
             });
         }
         let service = self.pubsub(topic)?;
+        let max_block = self.qos.max_block;
+        let stuck: Mutex<std::collections::HashMap<u128, Instant>> = Mutex::new(Default::default());
         let port = service
             .publisher_builder()
             .initial_max_slice_len(self.qos.initial_slice_len)
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+            .set_backpressure_handler(move |info: &iceoryx2::port::BackpressureInfo| {
+                // A subscriber that already made us wait in vain within the last second
+                // (stopped, or dead and not yet cleaned up) loses samples at once.
+                let mut gave_up = stuck.lock().unwrap_or_else(|p| p.into_inner());
+                let recent = gave_up
+                    .get(&info.receiver_port_id)
+                    .is_some_and(|t| t.elapsed() < Duration::from_secs(1));
+                if !recent && info.elapsed_time < max_block {
+                    iceoryx2::port::BackpressureAction::Retry
+                } else {
+                    gave_up.retain(|_, t| t.elapsed() < Duration::from_secs(1));
+                    gave_up.insert(info.receiver_port_id, Instant::now());
+                    iceoryx2::port::BackpressureAction::DiscardData
+                }
+            })
             .create()
             .map_err(|e| TransportError::Port {
                 backend: BACKEND,
@@ -410,14 +450,15 @@ impl Transport for Iceoryx2Transport {
             .push(Arc::downgrade(&port));
         let mut m = self.maintenance.lock().unwrap_or_else(|p| p.into_inner());
         if m.is_none() {
-            let (reg, n, period) = (
+            let (reg, node, n, period) = (
                 Arc::downgrade(&self.publishers),
+                Arc::downgrade(&self.node),
                 self.notifier.clone(),
                 self.qos.connection_period,
             );
             *m = std::thread::Builder::new()
                 .name("iox2-connect".into())
-                .spawn(move || maintain(reg, n, period))
+                .spawn(move || maintain(reg, node, n, period))
                 .ok();
         }
         Ok(Box::new(IoxPublisher {

@@ -51,6 +51,11 @@ impl Default for ZenohOptions {
 }
 
 impl ZenohOptions {
+    /// Whether processes meet on the loopback rendezvous port (no endpoint, no file).
+    pub fn is_rendezvous(&self) -> bool {
+        self.connect.is_empty() && self.listen.is_empty() && self.config_file.is_none()
+    }
+
     /// The zenoh configuration these options describe.
     pub fn to_config(&self) -> Result<zenoh::Config, TransportError> {
         let bad = |e: &dyn std::fmt::Display| TransportError::Open {
@@ -157,9 +162,13 @@ impl Drop for ZenohTransport {
     }
 }
 
+/// Puts through the session with the full key (no declared publisher): a declared
+/// publisher's key-expression id can reach a peer over a mesh link before its
+/// declaration does, and zenoh 1.10 then drops the sample ("Remote resource not found").
 struct ZPublisher {
     topic: String,
-    publisher: zenoh::pubsub::Publisher<'static>,
+    key: zenoh::key_expr::KeyExpr<'static>,
+    session: zenoh::Session,
 }
 
 impl Publisher for ZPublisher {
@@ -171,8 +180,9 @@ impl Publisher for ZPublisher {
                 limit: TRANSPORT_MAX_PAYLOAD,
             });
         }
-        self.publisher
-            .put(payload.to_vec())
+        self.session
+            .put(&self.key, payload.to_vec())
+            .congestion_control(CongestionControl::Block)
             .wait()
             .map_err(|e| TransportError::Send {
                 backend: BACKEND,
@@ -220,19 +230,10 @@ impl Transport for ZenohTransport {
                 reason: e.to_string(),
             }
         })?;
-        let publisher = self
-            .session
-            .declare_publisher(ke)
-            .congestion_control(CongestionControl::Block)
-            .wait()
-            .map_err(|e| TransportError::Port {
-                backend: BACKEND,
-                topic: topic.into(),
-                reason: e.to_string(),
-            })?;
         Ok(Box::new(ZPublisher {
             topic: topic.to_string(),
-            publisher,
+            key: ke,
+            session: self.session.clone(),
         }))
     }
 
