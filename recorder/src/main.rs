@@ -113,10 +113,10 @@ fn record(bus: BusArgs, output: PathBuf) -> Result<i32> {
         let stop = stop.clone();
         std::thread::spawn(move || -> Result<(), protocol::transport::TransportError> {
             while !stop.load(Ordering::Relaxed) {
-                if let Some(m) = sub.recv(Duration::from_millis(100))? {
-                    if tx.send((m, now_ns())).is_err() {
-                        break;
-                    }
+                if let Some(m) = sub.recv(Duration::from_millis(100))?
+                    && tx.send((m, now_ns())).is_err()
+                {
+                    break;
                 }
             }
             Ok(())
