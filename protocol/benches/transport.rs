@@ -28,7 +28,9 @@ fn echo(kind: TransportKind, ns: &str) {
         .expect("pub");
     let mut count: u64 = 0;
     loop {
+        let mut streamed = false;
         while let Some(m) = stream.recv(Duration::ZERO).expect("recv") {
+            streamed = true;
             if m.payload.len() == 1 {
                 pong.put(&count.to_le_bytes()).expect("put");
                 count = 0;
@@ -36,7 +38,13 @@ fn echo(kind: TransportKind, ns: &str) {
                 count += 1;
             }
         }
-        if let Some(m) = ping.recv(Duration::from_millis(1)).expect("recv") {
+        // Block on the ping topic only when the stream is idle (a wake-up on either ends the wait).
+        let wait = if streamed {
+            Duration::ZERO
+        } else {
+            Duration::from_millis(1)
+        };
+        if let Some(m) = ping.recv(wait).expect("recv") {
             if m.payload == b"quit" {
                 return;
             }
@@ -147,7 +155,11 @@ fn main() {
         return;
     }
     println!("transport round trip and throughput, two processes on this host");
-    for kind in [TransportKind::Iceoryx2, TransportKind::Zenoh] {
+    let only: Option<TransportKind> = args.iter().skip(1).find_map(|a| a.parse().ok());
+    for kind in [TransportKind::Iceoryx2, TransportKind::Zenoh]
+        .into_iter()
+        .filter(|k| only.is_none_or(|o| o == *k))
+    {
         bench(kind);
     }
 }

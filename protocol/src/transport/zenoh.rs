@@ -37,6 +37,8 @@ pub struct ZenohOptions {
     pub config_file: Option<PathBuf>,
     /// Loopback rendezvous port used when no endpoint is given.
     pub rendezvous_port: u16,
+    /// How long a receive polls before it sleeps: speed against CPU, as for iceoryx2.
+    pub spin_before_wait: Duration,
 }
 
 impl Default for ZenohOptions {
@@ -46,6 +48,7 @@ impl Default for ZenohOptions {
             listen: Vec::new(),
             config_file: None,
             rendezvous_port: 17447,
+            spin_before_wait: Duration::from_micros(50),
         }
     }
 }
@@ -121,6 +124,7 @@ impl ZenohOptions {
 /// Network transport.
 pub struct ZenohTransport {
     session: zenoh::Session,
+    spin: Duration,
     // Owns the multi-thread runtime zenoh runs on; dropped last.
     _rt: tokio::runtime::Runtime,
 }
@@ -144,7 +148,11 @@ impl ZenohTransport {
                     backend: BACKEND,
                     reason: e.to_string(),
                 })?;
-        Ok(Self { session, _rt: rt })
+        Ok(Self {
+            session,
+            spin: opts.spin_before_wait,
+            _rt: rt,
+        })
     }
 }
 
@@ -197,13 +205,34 @@ impl Publisher for ZPublisher {
 
 struct ZSubscriber {
     pattern: String,
+    spin: Duration,
     rx: Receiver<Received>,
     _sub: zenoh::pubsub::Subscriber<()>,
 }
 
 impl Subscriber for ZSubscriber {
     fn recv(&mut self, timeout: Duration) -> Result<Option<Received>, TransportError> {
-        match self.rx.recv_timeout(timeout) {
+        // Poll briefly before sleeping: a sample that arrives within the window skips a
+        // thread wake-up (see `ZenohOptions::spin_before_wait`).
+        let spin_end = std::time::Instant::now() + self.spin.min(timeout);
+        loop {
+            match self.rx.try_recv() {
+                Ok(r) => return Ok(Some(r)),
+                Err(std::sync::mpsc::TryRecvError::Disconnected) => {
+                    return Err(TransportError::Receive {
+                        backend: BACKEND,
+                        reason: "subscription closed".into(),
+                    });
+                }
+                Err(std::sync::mpsc::TryRecvError::Empty)
+                    if std::time::Instant::now() < spin_end =>
+                {
+                    std::hint::spin_loop()
+                }
+                Err(std::sync::mpsc::TryRecvError::Empty) => break,
+            }
+        }
+        match self.rx.recv_timeout(timeout.saturating_sub(self.spin)) {
             Ok(r) => Ok(Some(r)),
             Err(RecvTimeoutError::Timeout) => Ok(None),
             Err(RecvTimeoutError::Disconnected) => Err(TransportError::Receive {
@@ -263,6 +292,7 @@ impl Transport for ZenohTransport {
             })?;
         Ok(Box::new(ZSubscriber {
             pattern: pattern.to_string(),
+            spin: self.spin,
             rx,
             _sub: sub,
         }))
