@@ -9,7 +9,7 @@ use clap::{Parser, Subcommand};
 use micro_node::compute::{Control, compute};
 use micro_node::serve::{ServeOptions, serve};
 use protocol::cli::BusArgs;
-use protocol::{ClosureRequest, Fidelity, ImpactCondition, MaterialCard, SedimentCard};
+use protocol::{ClosureRequest, ImpactCondition};
 
 #[derive(Parser)]
 #[command(
@@ -60,64 +60,17 @@ struct RunArgs {
     /// Sediment diameter, m.
     #[arg(long)]
     diameter: f64,
-    /// Target material card.
-    #[arg(long, default_value = "copper-c1020")]
-    target: String,
-    /// Sediment material card.
-    #[arg(long, default_value = "silica")]
-    sediment: String,
-    /// Fidelity: correlation or fvpm.
-    #[arg(long, default_value = "correlation")]
-    fidelity: String,
-    /// FVPM: particles per sediment diameter.
-    #[arg(long, default_value_t = 16)]
-    resolution: u32,
-    /// FVPM: maximum impacts.
-    #[arg(long, default_value_t = 200)]
-    impacts: u32,
-    /// FVPM: requested relative error of the erosion rate.
-    #[arg(long, default_value_t = 0.05)]
-    tolerance: f64,
-    /// FVPM: seed of the impact-point stream.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    #[command(flatten)]
+    materials: protocol::cli::MaterialArgs,
+    #[command(flatten)]
+    fidelity: protocol::cli::FidelityArgs,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
 }
 
-fn fidelity(a: &RunArgs) -> Result<Fidelity> {
-    Ok(match a.fidelity.as_str() {
-        "correlation" => Fidelity::Correlation,
-        "fvpm" => Fidelity::Fvpm {
-            resolution: a.resolution,
-            max_impacts: a.impacts,
-            tolerance: a.tolerance,
-            seed: a.seed,
-        },
-        other => bail!("unknown fidelity {other:?}: use correlation or fvpm"),
-    })
-}
-
-/// Resolves card names, naming the built-in ones on failure.
-pub fn cards(target: &str, sediment: &str) -> Result<(MaterialCard, SedimentCard)> {
-    let t = MaterialCard::builtin(target).with_context(|| {
-        format!(
-            "unknown target card {target:?} (built in: {})",
-            protocol::cards::BUILTIN_TARGETS.join(", ")
-        )
-    })?;
-    let s = SedimentCard::builtin(sediment).with_context(|| {
-        format!(
-            "unknown sediment card {sediment:?} (built in: {})",
-            protocol::cards::BUILTIN_SEDIMENTS.join(", ")
-        )
-    })?;
-    Ok((t, s))
-}
-
 fn run(a: RunArgs) -> Result<i32> {
-    let (target, sediment) = cards(&a.target, &a.sediment)?;
+    let (target, sediment) = a.materials.cards()?;
     let condition = ImpactCondition {
         speed: a.speed,
         angle: a.angle,
@@ -131,7 +84,7 @@ fn run(a: RunArgs) -> Result<i32> {
         condition,
         target,
         sediment,
-        fidelity: fidelity(&a)?,
+        fidelity: a.fidelity.fidelity()?,
     };
     let r = compute(&req, "local", &Control::default());
     if a.json {
@@ -144,8 +97,8 @@ fn run(a: RunArgs) -> Result<i32> {
             a.speed,
             a.angle,
             a.diameter,
-            a.sediment,
-            a.target,
+            a.materials.sediment,
+            a.materials.target,
             req.fidelity.name(),
             r.restitution_normal,
             r.restitution_tangential,

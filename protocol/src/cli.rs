@@ -75,3 +75,75 @@ impl BusArgs {
 /// loopback rendezvous port refusing a second listener, a process meeting itself).
 pub const DEFAULT_LOG_FILTER: &str =
     "warn,zenoh::net::runtime::orchestrator=error,zenoh_transport::unicast=off";
+
+/// A flag value the CLI cannot use.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ArgError {
+    /// `--fidelity` names no fidelity.
+    #[error("unknown fidelity {0:?}: use correlation or fvpm")]
+    Fidelity(String),
+    /// `--target` names no built-in card.
+    #[error("unknown target card {0:?} (built in: {list})", list = crate::cards::BUILTIN_TARGETS.join(", "))]
+    Target(String),
+    /// `--sediment` names no built-in card.
+    #[error("unknown sediment card {0:?} (built in: {list})", list = crate::cards::BUILTIN_SEDIMENTS.join(", "))]
+    Sediment(String),
+}
+
+/// How a closure is computed (`--fidelity` and the FVPM knobs).
+#[derive(Debug, Clone, clap::Args)]
+pub struct FidelityArgs {
+    /// Fidelity: correlation or fvpm.
+    #[arg(long, default_value = "correlation")]
+    pub fidelity: String,
+    /// FVPM: solid particles per sediment diameter.
+    #[arg(long, default_value_t = 16)]
+    pub resolution: u32,
+    /// FVPM: maximum impacts per campaign.
+    #[arg(long, default_value_t = 200)]
+    pub impacts: u32,
+    /// FVPM: requested relative error of the erosion rate.
+    #[arg(long, default_value_t = 0.05)]
+    pub tolerance: f64,
+    /// FVPM: seed of the impact-point stream.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+impl FidelityArgs {
+    /// The fidelity these flags name.
+    pub fn fidelity(&self) -> Result<crate::Fidelity, ArgError> {
+        match self.fidelity.as_str() {
+            "correlation" => Ok(crate::Fidelity::Correlation),
+            "fvpm" => Ok(crate::Fidelity::Fvpm {
+                resolution: self.resolution,
+                max_impacts: self.impacts,
+                tolerance: self.tolerance,
+                seed: self.seed,
+            }),
+            other => Err(ArgError::Fidelity(other.to_string())),
+        }
+    }
+}
+
+/// The material pair (`--target`, `--sediment`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct MaterialArgs {
+    /// Target material card.
+    #[arg(long, default_value = "copper-c1020")]
+    pub target: String,
+    /// Sediment material card.
+    #[arg(long, default_value = "silica")]
+    pub sediment: String,
+}
+
+impl MaterialArgs {
+    /// The built-in cards these flags name.
+    pub fn cards(&self) -> Result<(crate::MaterialCard, crate::SedimentCard), ArgError> {
+        let t = crate::MaterialCard::builtin(&self.target)
+            .ok_or_else(|| ArgError::Target(self.target.clone()))?;
+        let s = crate::SedimentCard::builtin(&self.sediment)
+            .ok_or_else(|| ArgError::Sediment(self.sediment.clone()))?;
+        Ok((t, s))
+    }
+}

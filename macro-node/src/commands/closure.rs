@@ -12,8 +12,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use macro_node::dispatch::{DispatchOptions, Dispatcher};
 use macro_node::pool::{PoolOptions, WorkerPool};
 use macro_node::sweep::{Grid, Progress, run_sweep};
+use protocol::ImpactCondition;
 use protocol::cli::BusArgs;
-use protocol::{Fidelity, ImpactCondition, MaterialCard, SedimentCard};
 
 #[derive(Subcommand)]
 pub enum ClosureCmd {
@@ -39,27 +39,10 @@ pub struct PoolArgs {
     /// Spawned micro-nodes exit after this many idle seconds.
     #[arg(long = "worker-idle-exit", default_value_t = 10.0, value_name = "SECS")]
     worker_idle_exit: f64,
-    /// Target material card.
-    #[arg(long, default_value = "copper-c1020")]
-    target: String,
-    /// Sediment material card.
-    #[arg(long, default_value = "silica")]
-    sediment: String,
-    /// Fidelity: correlation or fvpm.
-    #[arg(long, default_value = "correlation")]
-    fidelity: String,
-    /// FVPM: particles per sediment diameter.
-    #[arg(long, default_value_t = 16)]
-    resolution: u32,
-    /// FVPM: maximum impacts per campaign.
-    #[arg(long, default_value_t = 200)]
-    impacts: u32,
-    /// FVPM: requested relative error of the erosion rate.
-    #[arg(long, default_value_t = 0.05)]
-    tolerance: f64,
-    /// FVPM: seed of the impact-point stream.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    #[command(flatten)]
+    materials: protocol::cli::MaterialArgs,
+    #[command(flatten)]
+    fidelity: protocol::cli::FidelityArgs,
     /// Give up after this many seconds (answers so far are kept).
     #[arg(long, value_name = "SECS")]
     timeout: Option<f64>,
@@ -131,37 +114,6 @@ fn parse_list(flag: &str, s: &str) -> Result<Vec<f64>> {
         bail!("--{flag}: empty list");
     }
     Ok(v)
-}
-
-fn fidelity(a: &PoolArgs) -> Result<Fidelity> {
-    Ok(match a.fidelity.as_str() {
-        "correlation" => Fidelity::Correlation,
-        "fvpm" => Fidelity::Fvpm {
-            resolution: a.resolution,
-            max_impacts: a.impacts,
-            tolerance: a.tolerance,
-            seed: a.seed,
-        },
-        other => bail!("unknown fidelity {other:?}: use correlation or fvpm"),
-    })
-}
-
-fn cards(a: &PoolArgs) -> Result<(MaterialCard, SedimentCard)> {
-    let t = MaterialCard::builtin(&a.target).with_context(|| {
-        format!(
-            "unknown target card {:?} (built in: {})",
-            a.target,
-            protocol::cards::BUILTIN_TARGETS.join(", ")
-        )
-    })?;
-    let s = SedimentCard::builtin(&a.sediment).with_context(|| {
-        format!(
-            "unknown sediment card {:?} (built in: {})",
-            a.sediment,
-            protocol::cards::BUILTIN_SEDIMENTS.join(", ")
-        )
-    })?;
-    Ok((t, s))
 }
 
 /// A `recorder record` child, stopped (and its file finished) on drop.
@@ -288,8 +240,8 @@ fn sweep(a: SweepArgs) -> Result<i32> {
     for c in grid.conditions() {
         c.validate().context("invalid grid point")?;
     }
-    let (target, sediment) = cards(&a.pool)?;
-    let fid = fidelity(&a.pool)?;
+    let (target, sediment) = a.pool.materials.cards()?;
+    let fid = a.pool.fidelity.fidelity()?;
     let limit = timeout(&a.pool)?;
     let recorder = a
         .pool
@@ -337,14 +289,14 @@ fn sweep(a: SweepArgs) -> Result<i32> {
 }
 
 fn query(a: QueryArgs) -> Result<i32> {
-    let (target, sediment) = cards(&a.pool)?;
+    let (target, sediment) = a.pool.materials.cards()?;
     let c = ImpactCondition {
         speed: a.speed,
         angle: a.angle,
         diameter: a.diameter,
     };
     c.validate().context("invalid impact condition")?;
-    let fid = fidelity(&a.pool)?;
+    let fid = a.pool.fidelity.fidelity()?;
     let limit = timeout(&a.pool)?.unwrap_or(Duration::from_secs(3600 * 24 * 365));
     let recorder = a
         .pool
