@@ -8,8 +8,8 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use micro_node::compute::{Control, compute};
 use micro_node::serve::{ServeOptions, serve};
+use protocol::ClosureRequest;
 use protocol::cli::BusArgs;
-use protocol::{ClosureRequest, ImpactCondition};
 
 #[derive(Parser)]
 #[command(
@@ -49,17 +49,9 @@ struct ServeArgs {
 }
 
 #[derive(clap::Args)]
-#[command(allow_negative_numbers = true)]
 struct RunArgs {
-    /// Impact speed, m/s.
-    #[arg(long)]
-    speed: f64,
-    /// Impact angle from the surface, degrees (90 = normal).
-    #[arg(long)]
-    angle: f64,
-    /// Sediment diameter, m.
-    #[arg(long)]
-    diameter: f64,
+    #[command(flatten)]
+    condition: protocol::cli::ConditionArgs,
     #[command(flatten)]
     materials: protocol::cli::MaterialArgs,
     #[command(flatten)]
@@ -71,12 +63,10 @@ struct RunArgs {
 
 fn run(a: RunArgs) -> Result<i32> {
     let (target, sediment) = a.materials.cards()?;
-    let condition = ImpactCondition {
-        speed: a.speed,
-        angle: a.angle,
-        diameter: a.diameter,
-    };
-    condition.validate().context("invalid impact condition")?;
+    let condition = a
+        .condition
+        .condition()
+        .context("invalid impact condition")?;
     let req = ClosureRequest {
         request_id: 0,
         node_id: "local".into(),
@@ -94,9 +84,9 @@ fn run(a: RunArgs) -> Result<i32> {
     } else {
         println!(
             "{} m/s, {}°, {} m, {} on {} ({}):\n  restitution normal     {:.4}\n  restitution tangential {:.4}\n  erosion rate           {:.4e} kg/kg ({:.4} mg/kg)",
-            a.speed,
-            a.angle,
-            a.diameter,
+            condition.speed,
+            condition.angle,
+            condition.diameter,
             a.materials.sediment,
             a.materials.target,
             req.fidelity.name(),

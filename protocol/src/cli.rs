@@ -147,3 +147,30 @@ impl MaterialArgs {
         Ok((t, s))
     }
 }
+
+/// One impact condition (`--speed`, `--angle`, `--diameter`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct ConditionArgs {
+    /// Impact speed, m/s.
+    #[arg(long, allow_negative_numbers = true)]
+    pub speed: f64,
+    /// Impact angle from the surface, degrees (90 = normal incidence).
+    #[arg(long, allow_negative_numbers = true)]
+    pub angle: f64,
+    /// Sediment diameter, m.
+    #[arg(long, allow_negative_numbers = true)]
+    pub diameter: f64,
+}
+
+impl ConditionArgs {
+    /// The condition, validated.
+    pub fn condition(&self) -> Result<crate::ImpactCondition, crate::ValidationError> {
+        let c = crate::ImpactCondition {
+            speed: self.speed,
+            angle: self.angle,
+            diameter: self.diameter,
+        };
+        c.validate()?;
+        Ok(c)
+    }
+}

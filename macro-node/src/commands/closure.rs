@@ -12,7 +12,6 @@ use indicatif::{ProgressBar, ProgressStyle};
 use macro_node::dispatch::{DispatchOptions, Dispatcher};
 use macro_node::pool::{PoolOptions, WorkerPool};
 use macro_node::sweep::{Grid, Progress, run_sweep};
-use protocol::ImpactCondition;
 use protocol::cli::BusArgs;
 
 #[derive(Subcommand)]
@@ -76,19 +75,11 @@ pub struct SweepArgs {
 }
 
 #[derive(clap::Args)]
-#[command(allow_negative_numbers = true)]
 pub struct QueryArgs {
     #[command(flatten)]
     pool: PoolArgs,
-    /// Impact speed, m/s.
-    #[arg(long)]
-    speed: f64,
-    /// Impact angle from the surface, degrees.
-    #[arg(long)]
-    angle: f64,
-    /// Sediment diameter, m.
-    #[arg(long)]
-    diameter: f64,
+    #[command(flatten)]
+    condition: protocol::cli::ConditionArgs,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
@@ -290,12 +281,10 @@ fn sweep(a: SweepArgs) -> Result<i32> {
 
 fn query(a: QueryArgs) -> Result<i32> {
     let (target, sediment) = a.pool.materials.cards()?;
-    let c = ImpactCondition {
-        speed: a.speed,
-        angle: a.angle,
-        diameter: a.diameter,
-    };
-    c.validate().context("invalid impact condition")?;
+    let c = a
+        .condition
+        .condition()
+        .context("invalid impact condition")?;
     let fid = a.pool.fidelity.fidelity()?;
     let limit = timeout(&a.pool)?.unwrap_or(Duration::from_secs(3600 * 24 * 365));
     let recorder = a
