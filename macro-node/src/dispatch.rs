@@ -8,6 +8,7 @@
 //!    failure (`Interrupted`), which puts the request back for another node. Responses
 //!    to anything else (late, duplicate, other runs) change nothing and are counted.
 //! 3. A node silent for [`DispatchOptions::node_timeout`] is dead: its requests go back.
+//!    Over zenoh, a node whose liveliness token vanishes (crash, lost link) is dead at once.
 //! 4. A request not listed by its node's heartbeats (running or queued) within
 //!    [`DispatchOptions::ack_timeout`] is sent again to the same node; the node answers a
 //!    request it already finished from its cache, so re-sending is always safe.
@@ -19,7 +20,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use protocol::envelope::{self, Stamper};
-use protocol::transport::{Publisher, Subscriber, Transport, TransportError};
+use protocol::transport::{PresenceWatcher, Publisher, Subscriber, Transport, TransportError};
 use protocol::{
     ClosureRequest, ClosureResponse, Fidelity, ImpactCondition, MaterialCard, Message, NodeState,
     NodeStatus, RejectCounts, RunPhase, RunStatus, SedimentCard, Topics,
@@ -114,6 +115,7 @@ pub struct Dispatcher {
     stats: DispatchStats,
     pool: Option<WorkerPool>,
     phase: RunPhase,
+    presence: Option<Box<dyn PresenceWatcher>>,
 }
 
 impl Dispatcher {
@@ -131,6 +133,7 @@ impl Dispatcher {
             transport.publisher(&topics.run_status(run_id)?)?,
             Stamper::new(),
         );
+        let presence = transport.watch_presence(&topics.all_alive())?;
         Ok(Self {
             transport,
             topics,
@@ -149,6 +152,7 @@ impl Dispatcher {
             stats: DispatchStats::default(),
             pool,
             phase: RunPhase::Starting,
+            presence,
         })
     }
 
@@ -239,7 +243,25 @@ impl Dispatcher {
         }
     }
 
+    fn drain_presence(&mut self) {
+        let mut lost = Vec::new();
+        if let Some(w) = &mut self.presence {
+            while let Some(p) = w.try_recv() {
+                if !p.alive {
+                    // erosion/<ns>/micro/<node>/alive
+                    if let Some(node) = p.key.split('/').nth(3) {
+                        lost.push(node.to_string());
+                    }
+                }
+            }
+        }
+        for node in lost {
+            self.forget_node(&node, "presence token lost");
+        }
+    }
+
     fn drain_statuses(&mut self) -> Result<(), DispatchError> {
+        self.drain_presence();
         while let Some(rx) = self.statuses.recv(Duration::ZERO)? {
             let st = match envelope::decode(&rx.payload, self.opts.max_payload) {
                 Ok((_, Message::NodeStatus(s))) => s,

@@ -165,6 +165,9 @@ pub fn serve(
 ) -> Result<ServeReport, ServeError> {
     let node = opts.node_id.as_str();
     let mut requests = transport.subscriber(&topics.request(node)?)?;
+    // Where the transport has presence tokens (zenoh), a crash is seen by the dispatcher
+    // at once instead of after the heartbeat timeout.
+    let presence = transport.declare_presence(&topics.alive(node)?)?;
     let mut status = Outbox {
         publisher: transport.publisher(&topics.status(node)?)?,
         stamp: Stamper::new(),
@@ -332,6 +335,8 @@ pub fn serve(
         "micro-node {node} stopping ({reason:?}): served {}, refused {rejected:?}",
         st.served
     );
+    // The token goes last, after the final heartbeat and answers.
+    drop(presence);
     Ok(ServeReport {
         reason,
         served: st.served,

@@ -73,6 +73,18 @@ impl Topics {
         format!("{ROOT}/{}/micro/*/status", self.ns)
     }
 
+    /// `erosion/<ns>/micro/<node>/alive`: the presence token of one node (zenoh
+    /// liveliness; not a topic, so recorders do not see it).
+    pub fn alive(&self, node: &str) -> Result<String, NameError> {
+        check_name("node id", node)?;
+        Ok(format!("{ROOT}/{}/micro/{node}/alive", self.ns))
+    }
+
+    /// `erosion/<ns>/micro/*/alive`: presence tokens of every node.
+    pub fn all_alive(&self) -> String {
+        format!("{ROOT}/{}/micro/*/alive", self.ns)
+    }
+
     /// `erosion/<ns>/closure/response`: every closure response.
     pub fn response(&self) -> String {
         format!("{ROOT}/{}/closure/response", self.ns)

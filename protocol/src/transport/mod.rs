@@ -149,6 +149,24 @@ pub trait Subscriber: Send {
     fn pattern(&self) -> &str;
 }
 
+/// Keeps a presence token declared until dropped.
+pub trait Token: Send {}
+
+/// A presence change: the token `key` appeared (`alive`) or vanished.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Presence {
+    /// The token's key.
+    pub key: String,
+    /// Whether it appeared (true) or vanished (false).
+    pub alive: bool,
+}
+
+/// Receives presence changes.
+pub trait PresenceWatcher: Send {
+    /// The next change, if one is waiting.
+    fn try_recv(&mut self) -> Option<Presence>;
+}
+
 /// A message bus.
 pub trait Transport: Send + Sync {
     /// Which backend this is.
@@ -157,6 +175,19 @@ pub trait Transport: Send + Sync {
     fn publisher(&self, topic: &str) -> Result<Box<dyn Publisher>, TransportError>;
     /// A subscriber on `pattern`; topics that appear later are picked up too.
     fn subscriber(&self, pattern: &str) -> Result<Box<dyn Subscriber>, TransportError>;
+    /// Declares this process present under `key` until the token is dropped (or the
+    /// process dies). `None` where the backend has no presence mechanism: heartbeats
+    /// then carry liveness alone.
+    fn declare_presence(&self, _key: &str) -> Result<Option<Box<dyn Token>>, TransportError> {
+        Ok(None)
+    }
+    /// Watches presence tokens under `pattern` (current ones are reported first).
+    fn watch_presence(
+        &self,
+        _pattern: &str,
+    ) -> Result<Option<Box<dyn PresenceWatcher>>, TransportError> {
+        Ok(None)
+    }
 }
 
 /// Largest payload any backend accepts, bytes (so a 2 MiB garbage payload still travels

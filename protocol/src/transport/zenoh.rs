@@ -20,8 +20,8 @@ use zenoh::Wait;
 use zenoh::qos::CongestionControl;
 
 use super::{
-    Publisher, Received, Subscriber, TRANSPORT_MAX_PAYLOAD, Transport, TransportError,
-    TransportKind,
+    Presence, PresenceWatcher, Publisher, Received, Subscriber, TRANSPORT_MAX_PAYLOAD, Token,
+    Transport, TransportError, TransportKind,
 };
 
 const BACKEND: &str = "zenoh";
@@ -246,6 +246,20 @@ impl Subscriber for ZSubscriber {
     }
 }
 
+struct ZToken(#[allow(dead_code)] zenoh::liveliness::LivelinessToken);
+impl Token for ZToken {}
+
+struct ZWatcher {
+    rx: Receiver<Presence>,
+    _sub: zenoh::pubsub::Subscriber<()>,
+}
+
+impl PresenceWatcher for ZWatcher {
+    fn try_recv(&mut self) -> Option<Presence> {
+        self.rx.try_recv().ok()
+    }
+}
+
 impl Transport for ZenohTransport {
     fn kind(&self) -> TransportKind {
         TransportKind::Zenoh
@@ -296,5 +310,44 @@ impl Transport for ZenohTransport {
             rx,
             _sub: sub,
         }))
+    }
+
+    fn declare_presence(&self, key: &str) -> Result<Option<Box<dyn Token>>, TransportError> {
+        let t = self
+            .session
+            .liveliness()
+            .declare_token(key.to_string())
+            .wait()
+            .map_err(|e| TransportError::Port {
+                backend: BACKEND,
+                topic: key.into(),
+                reason: e.to_string(),
+            })?;
+        Ok(Some(Box::new(ZToken(t))))
+    }
+
+    fn watch_presence(
+        &self,
+        pattern: &str,
+    ) -> Result<Option<Box<dyn PresenceWatcher>>, TransportError> {
+        let (tx, rx) = channel();
+        let sub = self
+            .session
+            .liveliness()
+            .declare_subscriber(pattern.to_string())
+            .history(true)
+            .callback(move |s| {
+                let _ = tx.send(Presence {
+                    key: s.key_expr().as_str().to_string(),
+                    alive: s.kind() == zenoh::sample::SampleKind::Put,
+                });
+            })
+            .wait()
+            .map_err(|e| TransportError::Port {
+                backend: BACKEND,
+                topic: pattern.into(),
+                reason: e.to_string(),
+            })?;
+        Ok(Some(Box::new(ZWatcher { rx, _sub: sub })))
     }
 }
