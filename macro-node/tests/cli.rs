@@ -10,105 +10,40 @@ fn run(args: &[&str]) -> std::process::Output {
         .expect("macro-node runs")
 }
 
+fn sweep<'a>(
+    speeds: &'a str,
+    angles: &'a str,
+    diameters: &'a str,
+    extra: &[&'a str],
+    out: &'a str,
+) -> Vec<&'a str> {
+    let mut a = vec![
+        "closure",
+        "sweep",
+        "--speeds",
+        speeds,
+        "--angles",
+        angles,
+        "--diameters",
+        diameters,
+    ];
+    a.extend_from_slice(extra);
+    a.extend(["-o", out]);
+    a
+}
+
 #[test]
 fn bad_sweep_input_is_named() {
     let out_path = std::env::temp_dir().join(format!("never-{}.json", std::process::id()));
     let o = out_path.to_str().unwrap();
     for (args, needle) in [
+        (sweep("10,x", "30", "1e-4", &[], o), "--speeds"),
+        (sweep("10", "120", "1e-4", &[], o), "angle"),
+        (sweep("10", "30", "-1e-4", &[], o), "diameter"),
+        (sweep("10", "30", "1e-4", &["--sediment", "mud"], o), "mud"),
+        (sweep("10", "30", "1e-4", &["--ns", "a/b"], o), "namespace"),
         (
-            vec![
-                "closure",
-                "sweep",
-                "--speeds",
-                "10,x",
-                "--angles",
-                "30",
-                "--diameters",
-                "1e-4",
-                "-o",
-                o,
-            ],
-            "--speeds",
-        ),
-        (
-            vec![
-                "closure",
-                "sweep",
-                "--speeds",
-                "10",
-                "--angles",
-                "120",
-                "--diameters",
-                "1e-4",
-                "-o",
-                o,
-            ],
-            "angle",
-        ),
-        (
-            vec![
-                "closure",
-                "sweep",
-                "--speeds",
-                "10",
-                "--angles",
-                "30",
-                "--diameters",
-                "-1e-4",
-                "-o",
-                o,
-            ],
-            "diameter",
-        ),
-        (
-            vec![
-                "closure",
-                "sweep",
-                "--speeds",
-                "10",
-                "--angles",
-                "30",
-                "--diameters",
-                "1e-4",
-                "--sediment",
-                "mud",
-                "-o",
-                o,
-            ],
-            "mud",
-        ),
-        (
-            vec![
-                "closure",
-                "sweep",
-                "--speeds",
-                "10",
-                "--angles",
-                "30",
-                "--diameters",
-                "1e-4",
-                "--ns",
-                "a/b",
-                "-o",
-                o,
-            ],
-            "namespace",
-        ),
-        (
-            vec![
-                "closure",
-                "sweep",
-                "--speeds",
-                "10",
-                "--angles",
-                "30",
-                "--diameters",
-                "1e-4",
-                "--transport",
-                "mqtt",
-                "-o",
-                o,
-            ],
+            sweep("10", "30", "1e-4", &["--transport", "mqtt"], o),
             "mqtt",
         ),
     ] {
