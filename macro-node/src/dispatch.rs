@@ -13,7 +13,8 @@
 //!    [`DispatchOptions::ack_timeout`] is sent again to the same node; the node answers a
 //!    request it already finished from its cache, so re-sending is always safe.
 //! 5. Unassigned requests go to the least loaded live node, at most
-//!    [`DispatchOptions::max_in_flight`] per node, so that nodes spawned later get work.
+//!    [`DispatchOptions::max_in_flight`] per node (default 1), so that nodes spawned
+//!    later get work.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
@@ -35,7 +36,10 @@ pub struct DispatchOptions {
     pub node_timeout: Duration,
     /// A request its node does not acknowledge this long is re-sent.
     pub ack_timeout: Duration,
-    /// Requests outstanding per node.
+    /// Requests outstanding per node. 1 (the default) keeps the queue here, so that a
+    /// node that frees up or joins later takes the next request; more hides the round
+    /// trip between two requests, at the risk of a long request waiting behind another
+    /// on a busy node while a newer node idles.
     pub max_in_flight: usize,
     /// Largest payload accepted, bytes.
     pub max_payload: usize,
@@ -46,7 +50,7 @@ impl Default for DispatchOptions {
         Self {
             node_timeout: Duration::from_millis(3500),
             ack_timeout: Duration::from_millis(3000),
-            max_in_flight: 2,
+            max_in_flight: 1,
             max_payload: envelope::DEFAULT_MAX_SIZE,
         }
     }

@@ -42,6 +42,9 @@ pub struct PoolArgs {
     materials: protocol::cli::MaterialArgs,
     #[command(flatten)]
     fidelity: protocol::cli::FidelityArgs,
+    /// Requests outstanding per micro-node (1: the dispatcher keeps the queue).
+    #[arg(long = "max-in-flight", default_value_t = 1, value_name = "N")]
+    max_in_flight: usize,
     /// Give up after this many seconds (answers so far are kept).
     #[arg(long, value_name = "SECS")]
     timeout: Option<f64>,
@@ -190,11 +193,18 @@ fn dispatcher(a: &PoolArgs, prefix: &str) -> Result<(Dispatcher, String, Arc<Ato
             extra_args: a.worker_args.clone(),
         }))
     };
+    if a.max_in_flight == 0 {
+        bail!("--max-in-flight 0: must be at least 1");
+    }
+    let opts = DispatchOptions {
+        max_in_flight: a.max_in_flight,
+        ..DispatchOptions::default()
+    };
     let d = Dispatcher::new(
         transport,
         a.bus.topics().context("--ns")?,
         &run_id,
-        DispatchOptions::default(),
+        opts,
         pool,
     )?;
     Ok((d, run_id, stop))
