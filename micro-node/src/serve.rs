@@ -38,6 +38,8 @@ pub struct ServeOptions {
     pub max_payload: usize,
     /// Artificial delay per request, ms (tests only).
     pub test_delay_ms: u64,
+    /// How long the node stays on the bus after its last message before it exits.
+    pub linger: Duration,
 }
 
 impl ServeOptions {
@@ -49,6 +51,7 @@ impl ServeOptions {
             heartbeat: Duration::from_secs(1),
             max_payload: envelope::DEFAULT_MAX_SIZE,
             test_delay_ms: 0,
+            linger: Duration::from_millis(300),
         }
     }
 }
@@ -124,13 +127,15 @@ impl Outbox {
     }
 }
 
-fn worker(shared: Arc<Shared>, mut out: Outbox, node_id: String) {
+/// Computes queued requests until stopped; hands its publisher back, because with shared
+/// memory the last answer lives in that publisher's memory until subscribers read it.
+fn worker(shared: Arc<Shared>, mut out: Outbox, node_id: String) -> Outbox {
     loop {
         let req = {
             let mut st = shared.lock();
             loop {
                 if st.stopping {
-                    return;
+                    return out;
                 }
                 if let Some(r) = st.queue.pop_front() {
                     st.current = Some(r.request_id);
@@ -318,7 +323,7 @@ pub fn serve(
         st.queue.drain(..).collect()
     };
     shared.wake.notify_all();
-    let _ = handle.join();
+    let worker_out = handle.join().ok();
     for q in &queued {
         replies.send(&Message::ClosureResponse(ClosureResponse::failed(
             q,
@@ -335,7 +340,11 @@ pub fn serve(
         "micro-node {node} stopping ({reason:?}): served {}, refused {rejected:?}",
         st.served
     );
+    // With shared memory a sample lives in its publisher's memory: stay a moment so that
+    // subscribers take the last answers and heartbeat before this process unmaps them.
+    std::thread::sleep(opts.linger);
     // The token goes last, after the final heartbeat and answers.
+    drop(worker_out);
     drop(presence);
     Ok(ServeReport {
         reason,

@@ -217,6 +217,31 @@ fn sweep_with_hand_launched_nodes_and_recording(kind: TransportKind) {
             .expect("response csv");
     assert_eq!(resp_csv.lines().count(), 19, "header + 18 rows");
     assert!(resp_csv.lines().next().unwrap().contains("erosion_rate"));
+    // The Foxglove export: json channels with jsonschema schemas named after the types.
+    let fox = dir.join("foxglove.mcap");
+    let out = run(
+        "recorder",
+        &s(&[
+            "export",
+            &mcap.display().to_string(),
+            "-o",
+            &fox.display().to_string(),
+            "--format",
+            "json",
+        ]),
+        LIMIT,
+    );
+    assert!(out.status.success());
+    let f = recorded(&fox);
+    assert!(f.finished);
+    assert!(f.channels.values().all(|c| c.message_encoding == "json"));
+    assert!(f.schemas.values().all(|x| x.encoding == "jsonschema"));
+    assert!(f.schemas.values().any(|x| x.name == "ClosureResponse"));
+    assert_eq!(f.messages.len(), r.messages.len());
+    for m in &f.messages {
+        let v: Value = serde_json::from_slice(&m.data).expect("json message");
+        assert!(v.is_object());
+    }
 }
 
 fn sweep_spawns_workers_on_demand(kind: TransportKind) {
@@ -510,6 +535,63 @@ fn replay_into_second_recorder_gives_same_sequence(kind: TransportKind) {
     }
 }
 
+fn terminated_node_answers_interrupted_and_exits_0(kind: TransportKind) {
+    let n = ns("term");
+    let dir = tempdir("term");
+    let table = dir.join("table.json");
+    let topics = protocol::Topics::new(&n).unwrap();
+    let ep = endpoint(kind);
+    let mut responses = ep.subscriber(&topics.response()).unwrap();
+    let mut slow = micro(kind, &n, "slow", &["--test-delay-ms", "60000"]);
+    let mut a = s(&["closure", "sweep"]);
+    a.extend(bus(kind, &n));
+    a.extend(s(&[
+        "--no-spawn",
+        "--speeds",
+        "15",
+        "--angles",
+        "45",
+        "--diameters",
+        "1e-4",
+        "-o",
+        &table.display().to_string(),
+    ]));
+    let mut sweep = Proc::start("macro-node", &a);
+    std::thread::sleep(Duration::from_secs(3));
+    slow.term();
+    // Read while the node lingers: over shared memory its last answer lives in its memory.
+    let t0 = Instant::now();
+    let interrupted = loop {
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "no interrupted answer"
+        );
+        if let Some(r) = responses.recv(Duration::from_millis(200)).unwrap()
+            && let Ok((_, Message::ClosureResponse(r))) =
+                envelope::decode(&r.payload, envelope::DEFAULT_MAX_SIZE)
+        {
+            break r;
+        }
+    };
+    assert!(
+        matches!(interrupted.failure, Some(protocol::ClosureFailure::Interrupted { ref node_id }) if node_id == "slow"),
+        "{:?}",
+        interrupted.failure
+    );
+    assert_eq!(
+        slow.wait_exit(Duration::from_secs(10)),
+        Some(0),
+        "SIGTERM: exit 0"
+    );
+    let _fast = micro(kind, &n, "fast", &[]);
+    assert_eq!(
+        sweep.wait_exit(LIMIT),
+        Some(0),
+        "the request went to the other node"
+    );
+    assert_table_matches_run(&table, 1);
+}
+
 macro_rules! over_both_transports {
     ($($name:ident),*) => {
         mod iceoryx2 {
@@ -525,6 +607,7 @@ over_both_transports!(
     sweep_with_hand_launched_nodes_and_recording,
     sweep_spawns_workers_on_demand,
     killed_node_request_is_reassigned,
+    terminated_node_answers_interrupted_and_exits_0,
     bad_payloads_are_counted_and_the_node_keeps_serving,
     killed_recorder_is_recovered,
     replay_into_second_recorder_gives_same_sequence
