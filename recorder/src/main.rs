@@ -69,6 +69,9 @@ enum Cmd {
         /// Seconds to wait after creating the publishers, so subscribers connect.
         #[arg(long = "start-delay", default_value_t = 1.0)]
         start_delay: f64,
+        /// Publish under this namespace instead of the recorded one.
+        #[arg(long = "remap-ns", value_name = "NAME")]
+        remap_ns: Option<String>,
     },
     /// Export a recording: JSON (a document, or a Foxglove MCAP when OUT ends in .mcap) or CSV.
     Export {
@@ -292,7 +295,21 @@ fn replay(
     max: bool,
     pattern: Option<String>,
     start_delay: f64,
+    remap_ns: Option<String>,
 ) -> Result<i32> {
+    if let Some(n) = &remap_ns {
+        protocol::topics::check_name("namespace", n).context("--remap-ns")?;
+    }
+    // erosion/<ns>/... → erosion/<remap>/...
+    let target = |topic: &str| -> String {
+        match (&remap_ns, topic.split_once('/')) {
+            (Some(n), Some((root, rest))) => match rest.split_once('/') {
+                Some((_, tail)) => format!("{root}/{n}/{tail}"),
+                None => topic.to_string(),
+            },
+            _ => topic.to_string(),
+        }
+    };
     if let Some(r) = rate
         && !(r.is_finite() && r > 0.0)
     {
@@ -321,8 +338,8 @@ fn replay(
             pubs.insert(
                 m.topic.clone(),
                 transport
-                    .publisher(&m.topic)
-                    .with_context(|| format!("publisher on {}", m.topic))?,
+                    .publisher(&target(&m.topic))
+                    .with_context(|| format!("publisher on {}", target(&m.topic)))?,
             );
         }
     }
@@ -399,7 +416,8 @@ fn main() {
             max,
             topics,
             start_delay,
-        } => replay(file, bus, rate, max, topics, start_delay),
+            remap_ns,
+        } => replay(file, bus, rate, max, topics, start_delay, remap_ns),
         Cmd::Export {
             file,
             output,
