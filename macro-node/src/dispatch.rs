@@ -230,9 +230,12 @@ impl Dispatcher {
             let step = t_end
                 .saturating_duration_since(Instant::now())
                 .min(Duration::from_millis(20));
+            // Bounded, so that a busy response topic (other runs in the namespace) cannot
+            // starve heartbeats, expiry and assignment.
+            let batch_end = Instant::now() + Duration::from_millis(20);
             while let Some(rx) = self.responses.recv(step)? {
                 self.on_response(&rx.payload, &mut done);
-                if self.pending.is_empty() {
+                if self.pending.is_empty() || Instant::now() >= batch_end {
                     break;
                 }
             }
