@@ -60,12 +60,12 @@ pub struct Sample {
 #[derive(Debug, thiserror::Error)]
 pub enum TableError {
     /// Reading or writing the file failed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// File.
         path: String,
         /// Cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The file is not valid JSON of this format.
     #[error("{path}: not a closure table: {reason}")]
@@ -98,12 +98,12 @@ pub enum TableError {
         expected: u16,
     },
     /// A sample with invalid values.
-    #[error("sample at {condition:?} refused: {source}")]
+    #[error("sample at {condition:?} refused: {reason}")]
     InvalidSample {
         /// Where.
         condition: ImpactCondition,
         /// Why.
-        source: ValidationError,
+        reason: ValidationError,
     },
     /// A response that carries a failure, not values.
     #[error("request {request_id} failed and is not a sample: {reason}")]
@@ -152,11 +152,11 @@ impl ClosureTable {
             .validate()
             .map_err(|e| TableError::InvalidSample {
                 condition: s.condition,
-                source: e,
+                reason: e,
             })?;
         s.values.validate().map_err(|e| TableError::InvalidSample {
             condition: s.condition,
-            source: e,
+            reason: e,
         })?;
         if self
             .samples
@@ -193,7 +193,7 @@ impl ClosureTable {
     pub fn save(&self, path: &Path) -> Result<(), TableError> {
         let io = |e| TableError::Io {
             path: path.display().to_string(),
-            source: e,
+            cause: e,
         };
         let json = serde_json::to_vec_pretty(self).map_err(|e| TableError::Parse {
             path: path.display().to_string(),
@@ -209,7 +209,7 @@ impl ClosureTable {
         let p = path.display().to_string();
         let bytes = std::fs::read(path).map_err(|e| TableError::Io {
             path: p.clone(),
-            source: e,
+            cause: e,
         })?;
         let v: serde_json::Value =
             serde_json::from_slice(&bytes).map_err(|e| TableError::Parse {

@@ -89,6 +89,8 @@ pub fn run_sweep(
     progress: &mut dyn Progress,
 ) -> Result<SweepOutcome, SweepError> {
     let t0 = Instant::now();
+    // Fail on an unwritable output before any work is done.
+    ClosureTable::new(&target.name, &sediment.name).save(out)?;
     let conditions = grid.conditions();
     d.set_phase(RunPhase::Sweeping);
     let order: Vec<u64> = conditions

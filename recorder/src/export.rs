@@ -15,22 +15,22 @@ use crate::reader::Recording;
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {
     /// File error.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// File.
         path: String,
         /// Cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// MCAP writer error.
-    #[error("writing MCAP: {0}")]
+    #[error("writing MCAP")]
     Mcap(#[from] mcap::McapError),
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> ExportError + '_ {
     move |e| ExportError::Io {
         path: path.display().to_string(),
-        source: e,
+        cause: e,
     }
 }
 

@@ -71,12 +71,12 @@ pub struct Recording {
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
     /// File error.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// File.
         path: String,
         /// Cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// Not an MCAP file.
     #[error("{path}: not an MCAP file: {reason}")]
@@ -93,7 +93,7 @@ pub fn read(path: &Path) -> Result<Recording, ReadError> {
     let p = path.display().to_string();
     let buf = std::fs::read(path).map_err(|e| ReadError::Io {
         path: p.clone(),
-        source: e,
+        cause: e,
     })?;
     read_bytes(&buf).map_err(|reason| ReadError::NotMcap { path: p, reason })
 }

@@ -39,15 +39,15 @@ pub struct RecordStats {
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
     /// File error.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// File.
         path: String,
         /// Cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// MCAP writer error.
-    #[error("writing MCAP: {0}")]
+    #[error("writing MCAP")]
     Mcap(#[from] mcap::McapError),
 }
 
@@ -75,7 +75,7 @@ impl McapRecorder {
     pub fn create(path: &Path, ns: &str, transport: &str) -> Result<Self, RecordError> {
         let f = File::create(path).map_err(|e| RecordError::Io {
             path: path.display().to_string(),
-            source: e,
+            cause: e,
         })?;
         let opts = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
