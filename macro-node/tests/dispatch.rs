@@ -109,18 +109,27 @@ fn until(
     }
 }
 
+/// Polls until `node` has received a request, and returns it.
+fn next_request(
+    d: &mut Dispatcher,
+    done: &mut Vec<ClosureResponse>,
+    node: &mut FakeNode,
+) -> ClosureRequest {
+    let mut got = None;
+    until(d, done, |_, _| {
+        got = got.take().or_else(|| node.take_request());
+        got.is_some()
+    });
+    got.unwrap()
+}
+
 #[test]
 fn duplicate_and_late_answers_change_nothing() {
     let (bus, t, mut d, id) = setup(DispatchOptions::default());
     let mut a = FakeNode::new(&bus, &t, "a");
     a.beat(NodeState::Idle, None);
     let mut done = Vec::new();
-    let mut req = None;
-    until(&mut d, &mut done, |_, _| {
-        req = req.take().or_else(|| a.take_request());
-        req.is_some()
-    });
-    let req = req.unwrap();
+    let req = next_request(&mut d, &mut done, &mut a);
     assert_eq!(req.request_id, id);
     a.answer(&req, None);
     a.answer(&req, None);
@@ -143,12 +152,7 @@ fn interrupted_answer_goes_to_another_node() {
     let mut b = FakeNode::new(&bus, &t, "b");
     a.beat(NodeState::Idle, None);
     let mut done = Vec::new();
-    let mut got = None;
-    until(&mut d, &mut done, |_, _| {
-        got = got.take().or_else(|| a.take_request());
-        got.is_some()
-    });
-    let req = got.unwrap();
+    let req = next_request(&mut d, &mut done, &mut a);
     b.beat(NodeState::Idle, None);
     a.answer(
         &req,
@@ -156,13 +160,9 @@ fn interrupted_answer_goes_to_another_node() {
             node_id: "a".into(),
         }),
     );
-    let mut again = None;
-    until(&mut d, &mut done, |_, _| {
-        again = again.take().or_else(|| b.take_request());
-        again.is_some()
-    });
-    assert_eq!(again.as_ref().unwrap().request_id, req.request_id);
-    b.answer(again.as_ref().unwrap(), None);
+    let again = next_request(&mut d, &mut done, &mut b);
+    assert_eq!(again.request_id, req.request_id);
+    b.answer(&again, None);
     until(&mut d, &mut done, |d, _| d.pending() == 0);
     assert_eq!(done.len(), 1);
     assert!(done[0].failure.is_none() && done[0].node_id == "b");
@@ -180,11 +180,7 @@ fn stopping_or_silent_nodes_lose_their_requests() {
     let mut b = FakeNode::new(&bus, &t, "b");
     a.beat(NodeState::Idle, None);
     let mut done = Vec::new();
-    let mut got = None;
-    until(&mut d, &mut done, |_, _| {
-        got = got.take().or_else(|| a.take_request());
-        got.is_some()
-    });
+    next_request(&mut d, &mut done, &mut a);
     // a goes silent; b arrives and keeps beating: after the timeout, b gets the request.
     let t0 = Instant::now();
     let mut again = None;

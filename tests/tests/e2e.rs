@@ -38,23 +38,38 @@ fn recorder(kind: TransportKind, ns: &str, out: &Path) -> Proc {
     p
 }
 
-fn sweep(kind: TransportKind, ns: &str, table: &Path, extra: &[&str]) -> std::process::Output {
+/// `macro-node closure sweep` arguments over a grid, writing `table`.
+fn sweep_args(
+    kind: TransportKind,
+    ns: &str,
+    grid: [&str; 3],
+    table: &Path,
+    extra: &[&str],
+) -> Vec<String> {
     let mut a = s(&["closure", "sweep"]);
     a.extend(bus(kind, ns));
     a.extend(s(&[
         "--speeds",
-        SPEEDS,
+        grid[0],
         "--angles",
-        ANGLES,
+        grid[1],
         "--diameters",
-        DIAMETERS,
+        grid[2],
         "--fidelity",
         "correlation",
         "-o",
     ]));
     a.push(table.display().to_string());
     a.extend(s(extra));
-    run("macro-node", &a, LIMIT)
+    a
+}
+
+fn sweep(kind: TransportKind, ns: &str, table: &Path, extra: &[&str]) -> std::process::Output {
+    run(
+        "macro-node",
+        &sweep_args(kind, ns, [SPEEDS, ANGLES, DIAMETERS], table, extra),
+        LIMIT,
+    )
 }
 
 /// The in-process answer of `micro-node run` at a condition.
@@ -274,19 +289,13 @@ fn killed_node_request_is_reassigned(kind: TransportKind) {
     let table = dir.join("table.json");
     // A slow node takes the first requests; it is killed while it holds them.
     let mut slow = micro(kind, &n, "slow", &["--test-delay-ms", "60000"]);
-    let mut a = s(&["closure", "sweep"]);
-    a.extend(bus(kind, &n));
-    a.extend(s(&[
-        "--no-spawn",
-        "--speeds",
-        "10,40",
-        "--angles",
-        "20,90",
-        "--diameters",
-        "1e-4",
-        "-o",
-        &table.display().to_string(),
-    ]));
+    let a = sweep_args(
+        kind,
+        &n,
+        ["10,40", "20,90", "1e-4"],
+        &table,
+        &["--no-spawn"],
+    );
     let mut sweep = Proc::start("macro-node", &a);
     std::thread::sleep(Duration::from_secs(4));
     assert!(
@@ -543,19 +552,7 @@ fn terminated_node_answers_interrupted_and_exits_0(kind: TransportKind) {
     let ep = endpoint(kind);
     let mut responses = ep.subscriber(&topics.response()).unwrap();
     let mut slow = micro(kind, &n, "slow", &["--test-delay-ms", "60000"]);
-    let mut a = s(&["closure", "sweep"]);
-    a.extend(bus(kind, &n));
-    a.extend(s(&[
-        "--no-spawn",
-        "--speeds",
-        "15",
-        "--angles",
-        "45",
-        "--diameters",
-        "1e-4",
-        "-o",
-        &table.display().to_string(),
-    ]));
+    let a = sweep_args(kind, &n, ["15", "45", "1e-4"], &table, &["--no-spawn"]);
     let mut sweep = Proc::start("macro-node", &a);
     std::thread::sleep(Duration::from_secs(3));
     slow.term();

@@ -114,6 +114,14 @@ fn parse_list(flag: &str, s: &str) -> Result<Vec<f64>> {
 struct RecorderChild(Child);
 
 impl RecorderChild {
+    /// Starts one when `--record` was given.
+    fn start_if_asked(a: &PoolArgs) -> Result<Option<Self>> {
+        a.record
+            .as_ref()
+            .map(|f| Self::start(&a.bus, f))
+            .transpose()
+    }
+
     fn start(bus: &BusArgs, out: &Path) -> Result<Self> {
         let exe = std::env::current_exe()?.with_file_name("recorder");
         let _ = std::fs::remove_file(out);
@@ -244,12 +252,7 @@ fn sweep(a: SweepArgs) -> Result<i32> {
     let (target, sediment) = a.pool.materials.cards()?;
     let fid = a.pool.fidelity.fidelity()?;
     let limit = timeout(&a.pool)?;
-    let recorder = a
-        .pool
-        .record
-        .as_ref()
-        .map(|f| RecorderChild::start(&a.pool.bus, f))
-        .transpose()?;
+    let recorder = RecorderChild::start_if_asked(&a.pool)?;
     let (mut d, run_id, stop) = dispatcher(&a.pool, "sweep")?;
     let bar = ProgressBar::new(0);
     bar.set_style(
@@ -297,12 +300,7 @@ fn query(a: QueryArgs) -> Result<i32> {
         .context("invalid impact condition")?;
     let fid = a.pool.fidelity.fidelity()?;
     let limit = timeout(&a.pool)?.unwrap_or(Duration::from_secs(3600 * 24 * 365));
-    let recorder = a
-        .pool
-        .record
-        .as_ref()
-        .map(|f| RecorderChild::start(&a.pool.bus, f))
-        .transpose()?;
+    let recorder = RecorderChild::start_if_asked(&a.pool)?;
     let (mut d, _run, stop) = dispatcher(&a.pool, "query")?;
     d.submit(c, &target, &sediment, fid);
     let t0 = Instant::now();

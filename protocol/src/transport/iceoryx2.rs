@@ -130,6 +130,15 @@ fn err_open(e: impl std::fmt::Debug) -> TransportError {
     }
 }
 
+/// A port failure on `topic`, from any iceoryx2 error.
+fn port_err<E: std::fmt::Debug>(topic: &str) -> impl FnOnce(E) -> TransportError + '_ {
+    move |e| TransportError::Port {
+        backend: BACKEND,
+        topic: topic.into(),
+        reason: format!("{e:?}"),
+    }
+}
+
 fn service_name(topic: &str) -> Result<ServiceName, TransportError> {
     ServiceName::new(topic).map_err(|e| TransportError::Topic {
         backend: BACKEND,
@@ -242,11 +251,7 @@ impl Iceoryx2TransportShared {
             .subscriber_builder()
             .buffer_size(self.qos.buffer_size)
             .create()
-            .map_err(|e| TransportError::Port {
-                backend: BACKEND,
-                topic: topic.to_string(),
-                reason: format!("{e:?}"),
-            })?;
+            .map_err(port_err(topic))?;
         Ok(Port {
             topic: topic.to_string(),
             sub,
@@ -270,11 +275,7 @@ impl Iceoryx2Transport {
             .history_size(qos.history)
             .enable_safe_overflow(false)
             .open_or_create()
-            .map_err(|e| TransportError::Port {
-                backend: BACKEND,
-                topic: topic.to_string(),
-                reason: format!("{e:?}"),
-            })
+            .map_err(port_err(topic))
     }
 }
 
@@ -438,11 +439,7 @@ impl Transport for Iceoryx2Transport {
                 }
             })
             .create()
-            .map_err(|e| TransportError::Port {
-                backend: BACKEND,
-                topic: topic.to_string(),
-                reason: format!("{e:?}"),
-            })?;
+            .map_err(port_err(topic))?;
         let port = Arc::new(port);
         self.publishers
             .lock()
@@ -474,11 +471,7 @@ impl Transport for Iceoryx2Transport {
             .wake
             .listener_builder()
             .create()
-            .map_err(|e| TransportError::Port {
-                backend: BACKEND,
-                topic: WAKE_SERVICE.into(),
-                reason: format!("{e:?}"),
-            })?;
+            .map_err(port_err(WAKE_SERVICE))?;
         let shared = Arc::new(Iceoryx2TransportShared {
             node: self.node.clone(),
             qos: self.qos.clone(),

@@ -246,6 +246,15 @@ impl Subscriber for ZSubscriber {
     }
 }
 
+/// A port failure on `topic`, from any displayable zenoh error.
+fn port_err<E: std::fmt::Display>(topic: &str) -> impl FnOnce(E) -> TransportError + '_ {
+    move |e| TransportError::Port {
+        backend: BACKEND,
+        topic: topic.into(),
+        reason: e.to_string(),
+    }
+}
+
 struct ZToken(#[allow(dead_code)] zenoh::liveliness::LivelinessToken);
 impl Token for ZToken {}
 
@@ -299,11 +308,7 @@ impl Transport for ZenohTransport {
                 });
             })
             .wait()
-            .map_err(|e| TransportError::Port {
-                backend: BACKEND,
-                topic: pattern.into(),
-                reason: e.to_string(),
-            })?;
+            .map_err(port_err(pattern))?;
         Ok(Box::new(ZSubscriber {
             pattern: pattern.to_string(),
             spin: self.spin,
@@ -318,11 +323,7 @@ impl Transport for ZenohTransport {
             .liveliness()
             .declare_token(key.to_string())
             .wait()
-            .map_err(|e| TransportError::Port {
-                backend: BACKEND,
-                topic: key.into(),
-                reason: e.to_string(),
-            })?;
+            .map_err(port_err(key))?;
         Ok(Some(Box::new(ZToken(t))))
     }
 
@@ -343,11 +344,7 @@ impl Transport for ZenohTransport {
                 });
             })
             .wait()
-            .map_err(|e| TransportError::Port {
-                backend: BACKEND,
-                topic: pattern.into(),
-                reason: e.to_string(),
-            })?;
+            .map_err(port_err(pattern))?;
         Ok(Some(Box::new(ZWatcher { rx, _sub: sub })))
     }
 }
