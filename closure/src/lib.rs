@@ -16,6 +16,8 @@
 //! ```
 
 pub mod correlation;
+pub mod interp;
 pub mod oka;
+pub mod refine;
 pub mod table;
 pub mod thornton;

@@ -19,4 +19,6 @@
 
 pub mod dispatch;
 pub mod pool;
+pub mod refine;
+pub mod study;
 pub mod sweep;

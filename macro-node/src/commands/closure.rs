@@ -20,6 +20,14 @@ pub enum ClosureCmd {
     Sweep(SweepArgs),
     /// One closure request over the pool, printed.
     Query(QueryArgs),
+    /// Look a condition up in a closure table (interpolated, with its uncertainty).
+    Lookup(super::table::LookupArgs),
+    /// Coverage summary of a closure table, and a plot of erosion rate against angle.
+    Show(super::table::ShowArgs),
+    /// Merge the closure responses of an MCAP recording into a table.
+    Import(super::table::ImportArgs),
+    /// Adaptive refinement against uniform grids on a known ground truth.
+    Study(super::table::StudyArgs),
 }
 
 #[derive(clap::Args)]
@@ -92,6 +100,10 @@ pub fn run(cmd: ClosureCmd) -> Result<i32> {
     match cmd {
         ClosureCmd::Sweep(a) => sweep(a),
         ClosureCmd::Query(a) => query(a),
+        ClosureCmd::Lookup(a) => super::table::lookup(a),
+        ClosureCmd::Show(a) => super::table::show(a),
+        ClosureCmd::Import(a) => super::table::import(a),
+        ClosureCmd::Study(a) => super::table::study(a),
     }
 }
 

@@ -1,3 +1,5 @@
 //! One module per command.
 
 pub mod closure;
+pub mod plot;
+pub mod table;

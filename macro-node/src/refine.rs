@@ -1,0 +1,231 @@
+//! The refinement driver: plans samples with [`closure::refine::Refiner`], submits them
+//! to a [`Sampler`] (the dispatcher and its micro-nodes, or an in-process truth in the
+//! study), merges answers as they arrive (idempotent: a duplicate or late answer changes
+//! nothing), re-evaluates the ledger's total, and stops when its estimated error is under
+//! the tolerance, the budget of micro runs is spent, or the lattice has nothing left.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use closure::interp::{InterpError, Interpolator, QueryError};
+use closure::refine::{Estimate, Impact, Refiner, estimate};
+use closure::table::{ClosureTable, Sample, TableError};
+use protocol::{Fidelity, ImpactCondition, MaterialCard, RunPhase, SedimentCard};
+use serde::Serialize;
+
+use crate::dispatch::{DispatchError, Dispatcher};
+
+/// An answer from a sampler: a sample, or the condition and why it failed.
+pub type Answered = Result<Sample, (ImpactCondition, String)>;
+
+/// Where samples come from.
+pub trait Sampler {
+    /// Asks for one sample.
+    fn submit(&mut self, c: ImpactCondition) -> Result<(), RefineError>;
+    /// Answers that arrived within `wait`.
+    fn poll(&mut self, wait: Duration) -> Result<Vec<Answered>, RefineError>;
+}
+
+/// Refinement failure.
+#[derive(Debug, thiserror::Error)]
+pub enum RefineError {
+    /// The dispatcher failed.
+    #[error(transparent)]
+    Dispatch(#[from] DispatchError),
+    /// The table could not be saved.
+    #[error(transparent)]
+    Table(#[from] TableError),
+    /// A ledger impact is not a valid query.
+    #[error(transparent)]
+    Query(#[from] QueryError),
+    /// The table cannot be interpolated.
+    #[error(transparent)]
+    Interp(#[from] InterpError),
+    /// The ledger's impacts do not make a lattice.
+    #[error(transparent)]
+    Lattice(#[from] closure::refine::LatticeError),
+}
+
+/// Why the driver stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StopReason {
+    /// Estimated error of the total under the tolerance.
+    Tolerance,
+    /// Budget of micro runs spent.
+    Budget,
+    /// Nothing left to refine on the lattice (finest level everywhere it matters).
+    Exhausted,
+    /// Interrupted.
+    Stopped,
+    /// Ran past its time limit.
+    Timeout,
+}
+
+/// How a refinement ended.
+#[derive(Debug, Clone, Serialize)]
+pub struct DriveOutcome {
+    /// Samples requested.
+    pub runs: usize,
+    /// Of which answered with a sample merged into the table.
+    pub merged: usize,
+    /// Of which failed (never merged).
+    pub failures: usize,
+    /// Requested but unanswered when the driver stopped.
+    pub abandoned: usize,
+    /// Relative cost of the runs requested (sum of [`Refiner::cost`]).
+    pub cost: f64,
+    /// Final estimate of the ledger's total.
+    pub estimate: Option<Estimate>,
+    /// Why it stopped.
+    pub stopped: StopReason,
+    /// (runs answered, estimated relative error) after each merge.
+    pub history: Vec<(usize, f64)>,
+}
+
+/// Called after every merge with the table and the new estimate of the total.
+pub type OnMerge<'a> = dyn FnMut(&ClosureTable, Option<&Estimate>) -> Result<(), RefineError> + 'a;
+
+/// Runs the refinement loop on `table` for the ledger `impacts`. `on_merge` is called
+/// after every batch of merged answers (to save the table, show progress).
+#[allow(clippy::too_many_arguments)]
+pub fn drive(
+    refiner: &Refiner,
+    table: &mut ClosureTable,
+    impacts: &[Impact],
+    sampler: &mut dyn Sampler,
+    stop: &AtomicBool,
+    timeout: Option<Duration>,
+    on_merge: &mut OnMerge<'_>,
+) -> Result<DriveOutcome, RefineError> {
+    let t0 = Instant::now();
+    let opts = refiner.options;
+    let mut pending: Vec<ImpactCondition> = Vec::new();
+    let mut failed: Vec<ImpactCondition> = Vec::new();
+    let mut out = DriveOutcome {
+        runs: 0,
+        merged: 0,
+        failures: 0,
+        abandoned: 0,
+        cost: 0.0,
+        estimate: None,
+        stopped: StopReason::Exhausted,
+        history: Vec::new(),
+    };
+    let mut dirty = true;
+    let mut interp: Option<Interpolator> = None;
+    loop {
+        if dirty {
+            interp = if table.samples.is_empty() {
+                None
+            } else {
+                Some(Interpolator::new(table)?)
+            };
+            out.estimate = interp
+                .as_ref()
+                .map(|i| estimate(i, impacts, opts.policy, opts.tolerance))
+                .transpose()?;
+            if let Some(e) = &out.estimate {
+                out.history.push((out.merged, e.relative_error));
+            }
+            on_merge(table, out.estimate.as_ref())?;
+            dirty = false;
+        }
+        if out
+            .estimate
+            .is_some_and(|e| e.relative_error <= opts.tolerance)
+        {
+            out.stopped = StopReason::Tolerance;
+            break;
+        }
+        if stop.load(Ordering::Relaxed) {
+            out.stopped = StopReason::Stopped;
+            break;
+        }
+        if timeout.is_some_and(|t| t0.elapsed() > t) {
+            out.stopped = StopReason::Timeout;
+            break;
+        }
+        let room = opts
+            .batch
+            .max(1)
+            .saturating_sub(pending.len())
+            .min(opts.budget.saturating_sub(out.runs));
+        if room > 0 {
+            let mut skip = pending.clone();
+            skip.extend(failed.iter().copied());
+            let plan = refiner.plan(table, interp.as_ref(), impacts, &skip);
+            for c in plan.into_iter().take(room) {
+                sampler.submit(c.condition)?;
+                pending.push(c.condition);
+                out.runs += 1;
+                out.cost += c.cost;
+            }
+        }
+        if pending.is_empty() {
+            out.stopped = if out.runs >= opts.budget {
+                StopReason::Budget
+            } else {
+                StopReason::Exhausted
+            };
+            break;
+        }
+        for a in sampler.poll(Duration::from_millis(200))? {
+            let c = match &a {
+                Ok(s) => s.condition,
+                Err((c, _)) => *c,
+            };
+            let Some(pos) = pending.iter().position(|p| *p == c) else {
+                continue; // late or duplicated answer
+            };
+            pending.swap_remove(pos);
+            match a
+                .map_err(|(_, e)| e)
+                .and_then(|s| table.insert(s).map_err(|e| e.to_string()))
+            {
+                Ok(_) => {
+                    out.merged += 1;
+                    dirty = true;
+                }
+                Err(e) => {
+                    tracing::warn!("sample at {c:?} not merged: {e}");
+                    out.failures += 1;
+                    failed.push(c);
+                }
+            }
+        }
+    }
+    out.abandoned = pending.len();
+    Ok(out)
+}
+
+/// A [`Sampler`] over the dispatcher: every candidate becomes a closure request to a
+/// micro-node.
+pub struct DispatchSampler<'a> {
+    /// The dispatcher.
+    pub dispatcher: &'a mut Dispatcher,
+    /// Target card.
+    pub target: MaterialCard,
+    /// Sediment card.
+    pub sediment: SedimentCard,
+    /// Fidelity asked for.
+    pub fidelity: Fidelity,
+}
+
+impl Sampler for DispatchSampler<'_> {
+    fn submit(&mut self, c: ImpactCondition) -> Result<(), RefineError> {
+        self.dispatcher.set_phase(RunPhase::Refining);
+        self.dispatcher
+            .submit(c, &self.target, &self.sediment, self.fidelity);
+        Ok(())
+    }
+
+    fn poll(&mut self, wait: Duration) -> Result<Vec<Answered>, RefineError> {
+        Ok(self
+            .dispatcher
+            .poll(wait)?
+            .into_iter()
+            .map(|r| ClosureTable::sample_from(&r).map_err(|e| (r.condition, e.to_string())))
+            .collect())
+    }
+}
