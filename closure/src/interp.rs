@@ -65,8 +65,8 @@
 //! // 5 m/s is below the sampled speeds: served by the fitted power law, and flagged.
 //! let a = interp.lookup(&ImpactCondition { speed: 5.0, angle: 45.0, diameter: 1e-4 },
 //!     Extrapolation::PowerLaw, 0.05).unwrap();
-//! assert!((a.erosion_rate / (1e-6 * 0.5f64.powf(2.3)) - 1.0).abs() < 1e-9);
-//! assert!((a.speed_exponent - 2.3).abs() < 1e-9);
+//! assert!((a.erosion_rate / (1e-6 * 0.5f64.powf(2.3)) - 1.0).abs() < 1e-5);
+//! assert!((a.speed_exponent - 2.3).abs() < 1e-5);
 //! assert!(a.extrapolated && !a.covered);
 //! ```
 

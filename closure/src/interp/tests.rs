@@ -259,6 +259,7 @@ fn the_error_estimate_shrinks_with_refinement_and_bounds_a_smooth_error() {
     let g = |a: f64| 0.8 * (-((a - 40.0) / 12.0).powi(2)).exp();
     let f = |c: &ImpactCondition| (-13.0 + g(c.angle) + 2.0 * c.speed.ln(), 0.5, 0.5);
     let mut last = f64::INFINITY;
+    let mut last_err = 0.0;
     for n in [9usize, 17, 33] {
         let angles: Vec<f64> = (0..n)
             .map(|i| 10.0 + 80.0 * i as f64 / (n - 1) as f64)
@@ -290,8 +291,10 @@ fn the_error_estimate_shrinks_with_refinement_and_bounds_a_smooth_error() {
             "n {n}: estimate did not shrink ({worst_est} ≥ {last})"
         );
         last = worst_est;
+        last_err = worst_err;
     }
-    assert!(last < 0.01, "33 angles: estimate {last}");
+    // Resolved (2.5° spacing for σ = 12°): the estimate is a few times the error, no more.
+    assert!(last < 5.0 * last_err, "33 angles: estimate {last}, error {last_err}");
 }
 
 #[test]
