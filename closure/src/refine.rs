@@ -261,6 +261,10 @@ pub struct RefineOptions {
     pub cost_exponent: f64,
     /// Extrapolation policy of the estimate.
     pub policy: Extrapolation,
+    /// Stop when this many merged samples in a row improved the estimated error of the
+    /// total by less than 2 % of its best value (a failed region that no neighbour can
+    /// make up for, or a lattice refined to its finest level where it matters).
+    pub stall_after: usize,
 }
 
 impl Default for RefineOptions {
@@ -271,6 +275,7 @@ impl Default for RefineOptions {
             batch: 4,
             cost_exponent: 1.0,
             policy: Extrapolation::PowerLaw,
+            stall_after: 24,
         }
     }
 }

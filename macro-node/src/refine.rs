@@ -56,6 +56,8 @@ pub enum StopReason {
     Budget,
     /// Nothing left to refine on the lattice (finest level everywhere it matters).
     Exhausted,
+    /// The estimate stopped improving ([`closure::refine::RefineOptions::stall_after`]).
+    Stalled,
     /// Interrupted.
     Stopped,
     /// Ran past its time limit.
@@ -114,6 +116,7 @@ pub fn drive(
     };
     let mut dirty = true;
     let mut interp: Option<Interpolator> = None;
+    let (mut best, mut since_best, mut merged_at_best) = (f64::INFINITY, 0usize, 0usize);
     loop {
         if dirty {
             interp = if table.samples.is_empty() {
@@ -127,6 +130,11 @@ pub fn drive(
                 .transpose()?;
             if let Some(e) = &out.estimate {
                 out.history.push((out.merged, e.relative_error));
+                if e.relative_error < 0.98 * best {
+                    best = e.relative_error;
+                    merged_at_best = out.merged;
+                }
+                since_best = out.merged - merged_at_best;
             }
             on_merge(table, out.estimate.as_ref())?;
             dirty = false;
@@ -140,6 +148,10 @@ pub fn drive(
         }
         if stop.load(Ordering::Relaxed) {
             out.stopped = StopReason::Stopped;
+            break;
+        }
+        if since_best >= opts.stall_after.max(1) {
+            out.stopped = StopReason::Stalled;
             break;
         }
         if timeout.is_some_and(|t| t0.elapsed() > t) {

@@ -294,7 +294,10 @@ fn the_error_estimate_shrinks_with_refinement_and_bounds_a_smooth_error() {
         last_err = worst_err;
     }
     // Resolved (2.5° spacing for σ = 12°): the estimate is a few times the error, no more.
-    assert!(last < 5.0 * last_err, "33 angles: estimate {last}, error {last_err}");
+    assert!(
+        last < 5.0 * last_err,
+        "33 angles: estimate {last}, error {last_err}"
+    );
 }
 
 #[test]
