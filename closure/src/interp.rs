@@ -237,8 +237,9 @@ pub struct Answer {
 pub struct PowerLawFit {
     /// Exponent n, dimensionless (NaN with a single speed).
     pub exponent: f64,
-    /// Its uncertainty: least-squares residual scatter plus the samples' statistical and
-    /// interpolation errors at the ends of the speed range, dimensionless.
+    /// Its uncertainty: least-squares residual scatter plus the samples' statistical errors
+    /// and the speed-axis part of the interpolation error at the ends of the speed range,
+    /// dimensionless.
     pub exponent_stderr: f64,
     /// Speeds in the fit.
     pub points: usize,
@@ -255,6 +256,9 @@ struct Node {
     err: [f64; Q],
     /// Statistical errors.
     stat: [f64; Q],
+    /// The part of `err[0]` that refining the speed axis would address (the uncertainty of
+    /// the speed dependence, which sets the exponent's).
+    err_v: f64,
 }
 
 /// 1-D hierarchy of one axis's knots.
@@ -754,6 +758,7 @@ impl Interpolator {
                             node.stat[m] += ss[m] * w;
                             node.err[m] += p.indicator[m] * w;
                         }
+                        node.err_v += p.axis_indicator[0] * w;
                     }
                 }
             }
@@ -775,6 +780,7 @@ impl Interpolator {
                 node.stat[m] = node.stat[m].max(0.0);
                 node.err[m] = node.err[m].max(0.0);
             }
+            node.err_v = node.err_v.max(0.0);
         }
         let mut me = Interpolator {
             axes,
@@ -822,7 +828,7 @@ impl Interpolator {
             0.0
         };
         let (a, b) = (self.node([0, ia, id]), self.node([m - 1, ia, id]));
-        let ends = (a.stat[0] + b.stat[0] + a.err[0] + b.err[0]) / (xs[m - 1] - xs[0]);
+        let ends = (a.stat[0] + b.stat[0] + a.err_v + b.err_v) / (xs[m - 1] - xs[0]);
         PowerLawFit {
             exponent: n,
             exponent_stderr: resid + ends,
@@ -926,7 +932,7 @@ impl Interpolator {
             }
             let dw = ax[0].2[b[0]] * w12;
             exponent += dw * node.q[0];
-            exponent_stderr += dw.abs() * (node.err[0] + node.stat[0]);
+            exponent_stderr += dw.abs() * (node.err_v + node.stat[0]);
         }
         if n[0] == 1 {
             (exponent, exponent_stderr) = (f64::NAN, f64::NAN);

@@ -105,6 +105,18 @@ pub enum TableError {
         /// Why.
         reason: ValidationError,
     },
+    /// A sample of a table file with invalid values.
+    #[error("{path}: sample {index} at {condition:?} refused: {reason}")]
+    InvalidSampleInFile {
+        /// File.
+        path: String,
+        /// Position in the file's `samples`, from 0.
+        index: usize,
+        /// Where.
+        condition: ImpactCondition,
+        /// Why.
+        reason: ValidationError,
+    },
     /// A response that carries a failure, not values.
     #[error("request {request_id} failed and is not a sample: {reason}")]
     FailedResponse {
@@ -244,8 +256,18 @@ impl ClosureTable {
             });
         }
         let mut checked = ClosureTable::new(&t.target, &t.sediment);
-        for s in t.samples {
-            checked.insert(s)?;
+        for (index, s) in t.samples.into_iter().enumerate() {
+            checked.insert(s).map_err(|e| match e {
+                TableError::InvalidSample { condition, reason } => {
+                    TableError::InvalidSampleInFile {
+                        path: p.clone(),
+                        index,
+                        condition,
+                        reason,
+                    }
+                }
+                other => other,
+            })?;
         }
         Ok(checked)
     }
@@ -321,7 +343,7 @@ mod tests {
         std::fs::write(&p, v.to_string()).unwrap();
         assert!(matches!(
             ClosureTable::load(&p),
-            Err(TableError::InvalidSample { .. })
+            Err(TableError::InvalidSampleInFile { index: 0, .. })
         ));
         std::fs::write(&p, b"{not json").unwrap();
         assert!(matches!(

@@ -18,7 +18,12 @@ pub struct LookupArgs {
     #[arg(long, default_value = "power-law", value_name = "POLICY")]
     extrapolation: Extrapolation,
     /// Relative error under which an answer is covered.
-    #[arg(long, default_value_t = 0.05, value_name = "REL")]
+    #[arg(
+        long,
+        default_value_t = 0.05,
+        value_name = "REL",
+        allow_negative_numbers = true
+    )]
     tolerance: f64,
     /// Print one JSON object.
     #[arg(long)]
@@ -30,7 +35,12 @@ pub struct ShowArgs {
     /// Closure table (JSON).
     table: PathBuf,
     /// Relative error under which a sample's neighbourhood counts as covered.
-    #[arg(long, default_value_t = 0.05, value_name = "REL")]
+    #[arg(
+        long,
+        default_value_t = 0.05,
+        value_name = "REL",
+        allow_negative_numbers = true
+    )]
     tolerance: f64,
     /// Plot file (default: beside the table, `<table stem>.erosion-angle.svg`).
     #[arg(long, value_name = "FILE.svg")]
@@ -55,7 +65,12 @@ pub struct StudyArgs {
     #[arg(long, value_name = "TRUTH")]
     truth: TruthKind,
     /// Tolerance on the relative error of the total eroded mass.
-    #[arg(long, default_value_t = 0.05, value_name = "REL")]
+    #[arg(
+        long,
+        default_value_t = 0.05,
+        value_name = "REL",
+        allow_negative_numbers = true
+    )]
     tolerance: f64,
     /// Impacts per ledger.
     #[arg(long, default_value_t = 20_000, value_name = "N")]
