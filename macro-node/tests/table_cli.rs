@@ -330,3 +330,35 @@ fn study_json_has_the_fields_the_checks_use() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--tolerance"));
 }
+
+#[test]
+fn import_refuses_what_is_not_a_recording() {
+    let d = dir("import");
+    let junk = d.join("junk.mcap");
+    std::fs::write(&junk, b"this is not an MCAP file").unwrap();
+    let out = d.join("t.json");
+    let o = run(&[
+        "closure",
+        "import",
+        junk.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("junk.mcap"), "{err}");
+    assert!(!out.exists(), "nothing written");
+    // An existing table is never damaged by a failed import.
+    let p = d.join("keep.json");
+    let t = write_table(&p);
+    let o = run(&[
+        "closure",
+        "import",
+        junk.to_str().unwrap(),
+        "-o",
+        p.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(ClosureTable::load(&p).unwrap(), t);
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -4,6 +4,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use erosion_tests::*;
@@ -281,6 +282,31 @@ fn sweep_spawns_workers_on_demand(kind: TransportKind) {
     let (req, resp, _) = ids(&recorded(&mcap));
     assert_eq!(resp, req);
     assert_eq!(resp.len(), 18);
+    // The recording feeds a table: the same 18 samples; importing again merges nothing.
+    let imported = dir.join("imported.json");
+    for merged in ["18 sample(s) merged", "0 sample(s) merged"] {
+        let o = Command::new(bin("macro-node"))
+            .args(["closure", "import"])
+            .arg(&mcap)
+            .arg("-o")
+            .arg(&imported)
+            .output()
+            .expect("import runs");
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(o.status.success() && text.contains(merged), "{text}");
+    }
+    assert_table_matches_run(&imported, 18);
+    let a: Value = serde_json::from_slice(&std::fs::read(&table).unwrap()).unwrap();
+    let b: Value = serde_json::from_slice(&std::fs::read(&imported).unwrap()).unwrap();
+    let conds = |v: &Value| -> BTreeSet<String> {
+        v["samples"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s["condition"].to_string())
+            .collect()
+    };
+    assert_eq!(conds(&a), conds(&b));
 }
 
 fn killed_node_request_is_reassigned(kind: TransportKind) {
