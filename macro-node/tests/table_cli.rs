@@ -198,7 +198,8 @@ fn bad_queries_and_bad_tables_are_named() {
     let good: serde_json::Value = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
     let bad = d.join("bad.json");
     let bs = bad.to_str().unwrap();
-    let cases: Vec<(Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
+    type Edit = Box<dyn Fn(&mut serde_json::Value)>;
+    let cases: Vec<(Edit, &str)> = vec![
         (Box::new(|v| v["format_version"] = 9.into()), "version 9"),
         (
             Box::new(|v| v["protocol_version"] = 7.into()),
