@@ -363,3 +363,40 @@ fn import_refuses_what_is_not_a_recording() {
     assert_eq!(ClosureTable::load(&p).unwrap(), t);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn bad_ledgers_are_named_by_line() {
+    let d = dir("ledger");
+    let table = d.join("t.json");
+    let ledger = d.join("ledger.csv");
+    for (text, needle) in [
+        ("", "empty ledger"),
+        ("speed,angle,mass\n1,2,3\n", "no column \"diameter\""),
+        ("speed,angle,diameter,mass\n", "no impacts"),
+        (
+            "speed,angle,diameter,mass\n5,30,1e-4,1e-9\n5,x,1e-4,1e-9\n",
+            "ledger.csv:3: angle \"x\"",
+        ),
+        (
+            "speed,angle,diameter,mass\n-5,30,1e-4,1e-9\n",
+            "ledger.csv:2",
+        ),
+        ("speed,angle,diameter,mass\n5,30,1e-4,0\n", "mass 0"),
+    ] {
+        std::fs::write(&ledger, text).unwrap();
+        let o = run(&[
+            "closure",
+            "refine",
+            "--ledger",
+            ledger.to_str().unwrap(),
+            "-o",
+            table.to_str().unwrap(),
+            "--no-spawn",
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{text:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(needle), "{text:?}: {err}");
+        assert!(!table.exists());
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -615,6 +615,56 @@ fn terminated_node_answers_interrupted_and_exits_0(kind: TransportKind) {
     assert_table_matches_run(&table, 1);
 }
 
+/// `closure refine` spawns workers on demand and refines a table for a ledger until the
+/// estimated error of its total is under the tolerance; every sample is the micro-node's
+/// answer; a second run on the same table has nothing to do.
+fn refine_reaches_the_tolerance_for_a_ledger(kind: TransportKind) {
+    let n = ns("refine");
+    let dir = tempdir("refine");
+    let table = dir.join("table.json");
+    let ledger = dir.join("ledger.csv");
+    let mut csv = String::from("speed,angle,diameter,mass\n");
+    for i in 0..400 {
+        let f = i as f64 / 400.0;
+        let speed = 2.0 * (7.0f64).powf((f * 7.3) % 1.0);
+        let angle = 10.0 + 80.0 * ((f * 13.7) % 1.0);
+        let diameter = 5e-5 * (4.0f64).powf((f * 3.1) % 1.0);
+        csv.push_str(&format!(
+            "{speed},{angle},{diameter},{}\n",
+            2650.0 * 0.5236 * diameter.powi(3)
+        ));
+    }
+    std::fs::write(&ledger, csv).unwrap();
+    let mut args = s(&["closure", "refine"]);
+    args.extend(bus(kind, &n));
+    args.extend(s(&[
+        "--ledger",
+        &ledger.display().to_string(),
+        "-o",
+        &table.display().to_string(),
+        "--max-local-micro",
+        "2",
+        "--json",
+    ]));
+    let out = run("macro-node", &args, LIMIT);
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "refine failed: {text} {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_str(&text).expect("json outcome");
+    assert_eq!(v["stopped"], "tolerance", "{v}");
+    assert!(v["estimate"]["relative_error"].as_f64().unwrap() <= 0.05);
+    let merged = v["merged"].as_u64().unwrap() as usize;
+    assert!(merged >= 7, "{v}");
+    assert_table_matches_run(&table, merged);
+    let again = run("macro-node", &args, LIMIT);
+    let v2: Value = serde_json::from_slice(&again.stdout).expect("json outcome");
+    assert_eq!(v2["runs"], 0, "{v2}");
+    assert_eq!(v2["samples"].as_u64().unwrap() as usize, merged);
+}
+
 macro_rules! over_both_transports {
     ($($name:ident),*) => {
         mod iceoryx2 {
@@ -633,5 +683,6 @@ over_both_transports!(
     terminated_node_answers_interrupted_and_exits_0,
     bad_payloads_are_counted_and_the_node_keeps_serving,
     killed_recorder_is_recovered,
-    replay_into_second_recorder_gives_same_sequence
+    replay_into_second_recorder_gives_same_sequence,
+    refine_reaches_the_tolerance_for_a_ledger
 );

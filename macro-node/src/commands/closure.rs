@@ -28,6 +28,8 @@ pub enum ClosureCmd {
     Import(super::table::ImportArgs),
     /// Adaptive refinement against uniform grids on a known ground truth.
     Study(super::table::StudyArgs),
+    /// Refine a table for a ledger of wall impacts (CSV), with the micro-node pool.
+    Refine(RefineArgs),
 }
 
 #[derive(clap::Args)]
@@ -86,6 +88,43 @@ pub struct SweepArgs {
 }
 
 #[derive(clap::Args)]
+pub struct RefineArgs {
+    #[command(flatten)]
+    pool: PoolArgs,
+    /// Ledger of wall impacts: CSV with a header `speed,angle,diameter,mass` (m/s,
+    /// degrees from the surface, m, kg).
+    #[arg(long, value_name = "FILE.csv")]
+    ledger: PathBuf,
+    /// Closure table to refine (created when missing; exactly this path).
+    #[arg(short = 'o', long = "output", value_name = "TABLE")]
+    output: PathBuf,
+    /// Target relative error of the ledger's total eroded mass (`--tolerance` is the FVPM
+    /// campaign's own).
+    #[arg(
+        long = "closure-tolerance",
+        default_value_t = 0.05,
+        value_name = "REL",
+        allow_negative_numbers = true
+    )]
+    closure_tolerance: f64,
+    /// Micro runs at most.
+    #[arg(long, default_value_t = 200, value_name = "N")]
+    budget: usize,
+    /// Requests in flight at once (default: 4 per local micro-node allowed).
+    #[arg(long, value_name = "N")]
+    batch: Option<usize>,
+    /// Speeds below this are served by the fitted power law, not sampled, m/s.
+    #[arg(long = "min-sample-speed", value_name = "M/S")]
+    min_sample_speed: Option<f64>,
+    /// Exponent p of the micro-run cost model (v_max / v)^p.
+    #[arg(long = "cost-exponent", default_value_t = 1.0, value_name = "P")]
+    cost_exponent: f64,
+    /// Print the outcome as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args)]
 pub struct QueryArgs {
     #[command(flatten)]
     pool: PoolArgs,
@@ -104,6 +143,7 @@ pub fn run(cmd: ClosureCmd) -> Result<i32> {
         ClosureCmd::Show(a) => super::table::show(a),
         ClosureCmd::Import(a) => super::table::import(a),
         ClosureCmd::Study(a) => super::table::study(a),
+        ClosureCmd::Refine(a) => refine(a),
     }
 }
 
@@ -343,4 +383,199 @@ fn query(a: QueryArgs) -> Result<i32> {
         );
     }
     Ok(if r.failure.is_some() { 3 } else { 0 })
+}
+
+/// Reads a ledger CSV (`speed,angle,diameter,mass`, header first, any column order).
+fn read_ledger(path: &Path) -> Result<Vec<closure::refine::Impact>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let Some((_, header)) = lines.next() else {
+        bail!("{}: empty ledger", path.display());
+    };
+    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let col = |name: &str| {
+        cols.iter().position(|c| *c == name).with_context(|| {
+            format!(
+                "{}: header {header:?} has no column {name:?}",
+                path.display()
+            )
+        })
+    };
+    let (iv, ia, id, im) = (col("speed")?, col("angle")?, col("diameter")?, col("mass")?);
+    let mut out = Vec::new();
+    for (n, line) in lines {
+        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        let num = |i: usize, name: &str| -> Result<f64> {
+            let s = f
+                .get(i)
+                .with_context(|| format!("{}:{}: no {name} column", path.display(), n + 1))?;
+            s.parse::<f64>().with_context(|| {
+                format!("{}:{}: {name} {s:?} is not a number", path.display(), n + 1)
+            })
+        };
+        let condition = protocol::ImpactCondition {
+            speed: num(iv, "speed")?,
+            angle: num(ia, "angle")?,
+            diameter: num(id, "diameter")?,
+        };
+        condition
+            .validate()
+            .with_context(|| format!("{}:{}", path.display(), n + 1))?;
+        let mass = num(im, "mass")?;
+        if !(mass.is_finite() && mass > 0.0) {
+            bail!(
+                "{}:{}: mass {mass}: must be finite and > 0 kg",
+                path.display(),
+                n + 1
+            );
+        }
+        out.push(closure::refine::Impact { condition, mass });
+    }
+    if out.is_empty() {
+        bail!("{}: no impacts after the header", path.display());
+    }
+    Ok(out)
+}
+
+fn refine(a: RefineArgs) -> Result<i32> {
+    use closure::refine::{Lattice, RefineOptions, Refiner};
+    use closure::table::ClosureTable;
+    use macro_node::refine::{DispatchSampler, StopReason, drive};
+    if !(a.closure_tolerance.is_finite() && a.closure_tolerance > 0.0) {
+        bail!(
+            "--closure-tolerance {}: must be a finite number > 0",
+            a.closure_tolerance
+        );
+    }
+    if !(a.cost_exponent.is_finite() && a.cost_exponent >= 0.0) {
+        bail!("--cost-exponent {}: must be >= 0", a.cost_exponent);
+    }
+    if let Some(v) = a.min_sample_speed
+        && !(v.is_finite() && v > 0.0)
+    {
+        bail!("--min-sample-speed {v}: must be > 0 m/s");
+    }
+    let impacts = read_ledger(&a.ledger)?;
+    let (target, sediment) = a.pool.materials.cards()?;
+    let fid = a.pool.fidelity.fidelity()?;
+    let mut table = if a.output.exists() {
+        let t = ClosureTable::load(&a.output)?;
+        if t.target != target.name || t.sediment != sediment.name {
+            bail!(
+                "{}: a table for {} on {}, not {} on {}",
+                a.output.display(),
+                t.sediment,
+                t.target,
+                sediment.name,
+                target.name
+            );
+        }
+        t
+    } else {
+        let t = ClosureTable::new(&target.name, &sediment.name);
+        t.save(&a.output)?;
+        t
+    };
+    let limit = timeout(&a.pool)?;
+    let lattice = Lattice::covering(&impacts, a.min_sample_speed, [5, 7, 5])?;
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let batch = a
+        .batch
+        .unwrap_or(4 * a.pool.max_local_micro.unwrap_or(cores).max(1))
+        .max(1);
+    let refiner = Refiner::new(
+        lattice,
+        RefineOptions {
+            tolerance: a.closure_tolerance,
+            budget: a.budget,
+            batch,
+            cost_exponent: a.cost_exponent,
+            ..RefineOptions::default()
+        },
+    );
+    let recorder = RecorderChild::start_if_asked(&a.pool)?;
+    let (mut d, run_id, stop) = dispatcher(&a.pool, "refine")?;
+    let bar = ProgressBar::new(a.budget as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} refine [{bar:40}] {pos}/{len} runs {msg} ({elapsed})",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut last_save = Instant::now();
+    let out_path = a.output.clone();
+    let outcome = {
+        let mut sampler = DispatchSampler {
+            dispatcher: &mut d,
+            target: target.clone(),
+            sediment: sediment.clone(),
+            fidelity: fid,
+        };
+        let mut merges = 0u64;
+        drive(
+            &refiner,
+            &mut table,
+            &impacts,
+            &mut sampler,
+            &stop,
+            limit,
+            &mut |t, e| {
+                merges += 1;
+                bar.set_position(t.samples.len() as u64);
+                if let Some(e) = e {
+                    bar.set_message(format!("estimated error {:.2} %", 100.0 * e.relative_error));
+                }
+                if last_save.elapsed() > Duration::from_secs(1) || merges == 1 {
+                    t.save(&out_path)?;
+                    last_save = Instant::now();
+                }
+                Ok(())
+            },
+        )
+        .with_context(|| format!("refine {run_id}"))?
+    };
+    bar.finish_and_clear();
+    table.save(&a.output)?;
+    d.shutdown();
+    drop(d);
+    drop(recorder);
+    if a.json {
+        let mut v = serde_json::to_value(&outcome)?;
+        v["table"] = a.output.display().to_string().into();
+        v["samples"] = table.samples.len().into();
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        let est = outcome.estimate;
+        println!(
+            "refine {run_id}: {:?} after {} run(s) ({} merged, {} failed, {} abandoned); table {} has {} sample(s)",
+            outcome.stopped,
+            outcome.runs,
+            outcome.merged,
+            outcome.failures,
+            outcome.abandoned,
+            a.output.display(),
+            table.samples.len()
+        );
+        if let Some(e) = est {
+            println!(
+                "  {} impacts: eroded mass {:.4e} kg ± {:.2} % (estimated); {} extrapolated, {} not covered",
+                impacts.len(),
+                e.eroded_mass,
+                100.0 * e.relative_error,
+                e.counts.extrapolated,
+                e.counts.uncovered
+            );
+        }
+    }
+    Ok(if outcome.stopped == StopReason::Tolerance {
+        0
+    } else {
+        1
+    })
 }
