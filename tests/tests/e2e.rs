@@ -631,7 +631,7 @@ fn refine_reaches_the_tolerance_for_a_ledger(kind: TransportKind) {
         let diameter = 5e-5 * (4.0f64).powf((f * 3.1) % 1.0);
         csv.push_str(&format!(
             "{speed},{angle},{diameter},{}\n",
-            2650.0 * 0.5236 * diameter.powi(3)
+            2650.0 * std::f64::consts::FRAC_PI_6 * diameter.powi(3)
         ));
     }
     std::fs::write(&ledger, csv).unwrap();
