@@ -78,6 +78,7 @@ pub fn summary(t: &ClosureTable, interp: &Interpolator, tolerance: f64) -> Summa
     }
     let axis = |k: &[f64], n: usize, log: bool| -> Vec<f64> {
         let (lo, hi) = (k[0], k[k.len() - 1]);
+        let n = if k.len() == 1 { 1 } else { n };
         (0..n)
             .map(|i| {
                 let f = if n == 1 {
