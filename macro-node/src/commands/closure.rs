@@ -107,18 +107,8 @@ pub struct RefineArgs {
         allow_negative_numbers = true
     )]
     closure_tolerance: f64,
-    /// Micro runs at most.
-    #[arg(long, default_value_t = 200, value_name = "N")]
-    budget: usize,
-    /// Requests in flight at once (default: 4 per local micro-node allowed).
-    #[arg(long, value_name = "N")]
-    batch: Option<usize>,
-    /// Speeds below this are served by the fitted power law, not sampled, m/s.
-    #[arg(long = "min-sample-speed", value_name = "M/S")]
-    min_sample_speed: Option<f64>,
-    /// Exponent p of the micro-run cost model (v_max / v)^p.
-    #[arg(long = "cost-exponent", default_value_t = 1.0, value_name = "P")]
-    cost_exponent: f64,
+    #[command(flatten)]
+    knobs: super::table::RefineKnobs,
     /// Print the outcome as one JSON object.
     #[arg(long)]
     json: bool,
@@ -442,23 +432,16 @@ fn read_ledger(path: &Path) -> Result<Vec<closure::refine::Impact>> {
 }
 
 fn refine(a: RefineArgs) -> Result<i32> {
-    use closure::refine::{Lattice, RefineOptions, Refiner};
+    use closure::refine::{Lattice, Refiner};
     use closure::table::ClosureTable;
     use macro_node::refine::{DispatchSampler, StopReason, drive};
-    if !(a.closure_tolerance.is_finite() && a.closure_tolerance > 0.0) {
-        bail!(
-            "--closure-tolerance {}: must be a finite number > 0",
-            a.closure_tolerance
-        );
-    }
-    if !(a.cost_exponent.is_finite() && a.cost_exponent >= 0.0) {
-        bail!("--cost-exponent {}: must be >= 0", a.cost_exponent);
-    }
-    if let Some(v) = a.min_sample_speed
-        && !(v.is_finite() && v > 0.0)
-    {
-        bail!("--min-sample-speed {v}: must be > 0 m/s");
-    }
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let options = a.knobs.options(
+        a.closure_tolerance,
+        4 * a.pool.max_local_micro.unwrap_or(cores).max(1),
+    )?;
     let impacts = read_ledger(&a.ledger)?;
     let (target, sediment) = a.pool.materials.cards()?;
     let fid = a.pool.fidelity.fidelity()?;
@@ -481,27 +464,11 @@ fn refine(a: RefineArgs) -> Result<i32> {
         t
     };
     let limit = timeout(&a.pool)?;
-    let lattice = Lattice::covering(&impacts, a.min_sample_speed, [5, 7, 5])?;
-    let cores = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
-    let batch = a
-        .batch
-        .unwrap_or(4 * a.pool.max_local_micro.unwrap_or(cores).max(1))
-        .max(1);
-    let refiner = Refiner::new(
-        lattice,
-        RefineOptions {
-            tolerance: a.closure_tolerance,
-            budget: a.budget,
-            batch,
-            cost_exponent: a.cost_exponent,
-            ..RefineOptions::default()
-        },
-    );
+    let lattice = Lattice::covering(&impacts, a.knobs.min_sample_speed, [5, 7, 5])?;
+    let refiner = Refiner::new(lattice, options);
     let recorder = RecorderChild::start_if_asked(&a.pool)?;
     let (mut d, run_id, stop) = dispatcher(&a.pool, "refine")?;
-    let bar = ProgressBar::new(a.budget as u64);
+    let bar = ProgressBar::new(options.budget as u64);
     bar.set_style(
         ProgressStyle::with_template(
             "{spinner} refine [{bar:40}] {pos}/{len} runs {msg} ({elapsed})",

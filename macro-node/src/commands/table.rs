@@ -81,18 +81,8 @@ pub struct StudyArgs {
     /// Seed of the first trial's impacts.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Speeds below this are served by the fitted power law, not sampled, m/s.
-    #[arg(long = "min-sample-speed", default_value_t = 2.0, value_name = "M/S")]
-    min_sample_speed: f64,
-    /// Micro runs at most per adaptive loop.
-    #[arg(long, default_value_t = 500, value_name = "N")]
-    budget: usize,
-    /// Samples requested per planning step.
-    #[arg(long, default_value_t = 4, value_name = "N")]
-    batch: usize,
-    /// Exponent p of the micro-run cost model (v_max / v)^p.
-    #[arg(long = "cost-exponent", default_value_t = 1.0, value_name = "P")]
-    cost_exponent: f64,
+    #[command(flatten)]
+    knobs: RefineKnobs,
     /// Skip the uniform-grid search (bound rate only).
     #[arg(long = "no-uniform")]
     no_uniform: bool,
@@ -104,13 +94,63 @@ pub struct StudyArgs {
     json: bool,
 }
 
+/// The refinement's knobs, shared by `closure study` and `closure refine`.
+#[derive(clap::Args)]
+pub struct RefineKnobs {
+    /// Speeds below this are served by the fitted power law, not sampled, m/s (default:
+    /// 2 m/s in the study; the slowest impact of the ledger in `refine`).
+    #[arg(
+        long = "min-sample-speed",
+        value_name = "M/S",
+        allow_negative_numbers = true
+    )]
+    pub min_sample_speed: Option<f64>,
+    /// Micro runs at most.
+    #[arg(long, default_value_t = 500, value_name = "N")]
+    pub budget: usize,
+    /// Samples requested per planning step (default: 4; in `refine`, 4 per local
+    /// micro-node allowed).
+    #[arg(long, value_name = "N")]
+    pub batch: Option<usize>,
+    /// Exponent p of the micro-run cost model (v_max / v)^p.
+    #[arg(
+        long = "cost-exponent",
+        default_value_t = 1.0,
+        value_name = "P",
+        allow_negative_numbers = true
+    )]
+    pub cost_exponent: f64,
+}
+
+impl RefineKnobs {
+    /// The refinement options at `tolerance`, validated.
+    pub fn options(&self, tolerance: f64, default_batch: usize) -> Result<RefineOptions> {
+        check_tolerance(tolerance)?;
+        if let Some(v) = self.min_sample_speed
+            && !(v.is_finite() && v > 0.0)
+        {
+            bail!("--min-sample-speed {v}: must be > 0 m/s");
+        }
+        if !(self.cost_exponent.is_finite() && self.cost_exponent >= 0.0) {
+            bail!("--cost-exponent {}: must be >= 0", self.cost_exponent);
+        }
+        Ok(RefineOptions {
+            tolerance,
+            budget: self.budget,
+            batch: self.batch.unwrap_or(default_batch).max(1),
+            cost_exponent: self.cost_exponent,
+            ..RefineOptions::default()
+        })
+    }
+}
+
 fn load(p: &Path) -> Result<(ClosureTable, Interpolator)> {
     let t = ClosureTable::load(p)?;
     let i = Interpolator::new(&t).with_context(|| p.display().to_string())?;
     Ok((t, i))
 }
 
-fn check_tolerance(t: f64) -> Result<()> {
+pub fn check_tolerance(t: f64) -> Result<()> {
     if !(t.is_finite() && t > 0.0) {
         bail!("--tolerance {t}: must be a finite number > 0");
     }
@@ -231,28 +271,17 @@ pub fn import(a: ImportArgs) -> Result<i32> {
 }
 
 pub fn study(a: StudyArgs) -> Result<i32> {
-    check_tolerance(a.tolerance)?;
     if a.impacts == 0 {
         bail!("--impacts 0: need at least one impact");
     }
-    if !(a.min_sample_speed.is_finite() && a.min_sample_speed > 0.0) {
-        bail!("--min-sample-speed {}: must be > 0 m/s", a.min_sample_speed);
-    }
-    if !(a.cost_exponent.is_finite() && a.cost_exponent >= 0.0) {
-        bail!("--cost-exponent {}: must be >= 0", a.cost_exponent);
-    }
+    let refine = a.knobs.options(a.tolerance, 4)?;
     let mut o = study::default_options(a.truth, a.tolerance);
     o.impacts = a.impacts;
     o.trials = a.trials.max(1);
     o.seed = a.seed;
-    o.min_sample_speed = a.min_sample_speed;
+    o.min_sample_speed = a.knobs.min_sample_speed.unwrap_or(o.min_sample_speed);
     o.skip_uniform = a.no_uniform;
-    o.refine = RefineOptions {
-        budget: a.budget,
-        batch: a.batch.max(1),
-        cost_exponent: a.cost_exponent,
-        ..o.refine
-    };
+    o.refine = refine;
     let r = study::run(&o)?;
     if let Some(p) = &a.table_out {
         let imp = study::sample_impacts(o.impacts, o.seed, o.truth.sediment.density);
