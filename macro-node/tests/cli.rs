@@ -1,7 +1,13 @@
-//! `macro-node closure`: bad input is refused by name before any work starts.
+//! `macro-node closure`: bad input is refused by name before any work starts; `lookup`,
+//! `show`, `study` and `import` print the fields the checks use, plot, and refuse bad
+//! tables, queries and ledgers with a typed, named error.
 #![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
 
+use std::path::{Path, PathBuf};
 use std::process::Command;
+
+use closure::table::{ClosureTable, Provenance, Sample};
+use protocol::{Fidelity, ImpactCondition, MaterialCard, SedimentCard};
 
 fn run(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_macro-node"))
@@ -82,4 +88,390 @@ fn sweep_with_no_nodes_times_out_and_keeps_an_empty_table() {
     assert!(String::from_utf8_lossy(&out.stdout).contains("1 unanswered"));
     let table = closure::table::ClosureTable::load(&t).unwrap();
     assert!(table.samples.is_empty());
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("table-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A correlation table over a full grid, written to `p`.
+fn write_table(p: &Path) -> ClosureTable {
+    let cu = MaterialCard::builtin("copper-c1020").unwrap();
+    let sand = SedimentCard::builtin("silica").unwrap();
+    let mut t = ClosureTable::new(&cu.name, &sand.name);
+    let mut id = 0;
+    for speed in [2.0, 4.0, 8.0, 16.0] {
+        for angle in [10.0, 20.0, 30.0, 45.0, 60.0, 90.0] {
+            for diameter in [5e-5, 1e-4, 2e-4] {
+                let c = ImpactCondition {
+                    speed,
+                    angle,
+                    diameter,
+                };
+                id += 1;
+                t.insert(Sample {
+                    condition: c,
+                    values: closure::correlation::evaluate(&c, &cu, &sand).unwrap(),
+                    provenance: Provenance {
+                        fidelity: Fidelity::Correlation,
+                        node_id: "test".into(),
+                        request_id: id,
+                        wall_time: 0.0,
+                        protocol_version: protocol::PROTOCOL_VERSION,
+                    },
+                })
+                .unwrap();
+            }
+        }
+    }
+    t.save(p).unwrap();
+    t
+}
+
+fn lookup_json(
+    table: &str,
+    speed: &str,
+    angle: &str,
+    diameter: &str,
+    extra: &[&str],
+) -> serde_json::Value {
+    let mut a = vec![
+        "closure",
+        "lookup",
+        table,
+        "--speed",
+        speed,
+        "--angle",
+        angle,
+        "--diameter",
+        diameter,
+        "--json",
+    ];
+    a.extend_from_slice(extra);
+    let o = run(&a);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+#[test]
+fn lookup_prints_the_fields_the_checks_use() {
+    let d = dir("lookup");
+    let p = d.join("t.json");
+    write_table(&p);
+    let ps = p.to_str().unwrap();
+    let cu = MaterialCard::builtin("copper-c1020").unwrap();
+    // At a sample: the correlation itself.
+    let v = lookup_json(ps, "8", "30", "1e-4", &[]);
+    for k in [
+        "erosion_rate",
+        "restitution_normal",
+        "restitution_tangential",
+        "erosion_rate_stderr",
+        "covered",
+        "extrapolated",
+    ] {
+        assert!(v.get(k).is_some(), "{k} missing: {v}");
+    }
+    let e = closure::oka::erosion_rate(&cu, 8.0, 30.0, 1e-4);
+    assert!(
+        (v["erosion_rate"].as_f64().unwrap() / e - 1.0).abs() < 1e-5,
+        "{v}"
+    );
+    assert_eq!(v["extrapolated"], false);
+    // Below the sampled speeds: the power law, flagged, not covered.
+    let v = lookup_json(ps, "1", "30", "1e-4", &[]);
+    let e = closure::oka::erosion_rate(&cu, 1.0, 30.0, 1e-4);
+    assert!(
+        (v["erosion_rate"].as_f64().unwrap() / e - 1.0).abs() < 1e-4,
+        "{v}"
+    );
+    assert_eq!(v["extrapolated"], true);
+    assert_eq!(v["covered"], false);
+    assert!(v["erosion_rate_stderr"].as_f64().unwrap() >= 0.0);
+    let k2 = closure::oka::speed_exponent(cu.vickers_hardness / 1e9);
+    assert!(
+        (v["speed_exponent"].as_f64().unwrap() - k2).abs() < 1e-4,
+        "{v}"
+    );
+    // Clamp: the value at 2 m/s.
+    let v = lookup_json(ps, "1", "30", "1e-4", &["--extrapolation", "clamp"]);
+    let e = closure::oka::erosion_rate(&cu, 2.0, 30.0, 1e-4);
+    assert!(
+        (v["erosion_rate"].as_f64().unwrap() / e - 1.0).abs() < 1e-5,
+        "{v}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn bad_queries_and_bad_tables_are_named() {
+    let d = dir("bad");
+    let p = d.join("t.json");
+    write_table(&p);
+    let ps = p.to_str().unwrap();
+    for (args, needle) in [
+        (
+            vec!["--speed", "-3", "--angle", "30", "--diameter", "1e-4"],
+            "speed",
+        ),
+        (
+            vec!["--speed", "3", "--angle", "95", "--diameter", "1e-4"],
+            "angle",
+        ),
+        (
+            vec!["--speed", "3", "--angle", "-1", "--diameter", "1e-4"],
+            "angle",
+        ),
+        (
+            vec!["--speed", "3", "--angle", "30", "--diameter", "0"],
+            "diameter",
+        ),
+        (
+            vec![
+                "--speed",
+                "1",
+                "--angle",
+                "30",
+                "--diameter",
+                "1e-4",
+                "--extrapolation",
+                "refuse",
+            ],
+            "outside the sampled range",
+        ),
+        (
+            vec![
+                "--speed",
+                "3",
+                "--angle",
+                "30",
+                "--diameter",
+                "1e-4",
+                "--extrapolation",
+                "spline",
+            ],
+            "spline",
+        ),
+    ] {
+        let mut a = vec!["closure", "lookup", ps];
+        a.extend(args.iter().copied());
+        let o = run(&a);
+        assert_eq!(o.status.code(), Some(2), "{a:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(needle), "{a:?}: {err}");
+    }
+    // Tables: another format version, another protocol version, corrupted, a NaN or a
+    // negative value in a sample.
+    let good: serde_json::Value = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
+    let bad = d.join("bad.json");
+    let bs = bad.to_str().unwrap();
+    type Edit = Box<dyn Fn(&mut serde_json::Value)>;
+    let cases: Vec<(Edit, &str)> = vec![
+        (Box::new(|v| v["format_version"] = 9.into()), "version 9"),
+        (
+            Box::new(|v| v["protocol_version"] = 7.into()),
+            "protocol version 7",
+        ),
+        (
+            Box::new(|v| v["samples"][3]["values"]["erosion_rate"] = (-1.0).into()),
+            "erosion_rate",
+        ),
+        (
+            Box::new(|v| v["samples"][3]["values"]["restitution_normal"] = "NaN".into()),
+            "not a closure table",
+        ),
+        (
+            Box::new(|v| v["samples"][3]["condition"]["speed"] = (-2.0).into()),
+            "speed",
+        ),
+    ];
+    for (edit, needle) in cases {
+        let mut v = good.clone();
+        edit(&mut v);
+        std::fs::write(&bad, v.to_string()).unwrap();
+        let o = run(&[
+            "closure",
+            "lookup",
+            bs,
+            "--speed",
+            "3",
+            "--angle",
+            "30",
+            "--diameter",
+            "1e-4",
+        ]);
+        assert_eq!(o.status.code(), Some(2));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.contains(needle) && err.contains("bad.json"),
+            "{needle}: {err}"
+        );
+    }
+    std::fs::write(&bad, &std::fs::read(&p).unwrap()[..500]).unwrap();
+    let o = run(&["closure", "show", bs]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a closure table"));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn show_summarises_and_plots_beside_the_table() {
+    let d = dir("show");
+    let p = d.join("sweep.json");
+    write_table(&p);
+    let o = run(&["closure", "show", p.to_str().unwrap(), "--json"]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["samples"], 72);
+    assert_eq!(v["speeds"].as_array().unwrap().len(), 4);
+    assert_eq!(v["angles"].as_array().unwrap().len(), 6);
+    let cf = v["covered_fraction"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&cf));
+    // The correlation is an exact power law: every fitted exponent is Oka's k2.
+    let k2 = closure::oka::speed_exponent(0.5);
+    for f in v["power_laws"].as_array().unwrap() {
+        assert!((f["exponent"].as_f64().unwrap() - k2).abs() < 1e-4, "{f}");
+    }
+    let svg = std::fs::read_to_string(d.join("sweep.erosion-angle.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    assert_eq!(
+        svg.matches("<polyline").count(),
+        12,
+        "one curve per speed and diameter"
+    );
+    assert_eq!(svg.matches("<circle").count(), 72, "one dot per sample");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn study_json_has_the_fields_the_checks_use() {
+    let o = run(&[
+        "closure",
+        "study",
+        "--truth",
+        "correlation",
+        "--tolerance",
+        "0.05",
+        "--json",
+        "--impacts",
+        "3000",
+        "--trials",
+        "3",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for k in [
+        "adaptive_runs",
+        "uniform_runs",
+        "adaptive_error",
+        "uniform_error",
+        "adaptive_estimated_error",
+        "bound_rate",
+    ] {
+        assert!(v[k].is_number(), "{k}: {v}");
+    }
+    assert!(
+        v["adaptive_error"].as_f64().unwrap() <= v["adaptive_estimated_error"].as_f64().unwrap()
+    );
+    assert!(v["adaptive_estimated_error"].as_f64().unwrap() <= 0.05);
+    let o = run(&["closure", "study", "--truth", "exact", "--json"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("exact"));
+    let o = run(&[
+        "closure",
+        "study",
+        "--truth",
+        "correlation",
+        "--tolerance",
+        "-1",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--tolerance"));
+}
+
+#[test]
+fn import_refuses_what_is_not_a_recording() {
+    let d = dir("import");
+    let junk = d.join("junk.mcap");
+    std::fs::write(&junk, b"this is not an MCAP file").unwrap();
+    let out = d.join("t.json");
+    let o = run(&[
+        "closure",
+        "import",
+        junk.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("junk.mcap"), "{err}");
+    assert!(!out.exists(), "nothing written");
+    // An existing table is never damaged by a failed import.
+    let p = d.join("keep.json");
+    let t = write_table(&p);
+    let o = run(&[
+        "closure",
+        "import",
+        junk.to_str().unwrap(),
+        "-o",
+        p.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(ClosureTable::load(&p).unwrap(), t);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn bad_ledgers_are_named_by_line() {
+    let d = dir("ledger");
+    let table = d.join("t.json");
+    let ledger = d.join("ledger.csv");
+    for (text, needle) in [
+        ("", "empty ledger"),
+        ("speed,angle,mass\n1,2,3\n", "no column \"diameter\""),
+        ("speed,angle,diameter,mass\n", "no impacts"),
+        (
+            "speed,angle,diameter,mass\n5,30,1e-4,1e-9\n5,x,1e-4,1e-9\n",
+            "ledger.csv:3: angle \"x\"",
+        ),
+        (
+            "speed,angle,diameter,mass\n-5,30,1e-4,1e-9\n",
+            "ledger.csv:2",
+        ),
+        ("speed,angle,diameter,mass\n5,30,1e-4,0\n", "mass 0"),
+    ] {
+        std::fs::write(&ledger, text).unwrap();
+        let o = run(&[
+            "closure",
+            "refine",
+            "--ledger",
+            ledger.to_str().unwrap(),
+            "-o",
+            table.to_str().unwrap(),
+            "--no-spawn",
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{text:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(needle), "{text:?}: {err}");
+        assert!(!table.exists());
+    }
+    let _ = std::fs::remove_dir_all(&d);
 }
