@@ -3,7 +3,12 @@
 //!
 //! * [`correlation::evaluate`]: restitution from Thornton's elastic-plastic contact
 //!   theory ([`thornton`]) and erosion rate from Oka (2005) ([`oka`]);
-//! * [`table::ClosureTable`]: samples with provenance, validated, saved as versioned JSON.
+//! * [`table::ClosureTable`]: samples with provenance, validated, saved as versioned JSON;
+//! * [`interp::Interpolator`]: the table's answer at any condition, with its statistical
+//!   and interpolation error, the local power law in speed, and an explicit
+//!   extrapolation policy (at most 200 ns a lookup: `cargo bench -p closure --bench lookup`);
+//! * [`refine`]: coverage of a ledger of impacts, the estimated error of its total eroded
+//!   mass, and the next samples to ask for, ranked by benefit over cost.
 //!
 //! ```
 //! use protocol::{ImpactCondition, MaterialCard, SedimentCard};

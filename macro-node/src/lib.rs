@@ -1,7 +1,9 @@
 //! The macro-scale node. For now: the [`dispatch::Dispatcher`] that sends closure
 //! requests to micro-nodes (launched by hand or spawned on demand by the
-//! [`pool::WorkerPool`]) and collects their answers, and the closure jobs built on it
-//! (`macro-node closure sweep` and `closure query`).
+//! [`pool::WorkerPool`]) and collects their answers, the closure jobs built on it
+//! (`macro-node closure sweep` and `closure query`), the [`refine`] driver that grows a
+//! table where a ledger of impacts needs it (`closure refine`), and the [`study`] that
+//! measures it against uniform grids on known truths (`closure study`).
 //!
 //! ```no_run
 //! use macro_node::dispatch::{Dispatcher, DispatchOptions};
