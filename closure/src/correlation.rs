@@ -1,6 +1,6 @@
 //! The `correlation` fidelity: restitution from elastic-plastic contact theory
-//! ([`thornton`](crate::thornton)) and erosion from the Oka (2005) correlation
-//! ([`oka`](crate::oka)). It is deterministic, so its standard errors are zero: they
+//! ([`thornton`]) and erosion from the Oka (2005) correlation
+//! ([`oka`]). It is deterministic, so its standard errors are zero: they
 //! describe sampling noise, which an analytic model has none of (its model error is
 //! what the FVPM fidelity is compared against).
 //!

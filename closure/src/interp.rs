@@ -26,17 +26,21 @@
 //! * statistical: the samples' standard errors, interpolated the same way (the errors
 //!   are added as if fully correlated, an upper bound);
 //! * interpolation: αₖ is the error of predicting sample k from the coarser samples (a
-//!   leave-one-out residual against the coarser level). For a smooth function the next
-//!   level's surpluses are about αₖ/4, so the error left in the support of a sample that
-//!   still lacks children on some axis is estimated as εₖ = [`ERROR_SAFETY`] · |αₖ| / 4
-//!   (safety factor 2, so |αₖ|/2), the largest over the axes that lack children. On an axis
-//!   where the sample is at level 1 (an end of the axis) the surplus is a slope, not a
-//!   curvature; there the second difference with the opposite end is used instead. On an
-//!   axis where the sample is at level 0 (no variation explored yet) the surplus is
-//!   multiplied by [`MIXING_PRIOR`] (mixed terms are expected to be smaller than pure
-//!   ones, and a sample is needed to know). The error field Σ εₖ Φₖ(u) is evaluated on the
-//!   product grid like the values. These are ln-units for the erosion rate (relative
-//!   errors) and absolute units for restitution.
+//!   leave-one-out residual against the coarser level). Where sample k still lacks a
+//!   child on some axis, the child's surplus — the present error at the child's place —
+//!   is predicted from k's own decay against its parent (at least [`DECAY_FLOOR`], the
+//!   smooth rate 1/4, and never below the parent's surplus decayed over two levels, since
+//!   a surplus can vanish by accident when a peak lies between a point and its parent);
+//!   at an end of an axis, from the second difference with the opposite end (no decay
+//!   assumed at the coarsest level); along an axis k has not varied on yet, from the
+//!   mixing ratio observed between that axis and k's own ([`MIXING_PRIOR`] until one is
+//!   observed). The error field Σ [`CHILD_HAT`] εₖ Φₖ(u) (a child sits where its
+//!   parent's hat is 1/2) is evaluated on the product grid like the values, in ln units
+//!   for the erosion rate (relative errors) and absolute units for restitution. An axis
+//!   with two knots only has no curvature information: its terms are [`UNKNOWN_ERROR`].
+//!   (The rules in full: the private `indicators` function.) Tested: the estimate bounds the actual error of a
+//!   resolved peak and shrinks with refinement; the closure study measures how often it
+//!   bounds the error of a whole ledger's total (every trial so far).
 //! * extrapolation: beyond the sampled speeds the erosion rate continues as the power law
 //!   fitted at the query's (angle, diameter) ([`PowerLawFit`]), with an error that grows
 //!   as the fitted exponent's uncertainty times the distance in ln v; beyond the sampled
