@@ -20,7 +20,10 @@
 //! ```
 
 pub mod dispatch;
+pub mod flow;
 pub mod pool;
+pub mod probe;
 pub mod refine;
+pub mod sediment;
 pub mod study;
 pub mod sweep;

@@ -1,4 +1,5 @@
-//! `macro-node`: the macro-scale node. Jobs so far: `closure sweep` and `closure query`.
+//! `macro-node`: the macro-scale node. Jobs so far: the `closure` commands (sweep, query,
+//! lookup, show, import, refine, study) and `probe settling`.
 
 mod commands;
 
@@ -15,11 +16,16 @@ struct Cli {
     cmd: Cmd,
 }
 
+// Parsed once per process: the size of the largest variant does not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand)]
 enum Cmd {
     /// Closure-table jobs.
     #[command(subcommand)]
     Closure(commands::closure::ClosureCmd),
+    /// Single-grain probes (settling).
+    #[command(subcommand)]
+    Probe(commands::probe::ProbeCmd),
 }
 
 fn main() {
@@ -33,6 +39,7 @@ fn main() {
     let cli = Cli::parse();
     let r = match cli.cmd {
         Cmd::Closure(c) => commands::closure::run(c),
+        Cmd::Probe(c) => commands::probe::run(c),
     };
     match r {
         Ok(code) => std::process::exit(code),

@@ -475,3 +475,45 @@ fn bad_ledgers_are_named_by_line() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn probe_settling_prints_the_terminal_velocity() {
+    let o = run(&[
+        "probe",
+        "settling",
+        "--diameter",
+        "1e-4",
+        "--sphericity",
+        "1",
+        "--json",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let w = v["terminal_velocity"].as_f64().unwrap();
+    // 100 µm quartz in water: 7.78 mm/s from the Haider–Levenspiel balance.
+    assert!(
+        (w / v["terminal_velocity_balance"].as_f64().unwrap() - 1.0).abs() < 1e-6,
+        "{v}"
+    );
+    assert!((w - 7.784e-3).abs() < 1e-5, "{v}");
+    for (args, needle) in [
+        (vec!["--diameter", "0"], "diameter"),
+        (
+            vec!["--diameter", "1e-4", "--sphericity", "1.2"],
+            "sphericity",
+        ),
+        (vec!["--diameter", "1e-4", "--sediment", "mud"], "mud"),
+        (vec!["--diameter", "1e-4", "--fluid", "oil"], "oil"),
+    ] {
+        let mut a = vec!["probe", "settling"];
+        a.extend(args.iter().copied());
+        let o = run(&a);
+        assert_eq!(o.status.code(), Some(2), "{a:?}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains(needle), "{a:?}");
+    }
+}

@@ -2,4 +2,5 @@
 
 pub mod closure;
 pub mod plot;
+pub mod probe;
 pub mod table;
