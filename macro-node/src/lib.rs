@@ -24,6 +24,7 @@ pub mod flow;
 pub mod pool;
 pub mod probe;
 pub mod refine;
+pub mod rng;
 pub mod sediment;
 pub mod study;
 pub mod sweep;

@@ -35,6 +35,7 @@ use protocol::{ClosureValues, Fidelity, ImpactCondition, MaterialCard, SedimentC
 use serde::Serialize;
 
 use crate::refine::{Answered, RefineError, Sampler, StopReason, drive};
+use crate::rng::Rng;
 
 /// Which ground truth.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -99,34 +100,6 @@ pub fn synthetic_peak_erosion(c: &ImpactCondition) -> f64 {
     let a = c.angle;
     let g = a.to_radians().sin().powf(0.6) * (1.0 + 4.0 * (-(a - 30.0).powi(2) / 32.0).exp());
     e0 * (c.speed / v0).powf(n) * g * (c.diameter / d0).powf(0.2)
-}
-
-/// splitmix64: a small, seedable, platform-independent generator.
-#[derive(Debug, Clone)]
-pub struct Rng(u64);
-
-impl Rng {
-    /// Seeded.
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-    /// Next 64 bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in (0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        ((self.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-    /// Standard normal (Box–Muller).
-    pub fn normal(&mut self) -> f64 {
-        let (u1, u2) = (self.uniform(), self.uniform());
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
 }
 
 /// A realistic ledger of `n` impacts (see the module documentation).

@@ -11,8 +11,10 @@
 //!   below the step stay stable without shrinking the step.
 
 pub mod drag;
+pub mod eddy;
 pub mod forces;
 pub mod grain;
+pub mod sizes;
 
 use serde::Serialize;
 
