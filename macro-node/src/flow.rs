@@ -52,3 +52,132 @@ impl FlowField for Uniform {
         }
     }
 }
+
+/// An axisymmetric liquid jet of speed `speed` and radius `r0` falling along −z onto a
+/// plate at z = 0, as a piecewise potential-flow model:
+///
+/// * **jet column** (z ≥ r0, r ≤ r0): u = (0, 0, −V);
+/// * **stagnation region** (z < r0, r < 2 r0, above the film): the axisymmetric
+///   stagnation-point flow u_r = a r, u_z = −2 a z with a = V / (2 r0), which matches the
+///   jet on the axis at z = r0 and reaches the jet speed u_r = V at r = 2 r0;
+///   Du/Dt = (a² r, 4 a² z);
+/// * **wall film** (r ≥ 2 r0, z ≤ h(r) = r0² / (2 r)): radial plug flow u_r = V, the film
+///   thickness following from mass conservation π r0² V = 2π r h V;
+/// * elsewhere: ambient fluid at rest.
+///
+/// Inside the jet, stagnation region and film the turbulence is k = 1.5 (I V)² with
+/// intensity I, ε = C_µ^{3/4} k^{3/2} / l with l = 0.1 r0; zero outside. Vorticity is zero
+/// (potential flow). A crude model of the paper's slurry jet, documented as such: the
+/// FVPM fluid replaces it behind the same trait.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImpingingJet {
+    /// Jet speed V, m/s.
+    pub speed: f64,
+    /// Nozzle (jet) radius r0, m.
+    pub radius: f64,
+    /// Turbulence intensity I, dimensionless.
+    pub intensity: f64,
+}
+
+impl ImpingingJet {
+    /// Film thickness at radius `r`, m.
+    pub fn film_thickness(&self, r: f64) -> f64 {
+        self.radius * self.radius / (2.0 * r.max(1e-300))
+    }
+
+    fn turbulence(&self) -> (f64, f64) {
+        let k = 1.5 * (self.intensity * self.speed).powi(2);
+        if k <= 0.0 {
+            return (0.0, 0.0);
+        }
+        let l = 0.1 * self.radius;
+        (k, crate::sediment::eddy::C_MU_34 * k.powf(1.5) / l)
+    }
+}
+
+impl FlowField for ImpingingJet {
+    fn sample(&self, x: [f64; 3], _t: f64) -> FlowSample {
+        let (v, r0) = (self.speed, self.radius);
+        let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
+        let z = x[2];
+        let (er_x, er_y) = if r > 0.0 {
+            (x[0] / r, x[1] / r)
+        } else {
+            (0.0, 0.0)
+        };
+        let radial = |ur: f64, uz: f64| [ur * er_x, ur * er_y, uz];
+        let (k, eps) = self.turbulence();
+        let inside = |velocity: [f64; 3], acceleration: [f64; 3]| FlowSample {
+            velocity,
+            acceleration,
+            vorticity: [0.0; 3],
+            k,
+            epsilon: eps,
+        };
+        if z < 0.0 {
+            return FlowSample::default();
+        }
+        if r >= 2.0 * r0 {
+            return if z <= self.film_thickness(r) {
+                inside(radial(v, 0.0), [0.0; 3])
+            } else {
+                FlowSample::default()
+            };
+        }
+        if z < r0 {
+            let a = v / (2.0 * r0);
+            return inside(
+                radial(a * r, -2.0 * a * z),
+                radial(a * a * r, 4.0 * a * a * z),
+            );
+        }
+        if r <= r0 {
+            return inside([0.0, 0.0, -v], [0.0; 3]);
+        }
+        FlowSample::default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_jet_model_is_continuous_where_it_says_and_conserves_mass() {
+        let j = ImpingingJet {
+            speed: 10.0,
+            radius: 1.5e-3,
+            intensity: 0.05,
+        };
+        let r0 = j.radius;
+        // On the axis, the jet meets the stagnation flow at z = r0.
+        let above = j.sample([0.0, 0.0, r0 * 1.0001], 0.0).velocity[2];
+        let below = j.sample([0.0, 0.0, r0 * 0.9999], 0.0).velocity[2];
+        assert!((above - below).abs() < 1e-3, "{above} {below}");
+        // The stagnation flow reaches the jet speed at r = 2 r0, where the film starts.
+        let s = j.sample([2.0 * r0 * 0.9999, 0.0, 0.1 * r0], 0.0).velocity[0];
+        assert!((s - 10.0).abs() < 1e-2, "{s}");
+        // Film flux 2π r h V equals the jet flux π r0² V at every radius.
+        for r in [3e-3, 5e-3, 1e-2] {
+            let q = 2.0 * std::f64::consts::PI * r * j.film_thickness(r) * 10.0;
+            assert!((q / (std::f64::consts::PI * r0 * r0 * 10.0) - 1.0).abs() < 1e-12);
+        }
+        // The stagnation flow is divergence-free: ∂(r u_r)/(r ∂r) + ∂u_z/∂z = 2a − 2a.
+        let a = 10.0 / (2.0 * r0);
+        let f = j.sample([1e-3, 0.0, 0.5e-3], 0.0);
+        assert!(
+            (f.velocity[0] - a * 1e-3).abs() < 1e-12
+                && (f.velocity[2] + 2.0 * a * 0.5e-3).abs() < 1e-12
+        );
+        // Du/Dt = u·∇u for the stagnation flow.
+        assert!(
+            (f.acceleration[0] - a * a * 1e-3).abs() < 1e-9
+                && (f.acceleration[2] - 4.0 * a * a * 0.5e-3).abs() < 1e-9
+        );
+        // Ambient fluid is at rest and laminar.
+        let out = j.sample([1e-2, 0.0, 5e-3], 0.0);
+        assert_eq!(out.velocity, [0.0; 3]);
+        assert_eq!(out.k, 0.0);
+        assert!(f.k > 0.0 && f.epsilon > 0.0);
+    }
+}

@@ -25,6 +25,8 @@ pub mod pool;
 pub mod probe;
 pub mod refine;
 pub mod rng;
+pub mod run;
+pub mod scene;
 pub mod sediment;
 pub mod study;
 pub mod sweep;

@@ -26,6 +26,8 @@ enum Cmd {
     /// Single-grain probes (settling).
     #[command(subcommand)]
     Probe(commands::probe::ProbeCmd),
+    /// A coupled run of a scene: sediment transport, wall impacts, erosion.
+    Run(commands::run::RunArgs),
 }
 
 fn main() {
@@ -40,6 +42,7 @@ fn main() {
     let r = match cli.cmd {
         Cmd::Closure(c) => commands::closure::run(c),
         Cmd::Probe(c) => commands::probe::run(c),
+        Cmd::Run(a) => commands::run::run_cmd(a),
     };
     match r {
         Ok(code) => std::process::exit(code),

@@ -517,3 +517,77 @@ fn probe_settling_prints_the_terminal_velocity() {
         assert!(String::from_utf8_lossy(&o.stderr).contains(needle), "{a:?}");
     }
 }
+
+#[test]
+fn run_writes_the_outputs_and_refuses_bad_scenes() {
+    let d = dir("run");
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/jet_analytic.toml");
+    let out = d.join("out");
+    let o = run(&[
+        "run",
+        scene,
+        "-o",
+        out.to_str().unwrap(),
+        "--sediments",
+        "200",
+        "--threads",
+        "2",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    for k in [
+        "global_erosion_rate_mg_per_kg",
+        "sediments_injected",
+        "impacts",
+        "closure_samples_requested",
+        "extrapolated_impacts",
+        "wall_time_s",
+    ] {
+        assert!(v[k].is_number(), "{k}: {v}");
+    }
+    assert_eq!(v["sediments_injected"], 200);
+    let g = v["global_erosion_rate_mg_per_kg"].as_f64().unwrap();
+    assert!(g > 0.1 && g < 30.0, "{g} mg/kg");
+    for f in ["scene.toml", "ledger.csv", "profile.csv", "profile.svg"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    // The scene as run parses back.
+    macro_node::scene::Scene::load(&out.join("scene.toml")).unwrap();
+    let bad = d.join("bad.toml");
+    let text = std::fs::read_to_string(scene).unwrap();
+    std::fs::write(
+        &bad,
+        text.replacen("plate = 10e-3", "plate = 10e-3\nthickness = 1", 1),
+    )
+    .unwrap();
+    let o = run(&[
+        "run",
+        bad.to_str().unwrap(),
+        "-o",
+        d.join("x").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("thickness") && err.contains("bad.toml"),
+        "{err}"
+    );
+    assert!(!d.join("x").exists(), "nothing written for a bad scene");
+    let o = run(&[
+        "run",
+        scene,
+        "-o",
+        d.join("y").to_str().unwrap(),
+        "--closure",
+        "adaptive",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not supported"));
+    let _ = std::fs::remove_dir_all(&d);
+}

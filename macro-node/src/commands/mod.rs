@@ -3,4 +3,5 @@
 pub mod closure;
 pub mod plot;
 pub mod probe;
+pub mod run;
 pub mod table;

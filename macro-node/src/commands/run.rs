@@ -1,0 +1,310 @@
+//! `macro-node run SCENE -o DIR`: the coupled run and its outputs.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use closure::interp::{Extrapolation, Interpolator};
+use closure::table::ClosureTable;
+use indicatif::{ProgressBar, ProgressStyle};
+use macro_node::run::{Closure, Fate, LedgerEntry, RadialBin, Setup, radial_profile, run};
+use macro_node::scene::Scene;
+
+#[derive(clap::Args)]
+pub struct RunArgs {
+    /// Scene file (TOML).
+    scene: PathBuf,
+    /// Output folder (created; existing files in it are replaced).
+    #[arg(short = 'o', long = "output", value_name = "DIR")]
+    output: PathBuf,
+    /// Closure source, overriding the scene's: correlation or table:FILE.
+    #[arg(long, value_name = "SOURCE")]
+    closure: Option<String>,
+    /// Tracking threads (results do not depend on it).
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    threads: usize,
+    /// Seed of the sediments' random streams.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Sediments to inject, overriding the scene's count.
+    #[arg(long, value_name = "N")]
+    sediments: Option<usize>,
+}
+
+/// `summary.json`.
+#[derive(serde::Serialize)]
+struct Summary {
+    scene: String,
+    closure_source: String,
+    seed: u64,
+    threads: usize,
+    sediments_injected: usize,
+    sediment_mass_kg: f64,
+    impacts: usize,
+    eroded_mass_kg: f64,
+    global_erosion_rate_mg_per_kg: f64,
+    closure_samples_requested: u64,
+    extrapolated_impacts: u64,
+    fates: std::collections::BTreeMap<String, usize>,
+    simulated_time_s: f64,
+    time_step_s: f64,
+    wall_time_s: f64,
+    not_built: Vec<&'static str>,
+}
+
+fn closure_of(
+    source: &str,
+    scene_dir: &Path,
+    tolerance: f64,
+    target: &str,
+    sediment: &str,
+) -> Result<(Closure, Option<ClosureTable>)> {
+    if source == "correlation" {
+        return Ok((Closure::Correlation, None));
+    }
+    if let Some(f) = source.strip_prefix("table:") {
+        let p = Path::new(f);
+        let p = if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            scene_dir.join(p)
+        };
+        let t = ClosureTable::load(&p)?;
+        if t.target != target || t.sediment != sediment {
+            bail!(
+                "{}: a table for {} on {}, the scene has {} on {}",
+                p.display(),
+                t.sediment,
+                t.target,
+                sediment,
+                target
+            );
+        }
+        let interp = Interpolator::new(&t).with_context(|| p.display().to_string())?;
+        return Ok((
+            Closure::Table {
+                interp: Box::new(interp),
+                policy: Extrapolation::PowerLaw,
+                tolerance,
+            },
+            Some(t),
+        ));
+    }
+    bail!(
+        "closure source {source:?} is not supported by `macro-node run` yet (adaptive coupling and mcap replay are still to be built; `macro-node closure refine` refines a table for a ledger): use correlation or table:FILE"
+    )
+}
+
+fn write(path: &Path, text: &str) -> Result<()> {
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+pub fn run_cmd(a: RunArgs) -> Result<i32> {
+    let t0 = Instant::now();
+    let mut scene = Scene::load(&a.scene)?;
+    if let Some(n) = a.sediments {
+        if n == 0 {
+            bail!("--sediments 0: at least one sediment");
+        }
+        scene.sediment.count = n;
+    }
+    if let Some(c) = &a.closure {
+        scene.closure.source = c.clone();
+    }
+    if a.threads == 0 {
+        bail!("--threads 0: at least one thread");
+    }
+    let scene_dir = a.scene.parent().map(Path::to_path_buf).unwrap_or_default();
+    let (closure, table) = closure_of(
+        &scene.closure.source,
+        &scene_dir,
+        scene.closure.tolerance,
+        &scene.target.material,
+        &scene.sediment.material,
+    )?;
+    std::fs::create_dir_all(&a.output)
+        .with_context(|| format!("creating {}", a.output.display()))?;
+    write(
+        &a.output.join("scene.toml"),
+        &toml::to_string(&scene).context("serialising the scene")?,
+    )?;
+    if let Some(t) = &table {
+        t.save(&a.output.join("closure-table.json"))?;
+    }
+    let count = scene.sediment.count as u32;
+    let setup = Setup::new(scene.clone(), closure, a.seed);
+    let bar = ProgressBar::new(count as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} run [{bar:40}] {pos}/{len} sediments ({elapsed}, eta {eta})",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let result = run(&setup, count, a.threads, &|done| bar.set_position(done));
+    bar.finish_and_clear();
+    let span = result.injection_interval * count as f64;
+    let sediment_mass: f64 = result
+        .sediments
+        .iter()
+        .map(|(d, _)| setup.sediment.density * std::f64::consts::FRAC_PI_6 * d.powi(3))
+        .sum();
+    let eroded: f64 = result.ledger.iter().map(|e| e.mass * e.erosion_rate).sum();
+    write(&a.output.join("ledger.csv"), &ledger_csv(&result.ledger))?;
+    let r_max = std::f64::consts::SQRT_2 * 0.5 * scene.target.plate;
+    let bins = radial_profile(
+        &result.ledger,
+        scene.target.wall_spacing,
+        r_max,
+        span,
+        setup.target.density,
+    );
+    write(&a.output.join("profile.csv"), &profile_csv(&bins))?;
+    write(
+        &a.output.join("profile.svg"),
+        &profile_svg(&bins, scene.fluid.radius.max(scene.target.wall_spacing)),
+    )?;
+    let mut fates = std::collections::BTreeMap::new();
+    for (_, f) in &result.sediments {
+        let k = match f {
+            Fate::Left => "left",
+            Fate::MaxTime => "max-time",
+            Fate::MaxImpacts => "max-impacts",
+        };
+        *fates.entry(k.to_string()).or_insert(0) += 1;
+    }
+    let summary = Summary {
+        scene: a.scene.display().to_string(),
+        closure_source: scene.closure.source.clone(),
+        seed: a.seed,
+        threads: a.threads,
+        sediments_injected: result.sediments.len(),
+        sediment_mass_kg: sediment_mass,
+        impacts: result.ledger.len(),
+        eroded_mass_kg: eroded,
+        global_erosion_rate_mg_per_kg: eroded / sediment_mass * 1e6,
+        closure_samples_requested: 0,
+        extrapolated_impacts: result.ledger.iter().filter(|e| e.extrapolated).count() as u64,
+        fates,
+        simulated_time_s: span,
+        time_step_s: setup.dt,
+        wall_time_s: t0.elapsed().as_secs_f64(),
+        not_built: vec![
+            "hertz-contacts",
+            "sediment-collisions",
+            "adaptive-closure",
+            "mcap-closure",
+            "passes",
+            "vtk",
+        ],
+    };
+    write(
+        &a.output.join("summary.json"),
+        &serde_json::to_string_pretty(&summary)?,
+    )?;
+    println!(
+        "run: {} sediments, {} impacts, global erosion rate {:.4} mg/kg ({}), {:.1} s; outputs in {}",
+        summary.sediments_injected,
+        summary.impacts,
+        summary.global_erosion_rate_mg_per_kg,
+        summary.closure_source,
+        summary.wall_time_s,
+        a.output.display()
+    );
+    Ok(0)
+}
+
+fn ledger_csv(l: &[LedgerEntry]) -> String {
+    let mut s = String::from(
+        "sediment,impact,time_s,wall,x_m,y_m,speed_m_per_s,angle_deg,diameter_m,mass_kg,erosion_rate_kg_per_kg,restitution_normal,restitution_tangential,extrapolated\n",
+    );
+    for e in l {
+        let _ = writeln!(
+            s,
+            "{},{},{:e},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{}",
+            e.sediment,
+            e.impact,
+            e.time,
+            e.wall,
+            e.x,
+            e.y,
+            e.speed,
+            e.angle,
+            e.diameter,
+            e.mass,
+            e.erosion_rate,
+            e.restitution_normal,
+            e.restitution_tangential,
+            e.extrapolated as u8
+        );
+    }
+    s
+}
+
+fn profile_csv(bins: &[RadialBin]) -> String {
+    let mut s = String::from(
+        "r_inner_m,r_outer_m,impacts,erodent_mass_kg,erodent_flux_kg_per_m2_s,mean_speed_m_per_s,std_speed_m_per_s,mean_angle_deg,std_angle_deg,mean_diameter_m,std_diameter_m,eroded_mass_kg,depth_rate_m_per_s,extrapolated\n",
+    );
+    for b in bins {
+        let _ = writeln!(
+            s,
+            "{:e},{:e},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{}",
+            b.r_inner,
+            b.r_outer,
+            b.impacts,
+            b.erodent_mass,
+            b.erodent_flux,
+            b.mean_speed,
+            b.std_speed,
+            b.mean_angle,
+            b.std_angle,
+            b.mean_diameter,
+            b.std_diameter,
+            b.eroded_mass,
+            b.depth_rate,
+            b.extrapolated
+        );
+    }
+    s
+}
+
+/// Erosion depth rate (µm/h) against r/r0.
+fn profile_svg(bins: &[RadialBin], r0: f64) -> String {
+    let (w, h, ml, mb, mt, mr) = (720.0, 420.0, 70.0, 50.0, 30.0, 20.0);
+    let rate = |b: &RadialBin| b.depth_rate * 1e6 * 3600.0;
+    let xmax = bins.last().map_or(1.0, |b| b.r_outer / r0);
+    let ymax = bins.iter().map(rate).fold(0.0f64, f64::max).max(1e-12);
+    let px = |x: f64| ml + x / xmax * (w - ml - mr);
+    let py = |y: f64| h - mb - y / ymax * (h - mb - mt);
+    let mut s = format!(
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="12"><rect width="{w}" height="{h}" fill="white"/>"#
+    );
+    let pts: Vec<String> = bins
+        .iter()
+        .map(|b| {
+            format!(
+                "{:.1},{:.1}",
+                px(0.5 * (b.r_inner + b.r_outer) / r0),
+                py(rate(b))
+            )
+        })
+        .collect();
+    let _ = write!(
+        s,
+        r##"<rect x="{ml}" y="{mt}" width="{}" height="{}" fill="none" stroke="#333"/><polyline fill="none" stroke="#b03020" stroke-width="1.6" points="{}"/>"##,
+        w - ml - mr,
+        h - mb - mt,
+        pts.join(" ")
+    );
+    let _ = write!(
+        s,
+        r#"<text x="{}" y="{}" text-anchor="middle">r / r0</text><text x="16" y="{}" transform="rotate(-90 16 {})" text-anchor="middle">erosion depth rate, µm/h (max {:.3})</text><text x="{ml}" y="20">azimuthally averaged erosion depth rate</text></svg>"#,
+        (w + ml - mr) / 2.0,
+        h - 12.0,
+        (h - mb + mt) / 2.0,
+        (h - mb + mt) / 2.0,
+        ymax
+    );
+    s.push('\n');
+    s
+}

@@ -1,0 +1,499 @@
+//! The coupled run: sediments injected into the flow, tracked one by one (one-way
+//! coupling: the flow does not feel them), every wall impact looked up in the closure and
+//! written to the ledger, the wall statistics and the global erosion rate computed from
+//! the ledger.
+//!
+//! What is modelled (each documented where it is built):
+//! * injection: sizes from the scene's truncated Weibull law (number-weighted draws, also
+//!   from a mass-basis law), positions uniform over the jet disk at the standoff height,
+//!   starting with the local fluid velocity; injection times spaced so that the sediment
+//!   mass flow is the concentration times the liquid mass flow;
+//! * transport: the scene's force modules, the Gosman–Ioannides eddies when switched on,
+//!   the exponential grain update (`sediment::grain`);
+//! * wall: a plate z = 0 of side `target.plate`, one layer of square wall particles of
+//!   side `target.wall_spacing`; a grain reaching the plate with a normal speed of at
+//!   least [`RESTING_NORMAL_SPEED`] is an impact: speed, angle from the surface,
+//!   diameter and mass at the wall particle under it, looked up in the closure, and the
+//!   rebound is v_n' = e_n v_n, v_t' = e_t v_t with the closure's restitution. Slower
+//!   arrivals rest on the plate and slide, braked by kinetic Coulomb friction under their
+//!   reduced weight (the sediment card's friction coefficient).
+//!
+//! Not built yet (the issue stays open for them): Hertz penalty contacts with
+//! static/kinetic friction and sediment–sediment collisions, the adaptive and `mcap:`
+//! closure sources, `--passes 2`, VTK output, imported flow fields.
+//!
+//! Determinism: every sediment has its own random stream (seed, sediment index) and is
+//! integrated independently; threads take contiguous blocks and the results are joined in
+//! sediment order, so the ledger is bit-identical whatever the thread count.
+
+use closure::interp::{Extrapolation, Interpolator};
+use protocol::{ImpactCondition, MaterialCard, SedimentCard};
+use serde::Serialize;
+
+use crate::flow::{FlowField, ImpingingJet, Still, Uniform};
+use crate::rng::Rng;
+use crate::scene::Scene;
+use crate::sediment::drag::HaiderLevenspiel;
+use crate::sediment::eddy::EddyState;
+use crate::sediment::forces::{ForceSet, norm};
+use crate::sediment::grain::{Grain, step};
+use crate::sediment::sizes::Weibull;
+use crate::sediment::{Fluid, G0};
+
+/// Arrivals slower than this (normal component, m/s) rest on the plate instead of
+/// impacting it.
+pub const RESTING_NORMAL_SPEED: f64 = 1e-3;
+
+/// Where the closure comes from.
+pub enum Closure {
+    /// The analytic correlation.
+    Correlation,
+    /// A table, interpolated, with its extrapolation policy and tolerance.
+    Table {
+        /// The interpolator.
+        interp: Box<Interpolator>,
+        /// Policy outside the sampled box (`power-law` or `clamp`; a run never refuses).
+        policy: Extrapolation,
+        /// Tolerance for `covered`.
+        tolerance: f64,
+    },
+}
+
+/// One wall impact.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LedgerEntry {
+    /// Sediment index.
+    pub sediment: u32,
+    /// Impact number of that sediment (from 0).
+    pub impact: u32,
+    /// Simulated time, s.
+    pub time: f64,
+    /// Wall particle index (row-major from the plate's −x, −y corner).
+    pub wall: u32,
+    /// Impact point x, m.
+    pub x: f64,
+    /// Impact point y, m.
+    pub y: f64,
+    /// Impact speed, m/s.
+    pub speed: f64,
+    /// Impact angle from the surface, degrees.
+    pub angle: f64,
+    /// Diameter, m.
+    pub diameter: f64,
+    /// Mass, kg.
+    pub mass: f64,
+    /// Erosion rate from the closure, kg/kg.
+    pub erosion_rate: f64,
+    /// Normal restitution used, dimensionless.
+    pub restitution_normal: f64,
+    /// Tangential restitution used, dimensionless.
+    pub restitution_tangential: f64,
+    /// The closure extrapolated here.
+    pub extrapolated: bool,
+}
+
+/// How a sediment's track ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Fate {
+    /// Left the plate or the domain.
+    Left,
+    /// Followed for the longest time allowed.
+    MaxTime,
+    /// Made the most impacts allowed.
+    MaxImpacts,
+}
+
+/// Everything the run needs, resolved from the scene.
+pub struct Setup {
+    /// The scene.
+    pub scene: Scene,
+    /// Flow.
+    pub flow: Box<dyn FlowField>,
+    /// Fluid.
+    pub fluid: Fluid,
+    /// Sediment card.
+    pub sediment: SedimentCard,
+    /// Target card.
+    pub target: MaterialCard,
+    /// Forces.
+    pub forces: ForceSet,
+    /// Sizes.
+    pub sizes: Weibull,
+    /// Drag law at the card's sphericity.
+    pub drag: HaiderLevenspiel,
+    /// Closure.
+    pub closure: Closure,
+    /// Time step, s.
+    pub dt: f64,
+    /// Injection height, m.
+    pub standoff: f64,
+    /// Injection disk radius, m.
+    pub inlet_radius: f64,
+    /// Seed.
+    pub seed: u64,
+}
+
+impl Setup {
+    /// Resolves a validated scene (cards and laws are known to exist).
+    pub fn new(scene: Scene, closure: Closure, seed: u64) -> Self {
+        let f = &scene.fluid;
+        let (flow, scale, inlet): (Box<dyn FlowField>, f64, f64) = match f.model.as_str() {
+            "impinging-jet" => (
+                Box::new(ImpingingJet {
+                    speed: f.speed,
+                    radius: f.radius,
+                    intensity: f.intensity,
+                }),
+                f.radius / f.speed,
+                f.radius,
+            ),
+            "uniform" => (
+                Box::new(Uniform {
+                    velocity: [0.0, 0.0, -f.speed],
+                }),
+                scene.target.wall_spacing / f.speed,
+                0.5 * scene.target.plate,
+            ),
+            _ => (Box::new(Still), 1e-3, 0.5 * scene.target.plate),
+        };
+        let sediment = SedimentCard::builtin(&scene.sediment.material).expect("validated scene");
+        let standoff = f
+            .standoff
+            .unwrap_or(5.0 * f.radius.max(scene.target.wall_spacing));
+        Self {
+            flow,
+            fluid: Fluid::builtin(&f.fluid).expect("validated scene"),
+            target: MaterialCard::builtin(&scene.target.material).expect("validated scene"),
+            forces: scene.forces().expect("validated scene"),
+            sizes: scene.sizes().expect("validated scene"),
+            drag: HaiderLevenspiel::new(sediment.sphericity),
+            sediment,
+            closure,
+            dt: scene.numerics.dt_factor * scale,
+            standoff,
+            inlet_radius: inlet,
+            seed,
+            scene,
+        }
+    }
+
+    fn answer(&self, c: &ImpactCondition) -> (f64, f64, f64, bool) {
+        match &self.closure {
+            Closure::Correlation => {
+                let v = closure::correlation::evaluate(c, &self.target, &self.sediment)
+                    .expect("valid impact");
+                (
+                    v.restitution_normal,
+                    v.restitution_tangential,
+                    v.erosion_rate,
+                    false,
+                )
+            }
+            Closure::Table {
+                interp,
+                policy,
+                tolerance,
+            } => {
+                let a = interp
+                    .lookup(c, *policy, *tolerance)
+                    .expect("impact conditions are valid and the run never refuses extrapolation");
+                (
+                    a.restitution_normal,
+                    a.restitution_tangential,
+                    a.erosion_rate,
+                    a.extrapolated,
+                )
+            }
+        }
+    }
+
+    /// The diameter of sediment `id`.
+    pub fn diameter(&self, id: u32) -> f64 {
+        let mut r = Rng::stream(self.seed, id as u64);
+        self.sizes.sample(&mut r)
+    }
+
+    /// Tracks sediment `id` injected at `t0` (s).
+    pub fn track(&self, id: u32, t0: f64) -> (Vec<LedgerEntry>, Fate) {
+        let mut rng = Rng::stream(self.seed, id as u64);
+        let d = self.sizes.sample(&mut rng);
+        let (ang, rad) = (
+            std::f64::consts::TAU * rng.uniform(),
+            self.inlet_radius * rng.uniform().sqrt(),
+        );
+        let x0 = [rad * ang.cos(), rad * ang.sin(), self.standoff];
+        let mut g = Grain {
+            x: x0,
+            u: self.flow.sample(x0, t0).velocity,
+            diameter: d,
+            density: self.sediment.density,
+        };
+        let r_p = 0.5 * d;
+        let half = 0.5 * self.scene.target.plate;
+        let spacing = self.scene.target.wall_spacing;
+        let n_side = (self.scene.target.plate / spacing).ceil() as u32;
+        let mut eddy = EddyState::default();
+        let mut ledger = Vec::new();
+        let mut t = t0;
+        let mut tau_p = f64::INFINITY;
+        let reduced_g = (1.0 - self.fluid.density / self.sediment.density) * G0;
+        let max_t = t0 + self.scene.numerics.max_time;
+        while t < max_t {
+            let mut here = self.flow.sample(g.x, t);
+            if self.scene.sediment.eddies && here.k > 0.0 {
+                let slip = norm([
+                    here.velocity[0] - g.u[0],
+                    here.velocity[1] - g.u[1],
+                    here.velocity[2] - g.u[2],
+                ]);
+                let u = eddy.fluctuation(here.k, here.epsilon, tau_p, slip, self.dt, &mut rng);
+                for (v, du) in here.velocity.iter_mut().zip(u) {
+                    *v += du;
+                }
+            }
+            let before = g.x;
+            let info = step(
+                &mut g,
+                &here,
+                &self.forces,
+                &self.drag,
+                &self.fluid,
+                self.dt,
+            );
+            tau_p = info.relaxation_time;
+            t += self.dt;
+            if g.x[2] - r_p <= 0.0 && g.u[2] < 0.0 {
+                // Where the sphere touched the plate within the step.
+                let f = ((before[2] - r_p) / (before[2] - g.x[2])).clamp(0.0, 1.0);
+                let (xi, yi) = (
+                    before[0] + f * (g.x[0] - before[0]),
+                    before[1] + f * (g.x[1] - before[1]),
+                );
+                if xi.abs() > half || yi.abs() > half {
+                    return (ledger, Fate::Left);
+                }
+                let un = -g.u[2];
+                let ut = (g.u[0] * g.u[0] + g.u[1] * g.u[1]).sqrt();
+                g.x[2] = r_p;
+                if un < RESTING_NORMAL_SPEED {
+                    g.u[2] = 0.0;
+                    // Sliding: kinetic Coulomb friction under the reduced weight.
+                    if ut > 0.0 {
+                        let dv = (self.sediment.friction_coefficient * reduced_g * self.dt).min(ut);
+                        g.u[0] -= g.u[0] / ut * dv;
+                        g.u[1] -= g.u[1] / ut * dv;
+                    }
+                    continue;
+                }
+                let speed = (un * un + ut * ut).sqrt();
+                let angle = un.atan2(ut).to_degrees().clamp(1e-6, 90.0);
+                let c = ImpactCondition {
+                    speed,
+                    angle,
+                    diameter: d,
+                };
+                let (en, et, e, extrapolated) = self.answer(&c);
+                let ix = (((xi + half) / spacing) as u32).min(n_side - 1);
+                let iy = (((yi + half) / spacing) as u32).min(n_side - 1);
+                ledger.push(LedgerEntry {
+                    sediment: id,
+                    impact: ledger.len() as u32,
+                    time: t,
+                    wall: iy * n_side + ix,
+                    x: xi,
+                    y: yi,
+                    speed,
+                    angle,
+                    diameter: d,
+                    mass: g.mass(),
+                    erosion_rate: e,
+                    restitution_normal: en,
+                    restitution_tangential: et,
+                    extrapolated,
+                });
+                g.u[2] = en * un;
+                g.u[0] *= et;
+                g.u[1] *= et;
+                if ledger.len() as u32 >= self.scene.numerics.max_impacts {
+                    return (ledger, Fate::MaxImpacts);
+                }
+            }
+            let r = (g.x[0] * g.x[0] + g.x[1] * g.x[1]).sqrt();
+            if r > std::f64::consts::SQRT_2 * half || g.x[2] > 2.0 * self.standoff + r_p {
+                return (ledger, Fate::Left);
+            }
+        }
+        (ledger, Fate::MaxTime)
+    }
+}
+
+/// The result of a run.
+pub struct RunResult {
+    /// Every impact, in sediment order.
+    pub ledger: Vec<LedgerEntry>,
+    /// Each sediment's diameter, m, and fate.
+    pub sediments: Vec<(f64, Fate)>,
+    /// Injection interval between sediments, s.
+    pub injection_interval: f64,
+}
+
+/// Runs `count` sediments on `threads` threads, reporting progress (done count).
+pub fn run(
+    setup: &Setup,
+    count: u32,
+    threads: usize,
+    progress: &(dyn Fn(u64) + Sync),
+) -> RunResult {
+    // Injection spacing from the sediment mass flow: concentration × liquid mass flow.
+    let masses: f64 = (0..count)
+        .map(|i| setup.sediment.density * std::f64::consts::FRAC_PI_6 * setup.diameter(i).powi(3))
+        .sum();
+    let liquid_flow = match setup.scene.fluid.model.as_str() {
+        "impinging-jet" => {
+            setup.fluid.density
+                * setup.scene.fluid.speed
+                * std::f64::consts::PI
+                * setup.scene.fluid.radius.powi(2)
+        }
+        _ => {
+            setup.fluid.density
+                * setup.scene.fluid.speed.max(1e-3)
+                * setup.scene.target.plate.powi(2)
+        }
+    };
+    let sediment_flow = setup.scene.sediment.mass_concentration * liquid_flow;
+    let interval = masses / count as f64 / sediment_flow;
+    let threads = threads.max(1).min(count.max(1) as usize);
+    let per = (count as usize).div_ceil(threads);
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let chunks: Vec<Vec<(Vec<LedgerEntry>, f64, Fate)>> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..threads)
+            .map(|k| {
+                let done = &done;
+                s.spawn(move || {
+                    let lo = (k * per) as u32;
+                    let hi = ((k + 1) * per).min(count as usize) as u32;
+                    (lo..hi)
+                        .map(|id| {
+                            let (l, fate) = setup.track(id, id as f64 * interval);
+                            progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
+                            (l, setup.diameter(id), fate)
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("tracking thread"))
+            .collect()
+    });
+    let mut ledger = Vec::new();
+    let mut sediments = Vec::with_capacity(count as usize);
+    for c in chunks {
+        for (l, d, fate) in c {
+            ledger.extend(l);
+            sediments.push((d, fate));
+        }
+    }
+    RunResult {
+        ledger,
+        sediments,
+        injection_interval: interval,
+    }
+}
+
+/// Wall and radial statistics of a ledger.
+#[derive(Debug, Clone, Serialize)]
+pub struct RadialBin {
+    /// Inner radius, m.
+    pub r_inner: f64,
+    /// Outer radius, m.
+    pub r_outer: f64,
+    /// Impacts.
+    pub impacts: u64,
+    /// Erodent mass arrived, kg.
+    pub erodent_mass: f64,
+    /// Erodent flux, kg/(m² s).
+    pub erodent_flux: f64,
+    /// Mean impact speed, m/s.
+    pub mean_speed: f64,
+    /// Its standard deviation, m/s.
+    pub std_speed: f64,
+    /// Mean impact angle, degrees.
+    pub mean_angle: f64,
+    /// Its standard deviation, degrees.
+    pub std_angle: f64,
+    /// Mean impacting diameter, m.
+    pub mean_diameter: f64,
+    /// Its standard deviation, m.
+    pub std_diameter: f64,
+    /// Eroded mass, kg.
+    pub eroded_mass: f64,
+    /// Erosion depth rate, m/s (eroded volume over the ring's area per simulated second).
+    pub depth_rate: f64,
+    /// Impacts served by extrapolation.
+    pub extrapolated: u64,
+}
+
+/// Azimuthal averages over rings of width `width` (m) out to `r_max` (m), over the
+/// simulated time `span` (s).
+pub fn radial_profile(
+    ledger: &[LedgerEntry],
+    width: f64,
+    r_max: f64,
+    span: f64,
+    target_density: f64,
+) -> Vec<RadialBin> {
+    let n = (r_max / width).ceil().max(1.0) as usize;
+    let mut acc = vec![[0.0f64; 10]; n];
+    let mut counts = vec![(0u64, 0u64); n];
+    for e in ledger {
+        let r = (e.x * e.x + e.y * e.y).sqrt();
+        let i = ((r / width) as usize).min(n - 1);
+        let a = &mut acc[i];
+        a[0] += e.mass;
+        a[1] += e.speed;
+        a[2] += e.speed * e.speed;
+        a[3] += e.angle;
+        a[4] += e.angle * e.angle;
+        a[5] += e.diameter;
+        a[6] += e.diameter * e.diameter;
+        a[7] += e.mass * e.erosion_rate;
+        counts[i].0 += 1;
+        counts[i].1 += e.extrapolated as u64;
+    }
+    (0..n)
+        .map(|i| {
+            let (ri, ro) = (i as f64 * width, (i + 1) as f64 * width);
+            let area = std::f64::consts::PI * (ro * ro - ri * ri);
+            let a = &acc[i];
+            let c = counts[i].0 as f64;
+            let mean = |s: f64| if c > 0.0 { s / c } else { 0.0 };
+            let sd = |s: f64, s2: f64| {
+                if c > 1.0 {
+                    ((s2 - s * s / c) / (c - 1.0)).max(0.0).sqrt()
+                } else {
+                    0.0
+                }
+            };
+            RadialBin {
+                r_inner: ri,
+                r_outer: ro,
+                impacts: counts[i].0,
+                erodent_mass: a[0],
+                erodent_flux: a[0] / area / span,
+                mean_speed: mean(a[1]),
+                std_speed: sd(a[1], a[2]),
+                mean_angle: mean(a[3]),
+                std_angle: sd(a[3], a[4]),
+                mean_diameter: mean(a[5]),
+                std_diameter: sd(a[5], a[6]),
+                eroded_mass: a[7],
+                depth_rate: a[7] / target_density / area / span,
+                extrapolated: counts[i].1,
+            }
+        })
+        .collect()
+}

@@ -1,0 +1,408 @@
+//! Scene files (TOML): what a coupled run models. Unknown keys, negative sizes, bad
+//! names are refused before any work starts, naming the file, the key and the reason.
+//!
+//! ```toml
+//! [fluid]
+//! model = "impinging-jet"    # or "uniform", "still"
+//! fluid = "water"
+//! speed = 10.0               # jet speed (or uniform velocity magnitude along −z), m/s
+//! radius = 1.5e-3            # jet radius r0, m
+//! intensity = 0.05           # turbulence intensity, dimensionless
+//! standoff = 5e-3            # injection height above the plate, m
+//!
+//! [sediment]
+//! material = "silica"
+//! forces = ["drag", "pressure-gradient", "added-mass", "lift", "buoyancy", "gravity"]
+//! eddies = true
+//! mass_concentration = 0.01  # kg of sediment per kg of liquid
+//! count = 2000               # sediments injected
+//! size = { distribution = "weibull", scale = 1.5e-4, shape = 2.0, min = 2e-5, max = 6e-4, basis = "mass" }
+//!
+//! [target]
+//! material = "copper-c1020"
+//! plate = 10e-3              # side of the square plate, m
+//! wall_spacing = 1e-4        # wall-particle spacing, m
+//!
+//! [closure]
+//! source = "correlation"     # or "table:FILE"
+//! tolerance = 0.05
+//!
+//! [numerics]
+//! dt_factor = 0.05           # step = dt_factor · r0 / V
+//! max_time = 0.02            # per sediment, s
+//! max_impacts = 200          # per sediment
+//! ```
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::sediment::forces::ForceSet;
+use crate::sediment::sizes::{Basis, Weibull};
+
+/// `[fluid]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidSection {
+    /// `impinging-jet`, `uniform` or `still`.
+    pub model: String,
+    /// Carrier fluid card.
+    #[serde(default = "water")]
+    pub fluid: String,
+    /// Jet speed, or the uniform flow's speed along −z, m/s.
+    #[serde(default)]
+    pub speed: f64,
+    /// Jet radius r0, m.
+    #[serde(default)]
+    pub radius: f64,
+    /// Turbulence intensity, dimensionless.
+    #[serde(default)]
+    pub intensity: f64,
+    /// Height above the plate where sediments are injected, m (impinging jet: the
+    /// nozzle's standoff; default 5 r0).
+    #[serde(default)]
+    pub standoff: Option<f64>,
+}
+
+fn water() -> String {
+    "water".into()
+}
+
+/// `[sediment].size`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SizeSection {
+    /// Only `weibull`.
+    pub distribution: String,
+    /// Scale λ, m.
+    pub scale: f64,
+    /// Shape k.
+    pub shape: f64,
+    /// Smallest diameter, m.
+    pub min: f64,
+    /// Largest diameter, m.
+    pub max: f64,
+    /// `number` or `mass`.
+    pub basis: String,
+}
+
+/// `[sediment]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SedimentSection {
+    /// Sediment card.
+    pub material: String,
+    /// Forces on the grains.
+    pub forces: Vec<String>,
+    /// Turbulent dispersion (Gosman–Ioannides).
+    #[serde(default)]
+    pub eddies: bool,
+    /// Mass of sediment per mass of liquid, dimensionless.
+    pub mass_concentration: f64,
+    /// Sediments injected.
+    pub count: usize,
+    /// Size law.
+    pub size: SizeSection,
+}
+
+/// `[target]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TargetSection {
+    /// Target card.
+    pub material: String,
+    /// Side of the square plate, m.
+    pub plate: f64,
+    /// Wall-particle spacing, m.
+    pub wall_spacing: f64,
+}
+
+/// `[closure]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClosureSection {
+    /// `correlation`, `table:FILE`, `adaptive` or `mcap:FILE`.
+    pub source: String,
+    /// Tolerance of the closure, relative.
+    #[serde(default = "default_tolerance")]
+    pub tolerance: f64,
+}
+
+fn default_tolerance() -> f64 {
+    0.05
+}
+
+/// `[numerics]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NumericsSection {
+    /// Step as a fraction of r0 / V, dimensionless.
+    #[serde(default = "default_dt_factor")]
+    pub dt_factor: f64,
+    /// Longest time a sediment is followed, s.
+    #[serde(default = "default_max_time")]
+    pub max_time: f64,
+    /// Most impacts a sediment makes before it is dropped.
+    #[serde(default = "default_max_impacts")]
+    pub max_impacts: u32,
+}
+
+fn default_dt_factor() -> f64 {
+    0.05
+}
+fn default_max_time() -> f64 {
+    0.02
+}
+fn default_max_impacts() -> u32 {
+    200
+}
+
+impl Default for NumericsSection {
+    fn default() -> Self {
+        Self {
+            dt_factor: default_dt_factor(),
+            max_time: default_max_time(),
+            max_impacts: default_max_impacts(),
+        }
+    }
+}
+
+/// A scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Flow.
+    pub fluid: FluidSection,
+    /// Sediments.
+    pub sediment: SedimentSection,
+    /// Target.
+    pub target: TargetSection,
+    /// Closure.
+    pub closure: ClosureSection,
+    /// Numerical knobs.
+    #[serde(default)]
+    pub numerics: NumericsSection,
+}
+
+/// Why a scene is refused.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    /// Unreadable file.
+    #[error("{path}: {cause}")]
+    Io {
+        /// File.
+        path: String,
+        /// Cause.
+        cause: std::io::Error,
+    },
+    /// Not valid TOML of this schema (unknown key, wrong type, missing key).
+    #[error("{path}: {reason}")]
+    Parse {
+        /// File.
+        path: String,
+        /// The parser's message (names the key and the line).
+        reason: String,
+    },
+    /// A value out of range or an unknown name.
+    #[error("{path}: {key}: {reason}")]
+    Invalid {
+        /// File.
+        path: String,
+        /// Dotted key.
+        key: String,
+        /// Why.
+        reason: String,
+    },
+}
+
+impl Scene {
+    /// Reads and validates a scene file.
+    pub fn load(path: &Path) -> Result<Self, SceneError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| SceneError::Io {
+            path: p.clone(),
+            cause: e,
+        })?;
+        Self::parse(&text, &p)
+    }
+
+    /// Parses and validates scene text; `origin` names it in errors.
+    pub fn parse(text: &str, origin: &str) -> Result<Self, SceneError> {
+        let s: Scene = toml::from_str(text).map_err(|e| SceneError::Parse {
+            path: origin.into(),
+            reason: e.to_string().trim_end().to_string(),
+        })?;
+        s.validate(origin)?;
+        Ok(s)
+    }
+
+    fn validate(&self, origin: &str) -> Result<(), SceneError> {
+        let bad = |key: &str, reason: String| {
+            Err(SceneError::Invalid {
+                path: origin.into(),
+                key: key.into(),
+                reason,
+            })
+        };
+        let positive = |key: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                bad(key, format!("{v}: must be finite and > 0"))
+            }
+        };
+        match self.fluid.model.as_str() {
+            "impinging-jet" => {
+                positive("fluid.speed", self.fluid.speed)?;
+                positive("fluid.radius", self.fluid.radius)?;
+            }
+            "uniform" => positive("fluid.speed", self.fluid.speed)?,
+            "still" => {}
+            m => {
+                return bad(
+                    "fluid.model",
+                    format!("{m:?}: expected impinging-jet, uniform or still"),
+                );
+            }
+        }
+        if let Some(h) = self.fluid.standoff {
+            positive("fluid.standoff", h)?;
+        }
+        if !(self.fluid.intensity.is_finite() && (0.0..1.0).contains(&self.fluid.intensity)) {
+            return bad(
+                "fluid.intensity",
+                format!("{}: must lie in [0, 1)", self.fluid.intensity),
+            );
+        }
+        if crate::sediment::Fluid::builtin(&self.fluid.fluid).is_none() {
+            return bad(
+                "fluid.fluid",
+                format!(
+                    "{:?}: built in: {}",
+                    self.fluid.fluid,
+                    crate::sediment::BUILTIN_FLUIDS.join(", ")
+                ),
+            );
+        }
+        if protocol::SedimentCard::builtin(&self.sediment.material).is_none() {
+            return bad(
+                "sediment.material",
+                format!(
+                    "{:?}: built in: {}",
+                    self.sediment.material,
+                    protocol::cards::BUILTIN_SEDIMENTS.join(", ")
+                ),
+            );
+        }
+        if protocol::MaterialCard::builtin(&self.target.material).is_none() {
+            return bad(
+                "target.material",
+                format!(
+                    "{:?}: built in: {}",
+                    self.target.material,
+                    protocol::cards::BUILTIN_TARGETS.join(", ")
+                ),
+            );
+        }
+        if let Err(e) = self.forces() {
+            return bad("sediment.forces", e);
+        }
+        positive(
+            "sediment.mass_concentration",
+            self.sediment.mass_concentration,
+        )?;
+        if self.sediment.count == 0 {
+            return bad("sediment.count", "0: at least one sediment".into());
+        }
+        if let Err(e) = self.sizes() {
+            return bad("sediment.size", e.to_string());
+        }
+        positive("target.plate", self.target.plate)?;
+        positive("target.wall_spacing", self.target.wall_spacing)?;
+        if self.target.wall_spacing > self.target.plate {
+            return bad("target.wall_spacing", "larger than the plate".into());
+        }
+        let s = &self.closure.source;
+        if !(s == "correlation"
+            || s == "adaptive"
+            || s.starts_with("table:")
+            || s.starts_with("mcap:"))
+        {
+            return bad(
+                "closure.source",
+                format!("{s:?}: expected correlation, adaptive, table:FILE or mcap:FILE"),
+            );
+        }
+        positive("closure.tolerance", self.closure.tolerance)?;
+        positive("numerics.dt_factor", self.numerics.dt_factor)?;
+        positive("numerics.max_time", self.numerics.max_time)?;
+        if self.numerics.max_impacts == 0 {
+            return bad("numerics.max_impacts", "0: at least one".into());
+        }
+        Ok(())
+    }
+
+    /// The force set.
+    pub fn forces(&self) -> Result<ForceSet, String> {
+        ForceSet::from_names(self.sediment.forces.iter().map(String::as_str))
+    }
+
+    /// The size law.
+    pub fn sizes(&self) -> Result<Weibull, String> {
+        let z = &self.sediment.size;
+        if z.distribution != "weibull" {
+            return Err(format!("distribution {:?}: only weibull", z.distribution));
+        }
+        let basis = match z.basis.as_str() {
+            "number" => Basis::Number,
+            "mass" => Basis::Mass,
+            b => return Err(format!("basis {b:?}: expected number or mass")),
+        };
+        Weibull::new(z.scale, z.shape, z.min, z.max, basis).map_err(|e| e.to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = include_str!("../../scenes/jet_analytic.toml");
+
+    #[test]
+    fn the_shipped_scene_parses() {
+        let s = Scene::parse(GOOD, "jet_analytic.toml").unwrap();
+        assert_eq!(s.fluid.model, "impinging-jet");
+        assert_eq!(s.target.material, "copper-c1020");
+        assert!(s.forces().unwrap().drag);
+    }
+
+    #[test]
+    fn bad_scenes_name_the_key() {
+        for (from, to, needle) in [
+            ("plate = 10e-3", "plate = -10e-3", "target.plate"),
+            ("plate = 10e-3", "plate = 10e-3\ncolour = 3", "colour"),
+            (
+                "material = \"silica\"",
+                "material = \"mud\"",
+                "sediment.material",
+            ),
+            ("\"lift\",", "\"magnus\",", "magnus"),
+            (
+                "source = \"correlation\"",
+                "source = \"oracle\"",
+                "closure.source",
+            ),
+            ("basis = \"mass\"", "basis = \"volume\"", "volume"),
+            (
+                "model = \"impinging-jet\"",
+                "model = \"vortex\"",
+                "fluid.model",
+            ),
+        ] {
+            assert!(GOOD.contains(from), "{from}");
+            let text = GOOD.replacen(from, to, 1);
+            let e = Scene::parse(&text, "x.toml").unwrap_err().to_string();
+            assert!(e.contains(needle) && e.contains("x.toml"), "{to}: {e}");
+        }
+    }
+}
