@@ -89,7 +89,9 @@ pub struct DriveOutcome {
 pub type OnMerge<'a> = dyn FnMut(&ClosureTable, Option<&Estimate>) -> Result<(), RefineError> + 'a;
 
 /// Runs the refinement loop on `table` for the ledger `impacts`. `on_merge` is called
-/// after every batch of merged answers (to save the table, show progress).
+/// after every batch of merged answers (to save the table, show progress). With `drain`,
+/// the answers still on their way when the loop stops are waited for (up to
+/// [`DRAIN_LIMIT`]) and merged too.
 #[allow(clippy::too_many_arguments)]
 pub fn drive(
     refiner: &Refiner,
@@ -98,6 +100,7 @@ pub fn drive(
     sampler: &mut dyn Sampler,
     stop: &AtomicBool,
     timeout: Option<Duration>,
+    drain: bool,
     on_merge: &mut OnMerge<'_>,
 ) -> Result<DriveOutcome, RefineError> {
     let t0 = Instant::now();
@@ -182,33 +185,75 @@ pub fn drive(
             };
             break;
         }
-        for a in sampler.poll(Duration::from_millis(200))? {
-            let c = match &a {
-                Ok(s) => s.condition,
-                Err((c, _)) => *c,
-            };
-            let Some(pos) = pending.iter().position(|p| *p == c) else {
-                continue; // late or duplicated answer
-            };
-            pending.swap_remove(pos);
-            match a
-                .map_err(|(_, e)| e)
-                .and_then(|s| table.insert(s).map_err(|e| e.to_string()))
-            {
-                Ok(_) => {
-                    out.merged += 1;
-                    dirty = true;
-                }
-                Err(e) => {
-                    tracing::warn!("sample at {c:?} not merged: {e}");
-                    out.failures += 1;
-                    failed.push(c);
-                }
-            }
+        dirty |= merge(
+            sampler.poll(Duration::from_millis(200))?,
+            &mut pending,
+            &mut failed,
+            table,
+            &mut out,
+        );
+    }
+    if drain {
+        // Answers still on their way are merged too, so that the table holds every answer
+        // of the run (what a recording of it replays).
+        let t1 = Instant::now();
+        while !pending.is_empty() && !stop.load(Ordering::Relaxed) && t1.elapsed() < DRAIN_LIMIT {
+            merge(
+                sampler.poll(Duration::from_millis(200))?,
+                &mut pending,
+                &mut failed,
+                table,
+                &mut out,
+            );
+        }
+        if let Some(i) = (out.merged > 0)
+            .then(|| Interpolator::new(table))
+            .transpose()?
+        {
+            out.estimate = Some(estimate(&i, impacts, opts.policy, opts.tolerance)?);
         }
     }
     out.abandoned = pending.len();
     Ok(out)
+}
+
+/// Longest wait for answers still on their way when draining.
+pub const DRAIN_LIMIT: Duration = Duration::from_secs(30);
+
+/// Merges answers into the table; true when something was merged.
+fn merge(
+    answers: Vec<Answered>,
+    pending: &mut Vec<ImpactCondition>,
+    failed: &mut Vec<ImpactCondition>,
+    table: &mut ClosureTable,
+    out: &mut DriveOutcome,
+) -> bool {
+    let mut dirty = false;
+    for a in answers {
+        let c = match &a {
+            Ok(s) => s.condition,
+            Err((c, _)) => *c,
+        };
+        let Some(pos) = pending.iter().position(|p| *p == c) else {
+            continue; // late or duplicated answer
+        };
+        pending.swap_remove(pos);
+        match a
+            .map_err(|(_, e)| e)
+            .and_then(|s| table.insert(s).map_err(|e| e.to_string()))
+        {
+            Ok(_) => {
+                out.merged += 1;
+                dirty = true;
+            }
+            Err(e) => {
+                tracing::warn!("sample at {c:?} not merged: {e}");
+                out.failures += 1;
+                failed.push(c);
+            }
+        }
+    }
+    dirty
 }
 
 /// A [`Sampler`] over the dispatcher: every candidate becomes a closure request to a

@@ -178,7 +178,9 @@ impl Setup {
         }
     }
 
-    fn answer(&self, c: &ImpactCondition) -> (f64, f64, f64, bool) {
+    /// The closure at `c`: (normal restitution, tangential restitution, erosion rate
+    /// kg/kg, extrapolated).
+    pub fn answer(&self, c: &ImpactCondition) -> (f64, f64, f64, bool) {
         match &self.closure {
             Closure::Correlation => {
                 let v = closure::correlation::evaluate(c, &self.target, &self.sediment)

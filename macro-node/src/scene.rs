@@ -24,8 +24,11 @@
 //! wall_spacing = 1e-4        # wall-particle spacing, m
 //!
 //! [closure]
-//! source = "correlation"     # or "table:FILE"
+//! source = "correlation"     # or "table:FILE", "adaptive", "mcap:FILE"
 //! tolerance = 0.05
+//! fidelity = "correlation"   # adaptive: what the micro-nodes compute
+//! budget = 200               # adaptive: micro runs at most
+//! min_sample_speed = 2.0     # adaptive: slower impacts served by the power law, m/s
 //!
 //! [numerics]
 //! dt_factor = 0.05           # step = dt_factor · r0 / V
@@ -126,6 +129,23 @@ pub struct ClosureSection {
     /// Tolerance of the closure, relative.
     #[serde(default = "default_tolerance")]
     pub tolerance: f64,
+    /// Fidelity the micro-nodes are asked for (adaptive): `correlation` or `fvpm`.
+    #[serde(default = "default_fidelity")]
+    pub fidelity: String,
+    /// Micro runs at most (adaptive).
+    #[serde(default = "default_budget")]
+    pub budget: usize,
+    /// Impacts slower than this are served by the fitted power law, not sampled, m/s
+    /// (adaptive; default: none).
+    #[serde(default)]
+    pub min_sample_speed: Option<f64>,
+}
+
+fn default_fidelity() -> String {
+    "correlation".into()
+}
+fn default_budget() -> usize {
+    200
 }
 
 fn default_tolerance() -> f64 {
@@ -334,6 +354,18 @@ impl Scene {
             );
         }
         positive("closure.tolerance", self.closure.tolerance)?;
+        if !matches!(self.closure.fidelity.as_str(), "correlation" | "fvpm") {
+            return bad(
+                "closure.fidelity",
+                format!("{:?}: expected correlation or fvpm", self.closure.fidelity),
+            );
+        }
+        if self.closure.budget == 0 {
+            return bad("closure.budget", "0: at least one micro run".into());
+        }
+        if let Some(v) = self.closure.min_sample_speed {
+            positive("closure.min_sample_speed", v)?;
+        }
         positive("numerics.dt_factor", self.numerics.dt_factor)?;
         positive("numerics.max_time", self.numerics.max_time)?;
         if self.numerics.max_impacts == 0 {

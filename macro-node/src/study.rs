@@ -313,6 +313,7 @@ pub fn adaptive(
         &mut sampler,
         &stop,
         None,
+        false,
         &mut |_, _| Ok(()),
     )?;
     let truth = true_total(&o.truth, impacts);

@@ -120,6 +120,7 @@ fn refine_over_bus(ns: &str, fail_nth: usize) -> (DriveOutcome, ClosureTable, us
             &mut sampler,
             &never,
             Some(Duration::from_secs(60)),
+            false,
             &mut |_, _| {
                 merges += 1;
                 Ok(())

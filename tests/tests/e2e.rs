@@ -665,6 +665,74 @@ fn refine_reaches_the_tolerance_for_a_ledger(kind: TransportKind) {
     assert_eq!(v2["samples"].as_u64().unwrap() as usize, merged);
 }
 
+/// `macro-node run --closure adaptive` refines the closure for the scene's impacts with
+/// spawned micro-nodes and records the traffic; `--closure mcap:traffic.mcap` re-runs the
+/// scene from that recording and reproduces its outputs bit for bit.
+fn adaptive_run_is_reproduced_from_its_recording(kind: TransportKind) {
+    let n = ns("adaptive");
+    let dir = tempdir("adaptive");
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/jet_analytic.toml");
+    let first = dir.join("first");
+    let mut args = s(&[
+        "run",
+        scene,
+        "--closure",
+        "adaptive",
+        "--sediments",
+        "300",
+        "--passes",
+        "2",
+        "--max-local-micro",
+        "2",
+        "-o",
+    ]);
+    args.push(first.display().to_string());
+    args.extend(bus(kind, &n));
+    let out = run("macro-node", &args, LIMIT);
+    assert!(
+        out.status.success(),
+        "adaptive run failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: Value =
+        serde_json::from_slice(&std::fs::read(first.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["refinement"]["stopped"], "tolerance", "{summary}");
+    let requested = summary["closure_samples_requested"].as_u64().unwrap();
+    assert!(requested >= 7, "{summary}");
+    assert_eq!(
+        summary["closure_samples"].as_u64().unwrap(),
+        requested,
+        "every answer merged (drained)"
+    );
+    let again = dir.join("again");
+    let mcap = format!("mcap:{}", first.join("traffic.mcap").display());
+    let args = s(&[
+        "run",
+        scene,
+        "--closure",
+        &mcap,
+        "--sediments",
+        "300",
+        "--passes",
+        "2",
+        "-o",
+        &again.display().to_string(),
+    ]);
+    let out = run("macro-node", &args, LIMIT);
+    assert!(
+        out.status.success(),
+        "mcap run failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in ["ledger.csv", "profile.csv", "closure-table.json"] {
+        assert_eq!(
+            std::fs::read(first.join(f)).unwrap(),
+            std::fs::read(again.join(f)).unwrap(),
+            "{f} differs"
+        );
+    }
+}
+
 macro_rules! over_both_transports {
     ($($name:ident),*) => {
         mod iceoryx2 {
@@ -684,5 +752,6 @@ over_both_transports!(
     bad_payloads_are_counted_and_the_node_keeps_serving,
     killed_recorder_is_recovered,
     replay_into_second_recorder_gives_same_sequence,
-    refine_reaches_the_tolerance_for_a_ledger
+    refine_reaches_the_tolerance_for_a_ledger,
+    adaptive_run_is_reproduced_from_its_recording
 );

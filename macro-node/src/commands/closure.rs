@@ -32,41 +32,48 @@ pub enum ClosureCmd {
     Refine(RefineArgs),
 }
 
+/// Where micro-nodes come from and how requests reach them.
+#[derive(clap::Args)]
+pub struct NodeArgs {
+    #[command(flatten)]
+    pub(crate) bus: BusArgs,
+    /// Use only micro-nodes launched by hand (on this host or others); spawn none.
+    #[arg(long = "no-spawn")]
+    pub(crate) no_spawn: bool,
+    /// Local micro-nodes to spawn at most (default: number of cores).
+    #[arg(long = "max-local-micro", value_name = "N")]
+    pub(crate) max_local_micro: Option<usize>,
+    /// The micro-node executable (default: the one next to this executable).
+    #[arg(long = "micro-bin", value_name = "PATH")]
+    pub(crate) micro_bin: Option<PathBuf>,
+    /// Spawned micro-nodes exit after this many idle seconds.
+    #[arg(long = "worker-idle-exit", default_value_t = 10.0, value_name = "SECS")]
+    pub(crate) worker_idle_exit: f64,
+    /// Requests outstanding per micro-node (1: the dispatcher keeps the queue).
+    #[arg(long = "max-in-flight", default_value_t = 1, value_name = "N")]
+    pub(crate) max_in_flight: usize,
+    /// Run id (default: random).
+    #[arg(long = "run-id")]
+    pub(crate) run_id: Option<String>,
+    /// Extra arguments for spawned micro-nodes (tests).
+    #[arg(long = "worker-arg", hide = true, allow_hyphen_values = true)]
+    pub(crate) worker_args: Vec<String>,
+}
+
 #[derive(clap::Args)]
 pub struct PoolArgs {
     #[command(flatten)]
-    bus: BusArgs,
-    /// Use only micro-nodes launched by hand (on this host or others); spawn none.
-    #[arg(long = "no-spawn")]
-    no_spawn: bool,
-    /// Local micro-nodes to spawn at most (default: number of cores).
-    #[arg(long = "max-local-micro", value_name = "N")]
-    max_local_micro: Option<usize>,
-    /// The micro-node executable (default: the one next to this executable).
-    #[arg(long = "micro-bin", value_name = "PATH")]
-    micro_bin: Option<PathBuf>,
-    /// Spawned micro-nodes exit after this many idle seconds.
-    #[arg(long = "worker-idle-exit", default_value_t = 10.0, value_name = "SECS")]
-    worker_idle_exit: f64,
+    nodes: NodeArgs,
     #[command(flatten)]
     materials: protocol::cli::MaterialArgs,
     #[command(flatten)]
     fidelity: protocol::cli::FidelityArgs,
-    /// Requests outstanding per micro-node (1: the dispatcher keeps the queue).
-    #[arg(long = "max-in-flight", default_value_t = 1, value_name = "N")]
-    max_in_flight: usize,
     /// Give up after this many seconds (answers so far are kept).
     #[arg(long, value_name = "SECS")]
     timeout: Option<f64>,
     /// Record every message of the namespace to this MCAP file (spawns `recorder record`).
     #[arg(long, value_name = "FILE.mcap")]
     record: Option<PathBuf>,
-    /// Run id (default: random).
-    #[arg(long = "run-id")]
-    run_id: Option<String>,
-    /// Extra arguments for spawned micro-nodes (tests).
-    #[arg(long = "worker-arg", hide = true, allow_hyphen_values = true)]
-    worker_args: Vec<String>,
 }
 
 #[derive(clap::Args)]
@@ -153,18 +160,18 @@ fn parse_list(flag: &str, s: &str) -> Result<Vec<f64>> {
 }
 
 /// A `recorder record` child, stopped (and its file finished) on drop.
-struct RecorderChild(Child);
+pub(crate) struct RecorderChild(Child);
 
 impl RecorderChild {
     /// Starts one when `--record` was given.
     fn start_if_asked(a: &PoolArgs) -> Result<Option<Self>> {
         a.record
             .as_ref()
-            .map(|f| Self::start(&a.bus, f))
+            .map(|f| Self::start(&a.nodes.bus, f))
             .transpose()
     }
 
-    fn start(bus: &BusArgs, out: &Path) -> Result<Self> {
+    pub(crate) fn start(bus: &BusArgs, out: &Path) -> Result<Self> {
         let exe = std::env::current_exe()?.with_file_name("recorder");
         let _ = std::fs::remove_file(out);
         let child = Command::new(&exe)
@@ -210,7 +217,10 @@ impl Drop for RecorderChild {
     }
 }
 
-fn dispatcher(a: &PoolArgs, prefix: &str) -> Result<(Dispatcher, String, Arc<AtomicBool>)> {
+pub(crate) fn dispatcher(
+    a: &NodeArgs,
+    prefix: &str,
+) -> Result<(Dispatcher, String, Arc<AtomicBool>)> {
     let run_id = match &a.run_id {
         Some(r) => r.clone(),
         None => format!("{prefix}-{:08x}", protocol::envelope::random_u64() as u32),
@@ -295,7 +305,7 @@ fn sweep(a: SweepArgs) -> Result<i32> {
     let fid = a.pool.fidelity.fidelity()?;
     let limit = timeout(&a.pool)?;
     let recorder = RecorderChild::start_if_asked(&a.pool)?;
-    let (mut d, run_id, stop) = dispatcher(&a.pool, "sweep")?;
+    let (mut d, run_id, stop) = dispatcher(&a.pool.nodes, "sweep")?;
     let bar = ProgressBar::new(0);
     bar.set_style(
         ProgressStyle::with_template("{spinner} sweep [{bar:40}] {pos}/{len} {msg} ({elapsed})")
@@ -343,7 +353,7 @@ fn query(a: QueryArgs) -> Result<i32> {
     let fid = a.pool.fidelity.fidelity()?;
     let limit = timeout(&a.pool)?.unwrap_or(Duration::from_secs(3600 * 24 * 365));
     let recorder = RecorderChild::start_if_asked(&a.pool)?;
-    let (mut d, _run, stop) = dispatcher(&a.pool, "query")?;
+    let (mut d, _run, stop) = dispatcher(&a.pool.nodes, "query")?;
     d.submit(c, &target, &sediment, fid);
     let t0 = Instant::now();
     let mut answer = None;
@@ -440,7 +450,7 @@ fn refine(a: RefineArgs) -> Result<i32> {
         .unwrap_or(1);
     let options = a.knobs.options(
         a.closure_tolerance,
-        4 * a.pool.max_local_micro.unwrap_or(cores).max(1),
+        4 * a.pool.nodes.max_local_micro.unwrap_or(cores).max(1),
     )?;
     let impacts = read_ledger(&a.ledger)?;
     let (target, sediment) = a.pool.materials.cards()?;
@@ -467,7 +477,7 @@ fn refine(a: RefineArgs) -> Result<i32> {
     let lattice = Lattice::covering(&impacts, a.knobs.min_sample_speed, [5, 7, 5])?;
     let refiner = Refiner::new(lattice, options);
     let recorder = RecorderChild::start_if_asked(&a.pool)?;
-    let (mut d, run_id, stop) = dispatcher(&a.pool, "refine")?;
+    let (mut d, run_id, stop) = dispatcher(&a.pool.nodes, "refine")?;
     let bar = ProgressBar::new(options.budget as u64);
     bar.set_style(
         ProgressStyle::with_template(
@@ -492,6 +502,7 @@ fn refine(a: RefineArgs) -> Result<i32> {
             &mut sampler,
             &stop,
             limit,
+            true,
             &mut |t, e| {
                 merges += 1;
                 bar.set_position(t.samples.len() as u64);

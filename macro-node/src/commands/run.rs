@@ -18,7 +18,8 @@ pub struct RunArgs {
     /// Output folder (created; existing files in it are replaced).
     #[arg(short = 'o', long = "output", value_name = "DIR")]
     output: PathBuf,
-    /// Closure source, overriding the scene's: correlation or table:FILE.
+    /// Closure source, overriding the scene's: correlation, table:FILE, adaptive or
+    /// mcap:FILE (the closures recorded by an earlier adaptive run).
     #[arg(long, value_name = "SOURCE")]
     closure: Option<String>,
     /// Tracking threads (results do not depend on it).
@@ -30,6 +31,15 @@ pub struct RunArgs {
     /// Sediments to inject, overriding the scene's count.
     #[arg(long, value_name = "N")]
     sediments: Option<usize>,
+    /// Transport passes with an adaptive or recorded closure: 1 re-evaluates the erosion
+    /// of the first pass's ledger with the refined table; 2 also re-runs transport with it.
+    #[arg(long, default_value_t = 1, value_name = "1|2")]
+    passes: u8,
+    /// Do not record the traffic of an adaptive run to `DIR/traffic.mcap`.
+    #[arg(long = "no-record")]
+    no_record: bool,
+    #[command(flatten)]
+    nodes: super::closure::NodeArgs,
 }
 
 /// `summary.json`.
@@ -45,6 +55,11 @@ struct Summary {
     eroded_mass_kg: f64,
     global_erosion_rate_mg_per_kg: f64,
     closure_samples_requested: u64,
+    closure_samples: usize,
+    refinement: Option<macro_node::refine::DriveOutcome>,
+    passes: u8,
+    provisional_rebounds: usize,
+    run_id: Option<String>,
     extrapolated_impacts: u64,
     fates: std::collections::BTreeMap<String, usize>,
     simulated_time_s: f64,
@@ -53,23 +68,59 @@ struct Summary {
     not_built: Vec<&'static str>,
 }
 
-fn closure_of(
+/// Where the closure of a run comes from.
+enum Source {
+    /// Fixed for the whole run.
+    Fixed(Closure, Option<ClosureTable>),
+    /// Refined by micro-nodes for the first pass's impacts.
+    Adaptive,
+    /// The closure responses of a recording.
+    Recorded(PathBuf),
+}
+
+fn resolve(p: &str, scene_dir: &Path) -> PathBuf {
+    let p = Path::new(p);
+    if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        scene_dir.join(p)
+    }
+}
+
+fn table_closure(
+    t: ClosureTable,
+    origin: &str,
+    tolerance: f64,
+) -> Result<(Closure, Option<ClosureTable>)> {
+    let interp = Interpolator::new(&t).with_context(|| origin.to_string())?;
+    Ok((
+        Closure::Table {
+            interp: Box::new(interp),
+            policy: Extrapolation::PowerLaw,
+            tolerance,
+        },
+        Some(t),
+    ))
+}
+
+fn source_of(
     source: &str,
     scene_dir: &Path,
     tolerance: f64,
     target: &str,
     sediment: &str,
-) -> Result<(Closure, Option<ClosureTable>)> {
+) -> Result<Source> {
     if source == "correlation" {
-        return Ok((Closure::Correlation, None));
+        return Ok(Source::Fixed(Closure::Correlation, None));
+    }
+    if source == "adaptive" {
+        return Ok(Source::Adaptive);
+    }
+    if let Some(f) = source.strip_prefix("mcap:") {
+        return Ok(Source::Recorded(resolve(f, scene_dir)));
     }
     if let Some(f) = source.strip_prefix("table:") {
-        let p = Path::new(f);
-        let p = if p.is_absolute() {
-            p.to_path_buf()
-        } else {
-            scene_dir.join(p)
-        };
+        let p = resolve(f, scene_dir);
         let t = ClosureTable::load(&p)?;
         if t.target != target || t.sediment != sediment {
             bail!(
@@ -81,19 +132,44 @@ fn closure_of(
                 target
             );
         }
-        let interp = Interpolator::new(&t).with_context(|| p.display().to_string())?;
-        return Ok((
-            Closure::Table {
-                interp: Box::new(interp),
-                policy: Extrapolation::PowerLaw,
-                tolerance,
-            },
-            Some(t),
-        ));
+        let (c, t) = table_closure(t, &p.display().to_string(), tolerance)?;
+        return Ok(Source::Fixed(c, t));
     }
-    bail!(
-        "closure source {source:?} is not supported by `macro-node run` yet (adaptive coupling and mcap replay are still to be built; `macro-node closure refine` refines a table for a ledger): use correlation or table:FILE"
-    )
+    bail!("closure source {source:?}: expected correlation, table:FILE, adaptive or mcap:FILE")
+}
+
+/// The successful closure responses of the last run recorded in `path` for the pair.
+fn recorded_table(path: &Path, target: &str, sediment: &str) -> Result<(ClosureTable, String)> {
+    let rec =
+        recorder::reader::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut responses = Vec::new();
+    for m in rec
+        .messages
+        .iter()
+        .filter(|m| m.topic.ends_with("/closure/response"))
+    {
+        if let Ok((_, protocol::Message::ClosureResponse(r))) =
+            protocol::envelope::decode(&m.data, protocol::envelope::DEFAULT_MAX_SIZE)
+            && r.target == target
+            && r.sediment == sediment
+        {
+            responses.push(r);
+        }
+    }
+    let Some(run_id) = responses.last().map(|r| r.run_id.clone()) else {
+        bail!(
+            "{}: no closure responses for {sediment} on {target}",
+            path.display()
+        );
+    };
+    let mut t = ClosureTable::new(target, sediment);
+    for r in responses
+        .iter()
+        .filter(|r| r.run_id == run_id && r.failure.is_none())
+    {
+        t.insert(ClosureTable::sample_from(r)?)?;
+    }
+    Ok((t, run_id))
 }
 
 fn write(path: &Path, text: &str) -> Result<()> {
@@ -116,33 +192,105 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         bail!("--threads 0: at least one thread");
     }
     let scene_dir = a.scene.parent().map(Path::to_path_buf).unwrap_or_default();
-    let (closure, table) = closure_of(
+    if !(a.passes == 1 || a.passes == 2) {
+        bail!("--passes {}: 1 or 2", a.passes);
+    }
+    let source = source_of(
         &scene.closure.source,
         &scene_dir,
         scene.closure.tolerance,
         &scene.target.material,
         &scene.sediment.material,
     )?;
+    if let Source::Recorded(p) = &source
+        && !p.exists()
+    {
+        bail!("{}: no such recording", p.display());
+    }
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("creating {}", a.output.display()))?;
     write(
         &a.output.join("scene.toml"),
         &toml::to_string(&scene).context("serialising the scene")?,
     )?;
-    if let Some(t) = &table {
-        t.save(&a.output.join("closure-table.json"))?;
-    }
     let count = scene.sediment.count as u32;
-    let setup = Setup::new(scene.clone(), closure, a.seed);
     let bar = ProgressBar::new(count as u64);
     bar.set_style(
         ProgressStyle::with_template(
-            "{spinner} run [{bar:40}] {pos}/{len} sediments ({elapsed}, eta {eta})",
+            "{spinner} {msg} [{bar:40}] {pos}/{len} sediments ({elapsed}, eta {eta})",
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let result = run(&setup, count, a.threads, &|done| bar.set_position(done));
+    let transport = |closure: Closure, pass: &str| {
+        bar.reset();
+        bar.set_message(pass.to_string());
+        let setup = Setup::new(scene.clone(), closure, a.seed);
+        let r = run(&setup, count, a.threads, &|done| bar.set_position(done));
+        (setup, r)
+    };
+    let (mut refinement, mut run_id, mut provisional) = (None, None, 0usize);
+    // (set in the dynamic branch below)
+    let (setup, result, table) = match source {
+        Source::Fixed(closure, table) => {
+            let (s, r) = transport(closure, "transport");
+            (s, r, table)
+        }
+        dynamic => {
+            // Pass 1 with the prior (the correlation), then the table for its impacts.
+            let (s1, r1) = transport(Closure::Correlation, "pass 1 (correlation prior)");
+            let table = match dynamic {
+                Source::Recorded(p) => {
+                    let (t, id) =
+                        recorded_table(&p, &scene.target.material, &scene.sediment.material)?;
+                    run_id = Some(id);
+                    t
+                }
+                _ => {
+                    bar.set_message("refining the closure");
+                    let (t, outcome, id) = refine_for(&scene, &r1.ledger, &a)?;
+                    refinement = Some(outcome);
+                    run_id = Some(id);
+                    t
+                }
+            };
+            // One canonical order, whatever order the answers arrived in.
+            let mut table = table;
+            table.samples.sort_by(|x, y| {
+                let (c, d) = (&x.condition, &y.condition);
+                c.speed
+                    .total_cmp(&d.speed)
+                    .then(c.angle.total_cmp(&d.angle))
+                    .then(c.diameter.total_cmp(&d.diameter))
+            });
+            table.save(&a.output.join("closure-table.json"))?;
+            let (closure, table) =
+                table_closure(table, "the refined closure table", scene.closure.tolerance)?;
+            if a.passes == 2 {
+                let (s2, r2) = transport(closure, "pass 2 (refined table)");
+                (s2, r2, table)
+            } else {
+                // Re-evaluate the erosion of pass 1's ledger with the table; its rebounds
+                // used the provisional closure.
+                let mut r1 = r1;
+                let s1 = Setup { closure, ..s1 };
+                for e in &mut r1.ledger {
+                    let (_, _, rate, extrapolated) = s1.answer(&protocol::ImpactCondition {
+                        speed: e.speed,
+                        angle: e.angle,
+                        diameter: e.diameter,
+                    });
+                    e.erosion_rate = rate;
+                    e.extrapolated = extrapolated;
+                }
+                provisional = r1.ledger.len();
+                (s1, r1, table)
+            }
+        }
+    };
     bar.finish_and_clear();
+    if let (Some(t), false) = (&table, a.output.join("closure-table.json").exists()) {
+        t.save(&a.output.join("closure-table.json"))?;
+    }
     let span = result.injection_interval * count as f64;
     let sediment_mass: f64 = result
         .sediments
@@ -183,20 +331,18 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         impacts: result.ledger.len(),
         eroded_mass_kg: eroded,
         global_erosion_rate_mg_per_kg: eroded / sediment_mass * 1e6,
-        closure_samples_requested: 0,
+        closure_samples_requested: refinement.as_ref().map_or(0, |o| o.runs as u64),
+        closure_samples: table.as_ref().map_or(0, |t| t.samples.len()),
+        refinement,
+        passes: a.passes,
+        provisional_rebounds: provisional,
+        run_id,
         extrapolated_impacts: result.ledger.iter().filter(|e| e.extrapolated).count() as u64,
         fates,
         simulated_time_s: span,
         time_step_s: setup.dt,
         wall_time_s: t0.elapsed().as_secs_f64(),
-        not_built: vec![
-            "hertz-contacts",
-            "sediment-collisions",
-            "adaptive-closure",
-            "mcap-closure",
-            "passes",
-            "vtk",
-        ],
+        not_built: vec!["hertz-contacts", "sediment-collisions", "vtk"],
     };
     write(
         &a.output.join("summary.json"),
@@ -307,4 +453,97 @@ fn profile_svg(bins: &[RadialBin], r0: f64) -> String {
     );
     s.push('\n');
     s
+}
+
+/// Refines a closure table for the impacts of `ledger` over the micro-node pool,
+/// recording the traffic to `DIR/traffic.mcap` unless `--no-record`.
+fn refine_for(
+    scene: &Scene,
+    ledger: &[LedgerEntry],
+    a: &RunArgs,
+) -> Result<(ClosureTable, macro_node::refine::DriveOutcome, String)> {
+    use closure::refine::{Impact, Lattice, RefineOptions, Refiner};
+    use macro_node::refine::{DispatchSampler, drive};
+    let impacts: Vec<Impact> = ledger
+        .iter()
+        .map(|e| Impact {
+            condition: protocol::ImpactCondition {
+                speed: e.speed,
+                angle: e.angle,
+                diameter: e.diameter,
+            },
+            mass: e.mass,
+        })
+        .collect();
+    if impacts.is_empty() {
+        bail!("the first pass made no wall impact: nothing to refine a closure for");
+    }
+    let target = protocol::MaterialCard::builtin(&scene.target.material).context("target card")?;
+    let sediment =
+        protocol::SedimentCard::builtin(&scene.sediment.material).context("sediment card")?;
+    let fidelity = match scene.closure.fidelity.as_str() {
+        "correlation" => protocol::Fidelity::Correlation,
+        _ => protocol::cli::FidelityArgs {
+            fidelity: "fvpm".into(),
+            resolution: 16,
+            impacts: 200,
+            tolerance: scene.closure.tolerance,
+            seed: a.seed,
+        }
+        .fidelity()?,
+    };
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let lattice = Lattice::covering(&impacts, scene.closure.min_sample_speed, [5, 7, 5])?;
+    let refiner = Refiner::new(
+        lattice,
+        RefineOptions {
+            tolerance: scene.closure.tolerance,
+            budget: scene.closure.budget,
+            batch: 4 * a.nodes.max_local_micro.unwrap_or(cores).max(1),
+            ..RefineOptions::default()
+        },
+    );
+    let recorder = if a.no_record {
+        None
+    } else {
+        Some(super::closure::RecorderChild::start(
+            &a.nodes.bus,
+            &a.output.join("traffic.mcap"),
+        )?)
+    };
+    let (mut d, run_id, stop) = super::closure::dispatcher(&a.nodes, "run")?;
+    let mut table = ClosureTable::new(&target.name, &sediment.name);
+    let out_table = a.output.join("closure-table.json");
+    let mut last_save = Instant::now();
+    let outcome = {
+        let mut sampler = DispatchSampler {
+            dispatcher: &mut d,
+            target,
+            sediment,
+            fidelity,
+        };
+        drive(
+            &refiner,
+            &mut table,
+            &impacts,
+            &mut sampler,
+            &stop,
+            None,
+            true,
+            &mut |t, _| {
+                if last_save.elapsed() > std::time::Duration::from_secs(1) {
+                    t.save(&out_table)?;
+                    last_save = Instant::now();
+                }
+                Ok(())
+            },
+        )
+        .with_context(|| format!("refining the closure ({run_id})"))?
+    };
+    d.shutdown();
+    drop(d);
+    drop(recorder);
+    Ok((table, outcome, run_id))
 }
