@@ -585,9 +585,26 @@ fn run_writes_the_outputs_and_refuses_bad_scenes() {
         "-o",
         d.join("y").to_str().unwrap(),
         "--closure",
-        "adaptive",
+        "mcap:no-such-recording.mcap",
     ]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("not supported"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no such recording"));
+    for (flag, value, needle) in [
+        ("--closure", "oracle", "oracle"),
+        ("--passes", "3", "--passes 3"),
+        ("--threads", "0", "--threads 0"),
+    ] {
+        let o = run(&[
+            "run",
+            scene,
+            "-o",
+            d.join("z").to_str().unwrap(),
+            flag,
+            value,
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{flag} {value}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(needle), "{flag} {value}: {err}");
+    }
     let _ = std::fs::remove_dir_all(&d);
 }
