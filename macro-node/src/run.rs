@@ -499,3 +499,67 @@ pub fn radial_profile(
         })
         .collect()
 }
+
+/// Statistics of one wall particle.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct WallStats {
+    /// Wall particle index.
+    pub wall: u32,
+    /// Centre x, m.
+    pub x: f64,
+    /// Centre y, m.
+    pub y: f64,
+    /// Impacts.
+    pub impacts: u64,
+    /// Erodent mass arrived, kg.
+    pub erodent_mass: f64,
+    /// Mean impact speed, m/s.
+    pub mean_speed: f64,
+    /// Mean impact angle, degrees.
+    pub mean_angle: f64,
+    /// Mean diameter, m.
+    pub mean_diameter: f64,
+    /// Eroded mass, kg.
+    pub eroded_mass: f64,
+    /// Eroded depth over the simulated time, m (eroded volume over the particle's area).
+    pub depth: f64,
+    /// Impacts served by extrapolation.
+    pub extrapolated: u64,
+}
+
+/// Per wall particle (only those hit, in index order), on a plate of side `plate` with
+/// spacing `spacing` (m).
+pub fn wall_stats(
+    ledger: &[LedgerEntry],
+    plate: f64,
+    spacing: f64,
+    target_density: f64,
+) -> Vec<WallStats> {
+    let n_side = (plate / spacing).ceil() as u32;
+    let mut map: std::collections::BTreeMap<u32, WallStats> = Default::default();
+    for e in ledger {
+        let w = map.entry(e.wall).or_insert_with(|| WallStats {
+            wall: e.wall,
+            x: -0.5 * plate + ((e.wall % n_side) as f64 + 0.5) * spacing,
+            y: -0.5 * plate + ((e.wall / n_side) as f64 + 0.5) * spacing,
+            ..WallStats::default()
+        });
+        w.impacts += 1;
+        w.erodent_mass += e.mass;
+        w.mean_speed += e.speed;
+        w.mean_angle += e.angle;
+        w.mean_diameter += e.diameter;
+        w.eroded_mass += e.mass * e.erosion_rate;
+        w.extrapolated += e.extrapolated as u64;
+    }
+    map.into_values()
+        .map(|mut w| {
+            let c = w.impacts as f64;
+            w.mean_speed /= c;
+            w.mean_angle /= c;
+            w.mean_diameter /= c;
+            w.depth = w.eroded_mass / target_density / (spacing * spacing);
+            w
+        })
+        .collect()
+}

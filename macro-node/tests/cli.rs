@@ -554,7 +554,14 @@ fn run_writes_the_outputs_and_refuses_bad_scenes() {
     assert_eq!(v["sediments_injected"], 200);
     let g = v["global_erosion_rate_mg_per_kg"].as_f64().unwrap();
     assert!(g > 0.1 && g < 30.0, "{g} mg/kg");
-    for f in ["scene.toml", "ledger.csv", "profile.csv", "profile.svg"] {
+    for f in [
+        "scene.toml",
+        "ledger.csv",
+        "profile.csv",
+        "profile.svg",
+        "wall.csv",
+        "wall.vtk",
+    ] {
         assert!(out.join(f).exists(), "{f}");
     }
     // The scene as run parses back.

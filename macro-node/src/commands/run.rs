@@ -8,7 +8,9 @@ use anyhow::{Context, Result, bail};
 use closure::interp::{Extrapolation, Interpolator};
 use closure::table::ClosureTable;
 use indicatif::{ProgressBar, ProgressStyle};
-use macro_node::run::{Closure, Fate, LedgerEntry, RadialBin, Setup, radial_profile, run};
+use macro_node::run::{
+    Closure, Fate, LedgerEntry, RadialBin, Setup, WallStats, radial_profile, run, wall_stats,
+};
 use macro_node::scene::Scene;
 
 #[derive(clap::Args)]
@@ -308,6 +310,14 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         setup.target.density,
     );
     write(&a.output.join("profile.csv"), &profile_csv(&bins))?;
+    let walls = wall_stats(
+        &result.ledger,
+        scene.target.plate,
+        scene.target.wall_spacing,
+        setup.target.density,
+    );
+    write(&a.output.join("wall.csv"), &wall_csv(&walls))?;
+    write(&a.output.join("wall.vtk"), &wall_vtk(&walls))?;
     write(
         &a.output.join("profile.svg"),
         &profile_svg(&bins, scene.fluid.radius.max(scene.target.wall_spacing)),
@@ -455,6 +465,9 @@ fn profile_svg(bins: &[RadialBin], r0: f64) -> String {
     s
 }
 
+/// Shallowest angle sampled by the adaptive closure, degrees.
+const MIN_SAMPLE_ANGLE: f64 = 1.0;
+
 /// Refines a closure table for the impacts of `ledger` over the micro-node pool,
 /// recording the traffic to `DIR/traffic.mcap` unless `--no-record`.
 fn refine_for(
@@ -495,7 +508,10 @@ fn refine_for(
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);
-    let lattice = Lattice::covering(&impacts, scene.closure.min_sample_speed, [5, 7, 5])?;
+    let mut lattice = Lattice::covering(&impacts, scene.closure.min_sample_speed, [5, 7, 5])?;
+    // Grazing film impacts reach angles near 0°, where ln E falls without bound: samples
+    // start at MIN_SAMPLE_ANGLE and shallower impacts are served clamped (and flagged).
+    lattice.lo[1] = lattice.lo[1].max(MIN_SAMPLE_ANGLE).min(lattice.hi[1]);
     let refiner = Refiner::new(
         lattice,
         RefineOptions {
@@ -546,4 +562,60 @@ fn refine_for(
     drop(d);
     drop(recorder);
     Ok((table, outcome, run_id))
+}
+
+fn wall_csv(w: &[WallStats]) -> String {
+    let mut s = String::from(
+        "wall,x_m,y_m,impacts,erodent_mass_kg,mean_speed_m_per_s,mean_angle_deg,mean_diameter_m,eroded_mass_kg,depth_m,extrapolated\n",
+    );
+    for p in w {
+        let _ = writeln!(
+            s,
+            "{},{:e},{:e},{},{:e},{:e},{:e},{:e},{:e},{:e},{}",
+            p.wall,
+            p.x,
+            p.y,
+            p.impacts,
+            p.erodent_mass,
+            p.mean_speed,
+            p.mean_angle,
+            p.mean_diameter,
+            p.eroded_mass,
+            p.depth,
+            p.extrapolated
+        );
+    }
+    s
+}
+
+/// The wall particles that were hit, as VTK legacy polydata points with their fields
+/// (ParaView: open `wall.vtk`, glyph or colour by `eroded_mass`).
+fn wall_vtk(w: &[WallStats]) -> String {
+    let mut s = format!(
+        "# vtk DataFile Version 3.0\nerosion wall particles\nASCII\nDATASET POLYDATA\nPOINTS {} double\n",
+        w.len()
+    );
+    for p in w {
+        let _ = writeln!(s, "{:e} {:e} 0", p.x, p.y);
+    }
+    let _ = writeln!(s, "VERTICES {} {}", w.len(), 2 * w.len());
+    for i in 0..w.len() {
+        let _ = writeln!(s, "1 {i}");
+    }
+    let _ = writeln!(s, "POINT_DATA {}", w.len());
+    let fields: [(&str, fn(&WallStats) -> f64); 6] = [
+        ("impacts", |p| p.impacts as f64),
+        ("erodent_mass_kg", |p| p.erodent_mass),
+        ("mean_speed_m_per_s", |p| p.mean_speed),
+        ("mean_angle_deg", |p| p.mean_angle),
+        ("eroded_mass_kg", |p| p.eroded_mass),
+        ("depth_m", |p| p.depth),
+    ];
+    for (name, f) in fields {
+        let _ = writeln!(s, "SCALARS {name} double 1\nLOOKUP_TABLE default");
+        for p in w {
+            let _ = writeln!(s, "{:e}", f(p));
+        }
+    }
+    s
 }
