@@ -603,7 +603,8 @@ fn wall_vtk(w: &[WallStats]) -> String {
         let _ = writeln!(s, "1 {i}");
     }
     let _ = writeln!(s, "POINT_DATA {}", w.len());
-    let fields: [(&str, fn(&WallStats) -> f64); 6] = [
+    type Field = (&'static str, fn(&WallStats) -> f64);
+    let fields: [Field; 6] = [
         ("impacts", |p| p.impacts as f64),
         ("erodent_mass_kg", |p| p.erodent_mass),
         ("mean_speed_m_per_s", |p| p.mean_speed),
