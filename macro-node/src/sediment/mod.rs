@@ -10,6 +10,7 @@
 //!   fixed relaxation time (an exponential update), so grains whose relaxation time is far
 //!   below the step stay stable without shrinking the step.
 
+pub mod contact;
 pub mod drag;
 pub mod eddy;
 pub mod forces;
