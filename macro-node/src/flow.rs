@@ -138,6 +138,129 @@ impl FlowField for ImpingingJet {
     }
 }
 
+/// Planar stagnation-point flow against the plate z = 0, strain rate `a` (1/s), in the
+/// x–z plane: inviscid, u = (a x, 0, −a z); or, with a kinematic viscosity ν, the
+/// Hiemenz solution u = (a x f′(η), 0, −(a ν)^{1/2} f(η)), η = z (a/ν)^{1/2}, with
+/// f‴ + f f″ − f′² + 1 = 0, f(0) = f′(0) = 0, f′(∞) = 1 (solved by shooting on f″(0) at
+/// construction and tabulated; f″(0) = 1.2326). Laminar (k = ε = 0).
+#[derive(Debug, Clone)]
+pub struct Stagnation {
+    /// Strain rate a, 1/s.
+    pub strain_rate: f64,
+    /// Kinematic viscosity ν, m²/s, and the Hiemenz table (f, f′, f″ at η = i Δη).
+    viscous: Option<(f64, Vec<[f64; 3]>)>,
+}
+
+/// Table step and extent of the Hiemenz solution in η.
+const HIEMENZ_DETA: f64 = 0.005;
+const HIEMENZ_ETA_MAX: f64 = 10.0;
+
+fn hiemenz_rhs(y: [f64; 3]) -> [f64; 3] {
+    [y[1], y[2], -y[0] * y[2] + y[1] * y[1] - 1.0]
+}
+
+fn hiemenz_integrate(fpp0: f64, table: Option<&mut Vec<[f64; 3]>>) -> f64 {
+    let n = (HIEMENZ_ETA_MAX / HIEMENZ_DETA) as usize;
+    let h = HIEMENZ_DETA;
+    let mut y = [0.0, 0.0, fpp0];
+    let mut out = table;
+    if let Some(t) = out.as_deref_mut() {
+        t.push(y);
+    }
+    for _ in 0..n {
+        let k1 = hiemenz_rhs(y);
+        let k2 = hiemenz_rhs(std::array::from_fn(|i| y[i] + 0.5 * h * k1[i]));
+        let k3 = hiemenz_rhs(std::array::from_fn(|i| y[i] + 0.5 * h * k2[i]));
+        let k4 = hiemenz_rhs(std::array::from_fn(|i| y[i] + h * k3[i]));
+        y = std::array::from_fn(|i| y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+        if y[1].abs() > 10.0 {
+            return y[1];
+        }
+        if let Some(t) = out.as_deref_mut() {
+            t.push(y);
+        }
+    }
+    y[1]
+}
+
+impl Stagnation {
+    /// The inviscid stagnation-point flow.
+    pub fn inviscid(strain_rate: f64) -> Self {
+        Self {
+            strain_rate,
+            viscous: None,
+        }
+    }
+
+    /// The Hiemenz (viscous) stagnation-point flow.
+    pub fn hiemenz(strain_rate: f64, nu: f64) -> Self {
+        // Shooting: f′(η_max) − 1 changes sign across the right f″(0) within [1.2, 1.25]
+        // (below 1.15 or so another branch diverges upwards too).
+        let (mut lo, mut hi) = (1.2, 1.25);
+        for _ in 0..80 {
+            let mid = 0.5 * (lo + hi);
+            if hiemenz_integrate(mid, None) > 1.0 {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        let mut table = Vec::new();
+        hiemenz_integrate(0.5 * (lo + hi), Some(&mut table));
+        Self {
+            strain_rate,
+            viscous: Some((nu, table)),
+        }
+    }
+
+    /// f″(0) of the Hiemenz solution (None when inviscid).
+    pub fn wall_shear_factor(&self) -> Option<f64> {
+        self.viscous.as_ref().map(|(_, t)| t[0][2])
+    }
+
+    fn profile(&self, eta: f64) -> [f64; 3] {
+        let (_, t) = self.viscous.as_ref().expect("viscous");
+        let x = eta / HIEMENZ_DETA;
+        let i = x.floor() as usize;
+        if i + 1 >= t.len() {
+            // Far field: f ≈ η − 0.6479, f′ = 1, f″ = 0.
+            let last = t[t.len() - 1];
+            return [
+                last[0] + (eta - HIEMENZ_DETA * (t.len() - 1) as f64),
+                1.0,
+                0.0,
+            ];
+        }
+        let w = x - i as f64;
+        std::array::from_fn(|k| t[i][k] * (1.0 - w) + t[i + 1][k] * w)
+    }
+}
+
+impl FlowField for Stagnation {
+    fn sample(&self, x: [f64; 3], _t: f64) -> FlowSample {
+        let a = self.strain_rate;
+        let z = x[2].max(0.0);
+        match &self.viscous {
+            None => FlowSample {
+                velocity: [a * x[0], 0.0, -a * z],
+                acceleration: [a * a * x[0], 0.0, a * a * z],
+                ..FlowSample::default()
+            },
+            Some((nu, _)) => {
+                let s = (a / nu).sqrt();
+                let [f, fp, fpp] = self.profile(z * s);
+                let root = (a * nu).sqrt();
+                FlowSample {
+                    velocity: [a * x[0] * fp, 0.0, -root * f],
+                    acceleration: [a * a * x[0] * (fp * fp - f * fpp), 0.0, a * root * f * fp],
+                    vorticity: [0.0, a * x[0] * fpp * s, 0.0],
+                    ..FlowSample::default()
+                }
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -179,5 +302,30 @@ mod tests {
         assert_eq!(out.velocity, [0.0; 3]);
         assert_eq!(out.k, 0.0);
         assert!(f.k > 0.0 && f.epsilon > 0.0);
+    }
+
+    #[test]
+    fn hiemenz_matches_its_known_constants_and_the_inviscid_far_field() {
+        let h = Stagnation::hiemenz(100.0, 1e-6);
+        // f″(0) = 1.23259 (Hiemenz 1911; e.g. Schlichting, Boundary-Layer Theory).
+        assert!(
+            (h.wall_shear_factor().unwrap() - 1.23259).abs() < 1e-4,
+            "{:?}",
+            h.wall_shear_factor()
+        );
+        // Displacement: f(η) → η − 0.64790 far from the wall.
+        let eta = 8.0;
+        assert!(
+            (h.profile(eta)[0] - (eta - 0.6479)).abs() < 1e-3,
+            "{:?}",
+            h.profile(eta)
+        );
+        // Far from the wall the velocity is the inviscid one shifted by the displacement.
+        let z = 8.0 / (100.0f64 / 1e-6).sqrt();
+        let v = h.sample([1e-3, 0.0, z], 0.0).velocity;
+        assert!((v[0] - 100.0 * 1e-3).abs() < 1e-6, "{v:?}");
+        // No slip at the wall.
+        let w = h.sample([1e-3, 0.0, 0.0], 0.0).velocity;
+        assert!(w[0].abs() < 1e-12 && w[2].abs() < 1e-12);
     }
 }
