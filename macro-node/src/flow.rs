@@ -261,6 +261,235 @@ impl FlowField for Stagnation {
     }
 }
 
+/// A frozen flow imported from points on a rectilinear grid (every combination of the
+/// distinct x, y and z values present once), interpolated trilinearly. CSV: a header with
+/// `x,y,z,ux,uy,uz` and optionally `k,epsilon` (m, m/s, m²/s², m²/s³), any column order.
+/// Du_f/Dt = (u·∇)u and the vorticity are computed at the grid nodes by central
+/// differences (one-sided at the edges) and interpolated the same way. Outside the grid the
+/// fluid is at rest.
+#[derive(Debug, Clone)]
+pub struct Gridded {
+    axes: [Vec<f64>; 3],
+    /// Per node: velocity, acceleration, vorticity, k, ε.
+    nodes: Vec<[f64; 11]>,
+}
+
+/// Why an imported field is refused.
+#[derive(Debug, thiserror::Error)]
+pub enum FieldError {
+    /// Unreadable file.
+    #[error("{path}: {cause}")]
+    Io {
+        /// File.
+        path: String,
+        /// Cause.
+        cause: std::io::Error,
+    },
+    /// A malformed file, naming the line.
+    #[error("{path}:{line}: {reason}")]
+    Bad {
+        /// File.
+        path: String,
+        /// Line (1-based; 0 for the whole file).
+        line: usize,
+        /// Why.
+        reason: String,
+    },
+}
+
+impl Gridded {
+    /// Reads a CSV field.
+    pub fn from_csv(path: &std::path::Path) -> Result<Self, FieldError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| FieldError::Io {
+            path: p.clone(),
+            cause: e,
+        })?;
+        Self::parse_csv(&text, &p)
+    }
+
+    /// Parses CSV text; `origin` names it in errors.
+    pub fn parse_csv(text: &str, origin: &str) -> Result<Self, FieldError> {
+        let bad = |line: usize, reason: String| FieldError::Bad {
+            path: origin.into(),
+            line,
+            reason,
+        };
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty());
+        let (_, header) = lines.next().ok_or_else(|| bad(0, "empty file".into()))?;
+        let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+        let col = |n: &str| cols.iter().position(|c| *c == n);
+        let need = ["x", "y", "z", "ux", "uy", "uz"];
+        let mut idx = [0usize; 6];
+        for (i, n) in need.iter().enumerate() {
+            idx[i] = col(n).ok_or_else(|| bad(1, format!("no column {n:?} in {header:?}")))?;
+        }
+        let (ik, ie) = (col("k"), col("epsilon"));
+        let mut pts: Vec<([f64; 3], [f64; 5])> = Vec::new();
+        for (n, l) in lines {
+            let f: Vec<&str> = l.split(',').map(str::trim).collect();
+            let num = |i: usize| -> Result<f64, FieldError> {
+                let s = f.get(i).ok_or_else(|| {
+                    bad(
+                        n + 1,
+                        format!("{} fields, expected {}", f.len(), cols.len()),
+                    )
+                })?;
+                let v: f64 = s
+                    .parse()
+                    .map_err(|_| bad(n + 1, format!("{s:?} is not a number")))?;
+                if v.is_finite() {
+                    Ok(v)
+                } else {
+                    Err(bad(n + 1, format!("{s:?} is not finite")))
+                }
+            };
+            let x = [num(idx[0])?, num(idx[1])?, num(idx[2])?];
+            let k = ik.map(num).transpose()?.unwrap_or(0.0);
+            let e = ie.map(num).transpose()?.unwrap_or(0.0);
+            if k < 0.0 || e < 0.0 {
+                return Err(bad(n + 1, "negative k or epsilon".into()));
+            }
+            pts.push((x, [num(idx[3])?, num(idx[4])?, num(idx[5])?, k, e]));
+        }
+        let axes: [Vec<f64>; 3] = std::array::from_fn(|d| {
+            let mut v: Vec<f64> = pts.iter().map(|p| p.0[d]).collect();
+            v.sort_by(f64::total_cmp);
+            v.dedup();
+            v
+        });
+        let n = [axes[0].len(), axes[1].len(), axes[2].len()];
+        if n.iter().any(|&k| k < 2) {
+            return Err(bad(
+                0,
+                format!(
+                    "{}×{}×{} distinct coordinates: need at least 2 on every axis",
+                    n[0], n[1], n[2]
+                ),
+            ));
+        }
+        if pts.len() != n[0] * n[1] * n[2] {
+            return Err(bad(
+                0,
+                format!(
+                    "{} points, but a rectilinear grid of {}×{}×{} needs {}",
+                    pts.len(),
+                    n[0],
+                    n[1],
+                    n[2],
+                    n[0] * n[1] * n[2]
+                ),
+            ));
+        }
+        let at = |d: usize, v: f64| axes[d].partition_point(|&a| a < v);
+        let mut nodes = vec![[f64::NAN; 11]; pts.len()];
+        for (x, v) in &pts {
+            let i = (at(0, x[0]) * n[1] + at(1, x[1])) * n[2] + at(2, x[2]);
+            if !nodes[i][0].is_nan() {
+                return Err(bad(0, format!("point {x:?} given twice")));
+            }
+            nodes[i] = [v[0], v[1], v[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, v[3], v[4]];
+        }
+        let mut g = Gridded { axes, nodes };
+        g.derivatives();
+        Ok(g)
+    }
+
+    /// The smallest grid spacing, m.
+    pub fn min_spacing(&self) -> f64 {
+        self.axes
+            .iter()
+            .flat_map(|a| a.windows(2).map(|w| w[1] - w[0]))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    fn index(&self, i: [usize; 3]) -> usize {
+        (i[0] * self.axes[1].len() + i[1]) * self.axes[2].len() + i[2]
+    }
+
+    /// ∂u_c/∂x_d at node i by central (edge: one-sided) differences.
+    fn gradient(&self, i: [usize; 3], c: usize, d: usize) -> f64 {
+        let n = self.axes[d].len();
+        let (lo, hi) = (i[d].saturating_sub(1), (i[d] + 1).min(n - 1));
+        let (mut a, mut b) = (i, i);
+        a[d] = lo;
+        b[d] = hi;
+        (self.nodes[self.index(b)][c] - self.nodes[self.index(a)][c])
+            / (self.axes[d][hi] - self.axes[d][lo])
+    }
+
+    fn derivatives(&mut self) {
+        let n = [self.axes[0].len(), self.axes[1].len(), self.axes[2].len()];
+        let mut out = self.nodes.clone();
+        for i0 in 0..n[0] {
+            for i1 in 0..n[1] {
+                for i2 in 0..n[2] {
+                    let i = [i0, i1, i2];
+                    let g: [[f64; 3]; 3] =
+                        std::array::from_fn(|c| std::array::from_fn(|d| self.gradient(i, c, d)));
+                    let u = &self.nodes[self.index(i)];
+                    let o = &mut out[self.index(i)];
+                    for c in 0..3 {
+                        o[3 + c] = u[0] * g[c][0] + u[1] * g[c][1] + u[2] * g[c][2];
+                    }
+                    o[6] = g[2][1] - g[1][2];
+                    o[7] = g[0][2] - g[2][0];
+                    o[8] = g[1][0] - g[0][1];
+                }
+            }
+        }
+        self.nodes = out;
+    }
+}
+
+impl FlowField for Gridded {
+    fn sample(&self, x: [f64; 3], _t: f64) -> FlowSample {
+        let mut cell = [(0usize, 0.0f64); 3];
+        for d in 0..3 {
+            let a = &self.axes[d];
+            if x[d] < a[0] || x[d] > a[a.len() - 1] {
+                return FlowSample::default();
+            }
+            let i = a
+                .partition_point(|&v| v <= x[d])
+                .saturating_sub(1)
+                .min(a.len() - 2);
+            cell[d] = (i, (x[d] - a[i]) / (a[i + 1] - a[i]));
+        }
+        let mut v = [0.0f64; 11];
+        for corner in 0..8usize {
+            let b = [corner & 1, (corner >> 1) & 1, (corner >> 2) & 1];
+            let w: f64 = (0..3)
+                .map(|d| {
+                    if b[d] == 1 {
+                        cell[d].1
+                    } else {
+                        1.0 - cell[d].1
+                    }
+                })
+                .product();
+            if w == 0.0 {
+                continue;
+            }
+            let node =
+                &self.nodes[self.index([cell[0].0 + b[0], cell[1].0 + b[1], cell[2].0 + b[2]])];
+            for (vi, ni) in v.iter_mut().zip(node) {
+                *vi += w * ni;
+            }
+        }
+        FlowSample {
+            velocity: [v[0], v[1], v[2]],
+            acceleration: [v[3], v[4], v[5]],
+            vorticity: [v[6], v[7], v[8]],
+            k: v[9],
+            epsilon: v[10],
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -327,5 +556,72 @@ mod tests {
         // No slip at the wall.
         let w = h.sample([1e-3, 0.0, 0.0], 0.0).velocity;
         assert!(w[0].abs() < 1e-12 && w[2].abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_imported_grid_of_the_stagnation_flow_reproduces_it() {
+        // The inviscid stagnation flow is linear: trilinear interpolation is exact, and the
+        // central differences of u·∇u are exact too away from the one-sided edges.
+        let a = 50.0;
+        let mut csv = String::from("z,y,x,uz,uy,ux,k,epsilon\n");
+        for i in 0..11 {
+            for j in 0..3 {
+                for k in 0..9 {
+                    let (x, y, z) = (
+                        -1e-3 + 2e-4 * i as f64,
+                        -1e-4 + 1e-4 * j as f64,
+                        1e-4 * k as f64,
+                    );
+                    csv.push_str(&format!("{z},{y},{x},{},0,{},0.01,0.02\n", -a * z, a * x));
+                }
+            }
+        }
+        let g = Gridded::parse_csv(&csv, "field.csv").unwrap();
+        let exact = Stagnation::inviscid(a);
+        for p in [
+            [1.3e-4, 0.0, 3.3e-4],
+            [-7e-4, 5e-5, 1e-4],
+            [2e-4, -2e-5, 6.5e-4],
+        ] {
+            let (s, e) = (g.sample(p, 0.0), exact.sample(p, 0.0));
+            for c in 0..3 {
+                assert!((s.velocity[c] - e.velocity[c]).abs() < 1e-12, "{p:?}");
+                assert!(
+                    (s.acceleration[c] - e.acceleration[c]).abs() < 1e-9,
+                    "{p:?}: {:?} vs {:?}",
+                    s.acceleration,
+                    e.acceleration
+                );
+            }
+            assert!(s.vorticity.iter().all(|w| w.abs() < 1e-9));
+            assert!((s.k - 0.01).abs() < 1e-15 && (s.epsilon - 0.02).abs() < 1e-15);
+        }
+        assert_eq!(
+            g.sample([0.0, 0.0, 5e-3], 0.0).velocity,
+            [0.0; 3],
+            "outside: at rest"
+        );
+    }
+
+    #[test]
+    fn bad_imported_fields_name_the_line() {
+        for (text, needle) in [
+            ("", "empty"),
+            ("x,y,z,ux,uy\n", "\"uz\""),
+            ("x,y,z,ux,uy,uz\n0,0,0,1,1,x\n", "field.csv:2"),
+            (
+                "x,y,z,ux,uy,uz\n0,0,0,1,1,1\n1,0,0,1,1,1\n0,1,0,1,1,1\n",
+                "at least 2",
+            ),
+            (
+                "x,y,z,ux,uy,uz\n0,0,0,1,1,1\n1,0,0,1,1,1\n0,1,0,1,1,1\n0,0,1,1,1,1\n",
+                "rectilinear",
+            ),
+        ] {
+            let e = Gridded::parse_csv(text, "field.csv")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(needle), "{text:?}: {e}");
+        }
     }
 }

@@ -30,7 +30,7 @@ use closure::interp::{Extrapolation, Interpolator};
 use protocol::{ImpactCondition, MaterialCard, SedimentCard};
 use serde::Serialize;
 
-use crate::flow::{FlowField, ImpingingJet, Still, Uniform};
+use crate::flow::{FieldError, FlowField, Gridded, ImpingingJet, Still, Uniform};
 use crate::rng::Rng;
 use crate::scene::Scene;
 use crate::sediment::drag::HaiderLevenspiel;
@@ -135,10 +135,18 @@ pub struct Setup {
 }
 
 impl Setup {
-    /// Resolves a validated scene (cards and laws are known to exist).
-    pub fn new(scene: Scene, closure: Closure, seed: u64) -> Self {
+    /// Resolves a validated scene (cards and laws are known to exist); an imported field
+    /// is read from `fluid.file` as given (the caller resolves it against the scene's
+    /// folder).
+    pub fn new(scene: Scene, closure: Closure, seed: u64) -> Result<Self, FieldError> {
         let f = &scene.fluid;
         let (flow, scale, inlet): (Box<dyn FlowField>, f64, f64) = match f.model.as_str() {
+            "imported" => {
+                let path = std::path::PathBuf::from(f.file.as_deref().unwrap_or_default());
+                let g = Gridded::from_csv(&path)?;
+                let scale = g.min_spacing() / f.speed;
+                (Box::new(g), scale, f.radius)
+            }
             "impinging-jet" => (
                 Box::new(ImpingingJet {
                     speed: f.speed,
@@ -161,7 +169,7 @@ impl Setup {
         let standoff = f
             .standoff
             .unwrap_or(5.0 * f.radius.max(scene.target.wall_spacing));
-        Self {
+        Ok(Self {
             flow,
             fluid: Fluid::builtin(&f.fluid).expect("validated scene"),
             target: MaterialCard::builtin(&scene.target.material).expect("validated scene"),
@@ -175,7 +183,7 @@ impl Setup {
             inlet_radius: inlet,
             seed,
             scene,
-        }
+        })
     }
 
     /// The closure at `c`: (normal restitution, tangential restitution, erosion rate
@@ -352,7 +360,7 @@ pub fn run(
         .map(|i| setup.sediment.density * std::f64::consts::FRAC_PI_6 * setup.diameter(i).powi(3))
         .sum();
     let liquid_flow = match setup.scene.fluid.model.as_str() {
-        "impinging-jet" => {
+        "impinging-jet" | "imported" => {
             setup.fluid.density
                 * setup.scene.fluid.speed
                 * std::f64::consts::PI

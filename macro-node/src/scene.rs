@@ -3,7 +3,7 @@
 //!
 //! ```toml
 //! [fluid]
-//! model = "impinging-jet"    # or "uniform", "still"
+//! model = "impinging-jet"    # or "imported" (with file = "field.csv"), "uniform", "still"
 //! fluid = "water"
 //! speed = 10.0               # jet speed (or uniform velocity magnitude along −z), m/s
 //! radius = 1.5e-3            # jet radius r0, m
@@ -47,8 +47,12 @@ use crate::sediment::sizes::{Basis, Weibull};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FluidSection {
-    /// `impinging-jet`, `uniform` or `still`.
+    /// `impinging-jet`, `imported`, `uniform` or `still`.
     pub model: String,
+    /// Imported field: a CSV of points on a rectilinear grid (`x,y,z,ux,uy,uz[,k,epsilon]`),
+    /// relative to the scene file.
+    #[serde(default)]
+    pub file: Option<String>,
     /// Carrier fluid card.
     #[serde(default = "water")]
     pub fluid: String,
@@ -276,12 +280,19 @@ impl Scene {
                 positive("fluid.speed", self.fluid.speed)?;
                 positive("fluid.radius", self.fluid.radius)?;
             }
+            "imported" => {
+                if self.fluid.file.is_none() {
+                    return bad("fluid.file", "missing: the imported field's CSV".into());
+                }
+                positive("fluid.speed", self.fluid.speed)?;
+                positive("fluid.radius", self.fluid.radius)?;
+            }
             "uniform" => positive("fluid.speed", self.fluid.speed)?,
             "still" => {}
             m => {
                 return bad(
                     "fluid.model",
-                    format!("{m:?}: expected impinging-jet, uniform or still"),
+                    format!("{m:?}: expected impinging-jet, imported, uniform or still"),
                 );
             }
         }

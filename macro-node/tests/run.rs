@@ -20,18 +20,23 @@ fn scene() -> Scene {
 fn one_and_two_threads_give_the_same_ledger() {
     let s = scene();
     let a = run(
-        &Setup::new(s.clone(), Closure::Correlation, 7),
+        &Setup::new(s.clone(), Closure::Correlation, 7).unwrap(),
         400,
         1,
         &|_| {},
     );
-    let b = run(&Setup::new(s, Closure::Correlation, 7), 400, 2, &|_| {});
+    let b = run(
+        &Setup::new(s, Closure::Correlation, 7).unwrap(),
+        400,
+        2,
+        &|_| {},
+    );
     assert!(!a.ledger.is_empty());
     assert_eq!(a.ledger, b.ledger);
     assert_eq!(a.sediments, b.sediments);
     // Another seed gives another ledger.
     let c = run(
-        &Setup::new(scene(), Closure::Correlation, 8),
+        &Setup::new(scene(), Closure::Correlation, 8).unwrap(),
         400,
         2,
         &|_| {},
@@ -42,7 +47,7 @@ fn one_and_two_threads_give_the_same_ledger() {
 #[test]
 fn impacts_are_physical_and_the_erosion_is_the_ledger_sum() {
     let s = scene();
-    let setup = Setup::new(s.clone(), Closure::Correlation, 3);
+    let setup = Setup::new(s.clone(), Closure::Correlation, 3).unwrap();
     let r = run(&setup, 500, 2, &|_| {});
     let cu = MaterialCard::builtin("copper-c1020").unwrap();
     let half = 0.5 * s.target.plate;
@@ -106,7 +111,7 @@ fn a_table_of_the_correlation_reproduces_the_correlation_run() {
     }
     let interp = Interpolator::new(&t).unwrap();
     let total = |c: Closure| {
-        let r = run(&Setup::new(scene(), c, 5), 600, 2, &|_| {});
+        let r = run(&Setup::new(scene(), c, 5).unwrap(), 600, 2, &|_| {});
         let e: f64 = r.ledger.iter().map(|e| e.mass * e.erosion_rate).sum();
         let m: f64 = r
             .sediments
@@ -123,4 +128,67 @@ fn a_table_of_the_correlation_reproduces_the_correlation_run() {
     });
     // Restitution and erosion interpolated from a 7 × 12 × 4 grid: the global rate within 5 %.
     assert!((tabled / exact - 1.0).abs() < 0.05, "{tabled} vs {exact}");
+}
+
+#[test]
+fn an_imported_uniform_field_gives_the_same_impacts_as_the_analytic_one() {
+    // A downward uniform flow, analytic and imported on a 1 mm grid (linear, so the
+    // interpolation is exact): same step, same sediments, the same impacts (only the
+    // injection times differ, set by the two models' liquid mass flows).
+    let dir = std::env::temp_dir().join(format!("imported-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let field = dir.join("field.csv");
+    let mut csv = String::from("x,y,z,ux,uy,uz\n");
+    for i in -8..=8 {
+        for j in -8..=8 {
+            for k in 0..=12 {
+                csv.push_str(&format!(
+                    "{},{},{},0,0,-2\n",
+                    i as f64 * 1e-3,
+                    j as f64 * 1e-3,
+                    k as f64 * 1e-3
+                ));
+            }
+        }
+    }
+    std::fs::write(&field, csv).unwrap();
+    let text = |fluid: &str| {
+        format!(
+            "[fluid]\n{fluid}\nspeed = 2.0\nradius = 5e-3\nstandoff = 5e-3\n\n[sediment]\nmaterial = \"silica\"\nforces = [\"drag\", \"gravity\", \"buoyancy\"]\nmass_concentration = 0.01\ncount = 100\nsize = {{ distribution = \"weibull\", scale = 1.2e-4, shape = 2.0, min = 2e-5, max = 5e-4, basis = \"number\" }}\n\n[target]\nmaterial = \"copper-c1020\"\nplate = 10e-3\nwall_spacing = 1e-3\n\n[closure]\nsource = \"correlation\"\n"
+        )
+    };
+    let analytic = Scene::parse(&text("model = \"uniform\""), "u.toml").unwrap();
+    let imported = Scene::parse(
+        &text(&format!(
+            "model = \"imported\"\nfile = \"{}\"",
+            field.display()
+        )),
+        "i.toml",
+    )
+    .unwrap();
+    let a = run(
+        &Setup::new(analytic, Closure::Correlation, 2).unwrap(),
+        100,
+        1,
+        &|_| {},
+    );
+    let b = run(
+        &Setup::new(imported, Closure::Correlation, 2).unwrap(),
+        100,
+        1,
+        &|_| {},
+    );
+    assert!(!a.ledger.is_empty());
+    assert_eq!(a.ledger.len(), b.ledger.len());
+    for (x, y) in a.ledger.iter().zip(&b.ledger) {
+        assert_eq!(
+            (x.sediment, x.impact, x.wall),
+            (y.sediment, y.impact, y.wall)
+        );
+        assert!(
+            (x.speed / y.speed - 1.0).abs() < 1e-9 && (x.angle - y.angle).abs() < 1e-6,
+            "{x:?} {y:?}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -194,6 +194,9 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         bail!("--threads 0: at least one thread");
     }
     let scene_dir = a.scene.parent().map(Path::to_path_buf).unwrap_or_default();
+    if let Some(f) = &scene.fluid.file {
+        scene.fluid.file = Some(resolve(f, &scene_dir).display().to_string());
+    }
     if !(a.passes == 1 || a.passes == 2) {
         bail!("--passes {}: 1 or 2", a.passes);
     }
@@ -226,20 +229,20 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
     let transport = |closure: Closure, pass: &str| {
         bar.reset();
         bar.set_message(pass.to_string());
-        let setup = Setup::new(scene.clone(), closure, a.seed);
+        let setup = Setup::new(scene.clone(), closure, a.seed)?;
         let r = run(&setup, count, a.threads, &|done| bar.set_position(done));
-        (setup, r)
+        anyhow::Ok((setup, r))
     };
     let (mut refinement, mut run_id, mut provisional) = (None, None, 0usize);
     // (set in the dynamic branch below)
     let (setup, result, table) = match source {
         Source::Fixed(closure, table) => {
-            let (s, r) = transport(closure, "transport");
+            let (s, r) = transport(closure, "transport")?;
             (s, r, table)
         }
         dynamic => {
             // Pass 1 with the prior (the correlation), then the table for its impacts.
-            let (s1, r1) = transport(Closure::Correlation, "pass 1 (correlation prior)");
+            let (s1, r1) = transport(Closure::Correlation, "pass 1 (correlation prior)")?;
             let table = match dynamic {
                 Source::Recorded(p) => {
                     let (t, id) =
@@ -268,7 +271,7 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
             let (closure, table) =
                 table_closure(table, "the refined closure table", scene.closure.tolerance)?;
             if a.passes == 2 {
-                let (s2, r2) = transport(closure, "pass 2 (refined table)");
+                let (s2, r2) = transport(closure, "pass 2 (refined table)")?;
                 (s2, r2, table)
             } else {
                 // Re-evaluate the erosion of pass 1's ledger with the table; its rebounds
