@@ -40,6 +40,9 @@ use crate::sediment::grain::{Grain, step};
 use crate::sediment::sizes::Weibull;
 use crate::sediment::{Fluid, G0};
 
+/// A recorded track keeps one position every this many steps.
+pub const TRACK_EVERY: u64 = 4;
+
 /// Arrivals slower than this (normal component, m/s) rest on the plate instead of
 /// impacting it.
 pub const RESTING_NORMAL_SPEED: f64 = 1e-3;
@@ -226,6 +229,17 @@ impl Setup {
 
     /// Tracks sediment `id` injected at `t0` (s).
     pub fn track(&self, id: u32, t0: f64) -> (Vec<LedgerEntry>, Fate) {
+        self.track_with_path(id, t0, None)
+    }
+
+    /// [`track`](Self::track), also appending the grain's position every
+    /// [`TRACK_EVERY`] steps (and at every impact) to `path`.
+    pub fn track_with_path(
+        &self,
+        id: u32,
+        t0: f64,
+        mut path: Option<&mut Vec<[f64; 3]>>,
+    ) -> (Vec<LedgerEntry>, Fate) {
         let mut rng = Rng::stream(self.seed, id as u64);
         let d = self.sizes.sample(&mut rng);
         let (ang, rad) = (
@@ -249,6 +263,7 @@ impl Setup {
         let mut tau_p = f64::INFINITY;
         let reduced_g = (1.0 - self.fluid.density / self.sediment.density) * G0;
         let max_t = t0 + self.scene.numerics.max_time;
+        let mut steps = 0u64;
         while t < max_t {
             let mut here = self.flow.sample(g.x, t);
             if self.scene.sediment.eddies && here.k > 0.0 {
@@ -273,6 +288,12 @@ impl Setup {
             );
             tau_p = info.relaxation_time;
             t += self.dt;
+            steps += 1;
+            if let Some(p) = path.as_deref_mut()
+                && (steps.is_multiple_of(TRACK_EVERY) || p.is_empty())
+            {
+                p.push(g.x);
+            }
             if g.x[2] - r_p <= 0.0 && g.u[2] < 0.0 {
                 // Where the sphere touched the plate within the step.
                 let f = ((before[2] - r_p) / (before[2] - g.x[2])).clamp(0.0, 1.0);
@@ -325,6 +346,9 @@ impl Setup {
                 g.u[2] = en * un;
                 g.u[0] *= et;
                 g.u[1] *= et;
+                if let Some(p) = path.as_deref_mut() {
+                    p.push([xi, yi, r_p]);
+                }
                 if ledger.len() as u32 >= self.scene.numerics.max_impacts {
                     return (ledger, Fate::MaxImpacts);
                 }
@@ -346,13 +370,17 @@ pub struct RunResult {
     pub sediments: Vec<(f64, Fate)>,
     /// Injection interval between sediments, s.
     pub injection_interval: f64,
+    /// Positions along the tracks of the first sediments (see [`run`]'s `tracks`), m.
+    pub tracks: Vec<Vec<[f64; 3]>>,
 }
 
-/// Runs `count` sediments on `threads` threads, reporting progress (done count).
+/// Runs `count` sediments on `threads` threads, reporting progress (done count), and
+/// keeps the tracks of the first `tracks` sediments.
 pub fn run(
     setup: &Setup,
     count: u32,
     threads: usize,
+    tracks: usize,
     progress: &(dyn Fn(u64) + Sync),
 ) -> RunResult {
     // Injection spacing from the sediment mass flow: concentration × liquid mass flow.
@@ -377,7 +405,8 @@ pub fn run(
     let threads = threads.max(1).min(count.max(1) as usize);
     let per = (count as usize).div_ceil(threads);
     let done = std::sync::atomic::AtomicU64::new(0);
-    let chunks: Vec<Vec<(Vec<LedgerEntry>, f64, Fate)>> = std::thread::scope(|s| {
+    type Tracked = (Vec<LedgerEntry>, f64, Fate, Vec<[f64; 3]>);
+    let chunks: Vec<Vec<Tracked>> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..threads)
             .map(|k| {
                 let done = &done;
@@ -386,9 +415,15 @@ pub fn run(
                     let hi = ((k + 1) * per).min(count as usize) as u32;
                     (lo..hi)
                         .map(|id| {
-                            let (l, fate) = setup.track(id, id as f64 * interval);
+                            let mut path = Vec::new();
+                            let keep = (id as usize) < tracks;
+                            let (l, fate) = setup.track_with_path(
+                                id,
+                                id as f64 * interval,
+                                keep.then_some(&mut path),
+                            );
                             progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
-                            (l, setup.diameter(id), fate)
+                            (l, setup.diameter(id), fate, path)
                         })
                         .collect::<Vec<_>>()
                 })
@@ -401,16 +436,21 @@ pub fn run(
     });
     let mut ledger = Vec::new();
     let mut sediments = Vec::with_capacity(count as usize);
+    let mut paths = Vec::new();
     for c in chunks {
-        for (l, d, fate) in c {
+        for (l, d, fate, path) in c {
             ledger.extend(l);
             sediments.push((d, fate));
+            if !path.is_empty() {
+                paths.push(path);
+            }
         }
     }
     RunResult {
         ledger,
         sediments,
         injection_interval: interval,
+        tracks: paths,
     }
 }
 
@@ -521,12 +561,20 @@ pub struct WallStats {
     pub impacts: u64,
     /// Erodent mass arrived, kg.
     pub erodent_mass: f64,
+    /// Erodent flux, kg/(m² s) over the simulated time.
+    pub erodent_flux: f64,
     /// Mean impact speed, m/s.
     pub mean_speed: f64,
+    /// Its standard deviation, m/s.
+    pub std_speed: f64,
     /// Mean impact angle, degrees.
     pub mean_angle: f64,
+    /// Its standard deviation, degrees.
+    pub std_angle: f64,
     /// Mean diameter, m.
     pub mean_diameter: f64,
+    /// Its standard deviation, m.
+    pub std_diameter: f64,
     /// Eroded mass, kg.
     pub eroded_mass: f64,
     /// Eroded depth over the simulated time, m (eroded volume over the particle's area).
@@ -536,16 +584,22 @@ pub struct WallStats {
 }
 
 /// Per wall particle (only those hit, in index order), on a plate of side `plate` with
-/// spacing `spacing` (m).
+/// spacing `spacing` (m), over the simulated time `span` (s).
 pub fn wall_stats(
     ledger: &[LedgerEntry],
     plate: f64,
     spacing: f64,
+    span: f64,
     target_density: f64,
 ) -> Vec<WallStats> {
     let n_side = (plate / spacing).ceil() as u32;
     let mut map: std::collections::BTreeMap<u32, WallStats> = Default::default();
+    let mut squares: std::collections::BTreeMap<u32, [f64; 3]> = Default::default();
     for e in ledger {
+        let sq = squares.entry(e.wall).or_default();
+        sq[0] += e.speed * e.speed;
+        sq[1] += e.angle * e.angle;
+        sq[2] += e.diameter * e.diameter;
         let w = map.entry(e.wall).or_insert_with(|| WallStats {
             wall: e.wall,
             x: -0.5 * plate + ((e.wall % n_side) as f64 + 0.5) * spacing,
@@ -563,9 +617,21 @@ pub fn wall_stats(
     map.into_values()
         .map(|mut w| {
             let c = w.impacts as f64;
+            let sq = squares[&w.wall];
+            let sd = |sum: f64, sum2: f64| {
+                if c > 1.0 {
+                    ((sum2 - sum * sum / c) / (c - 1.0)).max(0.0).sqrt()
+                } else {
+                    0.0
+                }
+            };
+            w.std_speed = sd(w.mean_speed, sq[0]);
+            w.std_angle = sd(w.mean_angle, sq[1]);
+            w.std_diameter = sd(w.mean_diameter, sq[2]);
             w.mean_speed /= c;
             w.mean_angle /= c;
             w.mean_diameter /= c;
+            w.erodent_flux = w.erodent_mass / (spacing * spacing) / span;
             w.depth = w.eroded_mass / target_density / (spacing * spacing);
             w
         })

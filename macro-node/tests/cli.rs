@@ -561,6 +561,7 @@ fn run_writes_the_outputs_and_refuses_bad_scenes() {
         "profile.svg",
         "wall.csv",
         "wall.vtk",
+        "tracks.vtk",
     ] {
         assert!(out.join(f).exists(), "{f}");
     }

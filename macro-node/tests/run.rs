@@ -23,22 +23,27 @@ fn one_and_two_threads_give_the_same_ledger() {
         &Setup::new(s.clone(), Closure::Correlation, 7).unwrap(),
         400,
         1,
+        10,
         &|_| {},
     );
     let b = run(
         &Setup::new(s, Closure::Correlation, 7).unwrap(),
         400,
         2,
+        10,
         &|_| {},
     );
     assert!(!a.ledger.is_empty());
     assert_eq!(a.ledger, b.ledger);
     assert_eq!(a.sediments, b.sediments);
+    assert_eq!(a.tracks.len(), 10);
+    assert_eq!(a.tracks, b.tracks);
     // Another seed gives another ledger.
     let c = run(
         &Setup::new(scene(), Closure::Correlation, 8).unwrap(),
         400,
         2,
+        0,
         &|_| {},
     );
     assert_ne!(a.ledger, c.ledger);
@@ -48,7 +53,7 @@ fn one_and_two_threads_give_the_same_ledger() {
 fn impacts_are_physical_and_the_erosion_is_the_ledger_sum() {
     let s = scene();
     let setup = Setup::new(s.clone(), Closure::Correlation, 3).unwrap();
-    let r = run(&setup, 500, 2, &|_| {});
+    let r = run(&setup, 500, 2, 0, &|_| {});
     let cu = MaterialCard::builtin("copper-c1020").unwrap();
     let half = 0.5 * s.target.plate;
     for e in &r.ledger {
@@ -111,7 +116,7 @@ fn a_table_of_the_correlation_reproduces_the_correlation_run() {
     }
     let interp = Interpolator::new(&t).unwrap();
     let total = |c: Closure| {
-        let r = run(&Setup::new(scene(), c, 5).unwrap(), 600, 2, &|_| {});
+        let r = run(&Setup::new(scene(), c, 5).unwrap(), 600, 2, 0, &|_| {});
         let e: f64 = r.ledger.iter().map(|e| e.mass * e.erosion_rate).sum();
         let m: f64 = r
             .sediments
@@ -170,12 +175,14 @@ fn an_imported_uniform_field_gives_the_same_impacts_as_the_analytic_one() {
         &Setup::new(analytic, Closure::Correlation, 2).unwrap(),
         100,
         1,
+        0,
         &|_| {},
     );
     let b = run(
         &Setup::new(imported, Closure::Correlation, 2).unwrap(),
         100,
         1,
+        0,
         &|_| {},
     );
     assert!(!a.ledger.is_empty());

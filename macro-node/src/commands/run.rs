@@ -37,6 +37,9 @@ pub struct RunArgs {
     /// of the first pass's ledger with the refined table; 2 also re-runs transport with it.
     #[arg(long, default_value_t = 1, value_name = "1|2")]
     passes: u8,
+    /// Sediment tracks written to `DIR/tracks.vtk` (the first N sediments).
+    #[arg(long, default_value_t = 100, value_name = "N")]
+    tracks: usize,
     /// Do not record the traffic of an adaptive run to `DIR/traffic.mcap`.
     #[arg(long = "no-record")]
     no_record: bool,
@@ -230,7 +233,9 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         bar.reset();
         bar.set_message(pass.to_string());
         let setup = Setup::new(scene.clone(), closure, a.seed)?;
-        let r = run(&setup, count, a.threads, &|done| bar.set_position(done));
+        let r = run(&setup, count, a.threads, a.tracks, &|done| {
+            bar.set_position(done)
+        });
         anyhow::Ok((setup, r))
     };
     let (mut refinement, mut run_id, mut provisional) = (None, None, 0usize);
@@ -317,10 +322,12 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         &result.ledger,
         scene.target.plate,
         scene.target.wall_spacing,
+        span,
         setup.target.density,
     );
     write(&a.output.join("wall.csv"), &wall_csv(&walls))?;
     write(&a.output.join("wall.vtk"), &wall_vtk(&walls))?;
+    write(&a.output.join("tracks.vtk"), &tracks_vtk(&result.tracks))?;
     write(
         &a.output.join("profile.svg"),
         &profile_svg(&bins, scene.fluid.radius.max(scene.target.wall_spacing)),
@@ -355,7 +362,11 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         simulated_time_s: span,
         time_step_s: setup.dt,
         wall_time_s: t0.elapsed().as_secs_f64(),
-        not_built: vec!["hertz-contacts", "sediment-collisions", "vtk"],
+        not_built: vec![
+            "hertz-contacts-in-transport",
+            "sediment-collisions",
+            "vtk-import",
+        ],
     };
     write(
         &a.output.join("summary.json"),
@@ -569,20 +580,24 @@ fn refine_for(
 
 fn wall_csv(w: &[WallStats]) -> String {
     let mut s = String::from(
-        "wall,x_m,y_m,impacts,erodent_mass_kg,mean_speed_m_per_s,mean_angle_deg,mean_diameter_m,eroded_mass_kg,depth_m,extrapolated\n",
+        "wall,x_m,y_m,impacts,erodent_mass_kg,erodent_flux_kg_per_m2_s,mean_speed_m_per_s,std_speed_m_per_s,mean_angle_deg,std_angle_deg,mean_diameter_m,std_diameter_m,eroded_mass_kg,depth_m,extrapolated\n",
     );
     for p in w {
         let _ = writeln!(
             s,
-            "{},{:e},{:e},{},{:e},{:e},{:e},{:e},{:e},{:e},{}",
+            "{},{:e},{:e},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{}",
             p.wall,
             p.x,
             p.y,
             p.impacts,
             p.erodent_mass,
+            p.erodent_flux,
             p.mean_speed,
+            p.std_speed,
             p.mean_angle,
+            p.std_angle,
             p.mean_diameter,
+            p.std_diameter,
             p.eroded_mass,
             p.depth,
             p.extrapolated
@@ -620,6 +635,25 @@ fn wall_vtk(w: &[WallStats]) -> String {
         for p in w {
             let _ = writeln!(s, "{:e}", f(p));
         }
+    }
+    s
+}
+
+/// Sediment tracks as VTK legacy polylines (ParaView: open `tracks.vtk`).
+fn tracks_vtk(tracks: &[Vec<[f64; 3]>]) -> String {
+    let n: usize = tracks.iter().map(Vec::len).sum();
+    let mut s = format!(
+        "# vtk DataFile Version 3.0\nerosion sediment tracks\nASCII\nDATASET POLYDATA\nPOINTS {n} double\n"
+    );
+    for p in tracks.iter().flatten() {
+        let _ = writeln!(s, "{:e} {:e} {:e}", p[0], p[1], p[2]);
+    }
+    let _ = writeln!(s, "LINES {} {}", tracks.len(), n + tracks.len());
+    let mut k = 0;
+    for t in tracks {
+        let ids: Vec<String> = (k..k + t.len()).map(|i| i.to_string()).collect();
+        let _ = writeln!(s, "{} {}", t.len(), ids.join(" "));
+        k += t.len();
     }
     s
 }
