@@ -91,7 +91,7 @@ pub type OnMerge<'a> = dyn FnMut(&ClosureTable, Option<&Estimate>) -> Result<(),
 /// Runs the refinement loop on `table` for the ledger `impacts`. `on_merge` is called
 /// after every batch of merged answers (to save the table, show progress). With `drain`,
 /// the answers still on their way when the loop stops are waited for (up to
-/// [`DRAIN_LIMIT`]) and merged too.
+/// [`DRAIN_LIMIT`]) and merged too — unless it stopped on its time limit or a signal.
 #[allow(clippy::too_many_arguments)]
 pub fn drive(
     refiner: &Refiner,
@@ -193,7 +193,7 @@ pub fn drive(
             &mut out,
         );
     }
-    if drain {
+    if drain && !matches!(out.stopped, StopReason::Timeout | StopReason::Stopped) {
         // Answers still on their way are merged too, so that the table holds every answer
         // of the run (what a recording of it replays).
         let t1 = Instant::now();

@@ -40,6 +40,10 @@ pub struct RunArgs {
     /// Sediment tracks written to `DIR/tracks.vtk` (the first N sediments).
     #[arg(long, default_value_t = 100, value_name = "N")]
     tracks: usize,
+    /// Give the adaptive refinement at most this many seconds (the answers so far are
+    /// used).
+    #[arg(long = "closure-timeout", value_name = "SECS")]
+    closure_timeout: Option<f64>,
     /// Do not record the traffic of an adaptive run to `DIR/traffic.mcap`.
     #[arg(long = "no-record")]
     no_record: bool,
@@ -543,6 +547,11 @@ fn refine_for(
             &a.output.join("traffic.mcap"),
         )?)
     };
+    let limit = match a.closure_timeout {
+        Some(t) if t.is_finite() && t > 0.0 => Some(std::time::Duration::from_secs_f64(t)),
+        Some(t) => bail!("--closure-timeout {t}: must be > 0 seconds"),
+        None => None,
+    };
     let (mut d, run_id, stop) = super::closure::dispatcher(&a.nodes, "run")?;
     let mut table = ClosureTable::new(&target.name, &sediment.name);
     let out_table = a.output.join("closure-table.json");
@@ -560,7 +569,7 @@ fn refine_for(
             &impacts,
             &mut sampler,
             &stop,
-            None,
+            limit,
             true,
             &mut |t, _| {
                 if last_save.elapsed() > std::time::Duration::from_secs(1) {
@@ -575,6 +584,12 @@ fn refine_for(
     d.shutdown();
     drop(d);
     drop(recorder);
+    if table.samples.is_empty() {
+        bail!(
+            "refinement {run_id} ended {:?} without a single closure sample (no micro-node answered; see --no-spawn, --closure-timeout)",
+            outcome.stopped
+        );
+    }
     Ok((table, outcome, run_id))
 }
 
