@@ -238,8 +238,20 @@ impl Setup {
         &self,
         id: u32,
         t0: f64,
-        mut path: Option<&mut Vec<[f64; 3]>>,
+        path: Option<&mut Vec<[f64; 3]>>,
     ) -> (Vec<LedgerEntry>, Fate) {
+        let mut s = self.launch(id, t0, path.is_some());
+        while s.fate.is_none() {
+            self.advance(&mut s);
+        }
+        if let (Some(p), Some(mine)) = (path, s.path.take()) {
+            *p = mine;
+        }
+        (s.ledger, s.fate.unwrap_or(Fate::MaxTime))
+    }
+
+    /// A sediment at its injection point at `t0` (s), with its own random stream.
+    pub fn launch(&self, id: u32, t0: f64, keep_path: bool) -> Tracked {
         let mut rng = Rng::stream(self.seed, id as u64);
         let d = self.sizes.sample(&mut rng);
         let (ang, rad) = (
@@ -247,119 +259,159 @@ impl Setup {
             self.inlet_radius * rng.uniform().sqrt(),
         );
         let x0 = [rad * ang.cos(), rad * ang.sin(), self.standoff];
-        let mut g = Grain {
-            x: x0,
-            u: self.flow.sample(x0, t0).velocity,
-            diameter: d,
-            density: self.sediment.density,
-        };
+        Tracked {
+            id,
+            g: Grain {
+                x: x0,
+                u: self.flow.sample(x0, t0).velocity,
+                diameter: d,
+                density: self.sediment.density,
+            },
+            x_prev: x0,
+            rng,
+            eddy: EddyState::default(),
+            tau_p: f64::INFINITY,
+            t0,
+            t: t0,
+            steps: 0,
+            ledger: Vec::new(),
+            path: keep_path.then(Vec::new),
+            fate: None,
+        }
+    }
+
+    /// One step of a launched sediment (nothing once it has a fate).
+    pub fn advance(&self, s: &mut Tracked) {
+        if s.fate.is_some() {
+            return;
+        }
+        if s.t >= s.t0 + self.scene.numerics.max_time {
+            s.fate = Some(Fate::MaxTime);
+            return;
+        }
+        let g = &mut s.g;
+        let d = g.diameter;
         let r_p = 0.5 * d;
         let half = 0.5 * self.scene.target.plate;
         let spacing = self.scene.target.wall_spacing;
         let n_side = (self.scene.target.plate / spacing).ceil() as u32;
-        let mut eddy = EddyState::default();
-        let mut ledger = Vec::new();
-        let mut t = t0;
-        let mut tau_p = f64::INFINITY;
         let reduced_g = (1.0 - self.fluid.density / self.sediment.density) * G0;
-        let max_t = t0 + self.scene.numerics.max_time;
-        let mut steps = 0u64;
-        while t < max_t {
-            let mut here = self.flow.sample(g.x, t);
-            if self.scene.sediment.eddies && here.k > 0.0 {
-                let slip = norm([
-                    here.velocity[0] - g.u[0],
-                    here.velocity[1] - g.u[1],
-                    here.velocity[2] - g.u[2],
-                ]);
-                let u = eddy.fluctuation(here.k, here.epsilon, tau_p, slip, self.dt, &mut rng);
-                for (v, du) in here.velocity.iter_mut().zip(u) {
-                    *v += du;
-                }
-            }
-            let before = g.x;
-            let info = step(
-                &mut g,
-                &here,
-                &self.forces,
-                &self.drag,
-                &self.fluid,
-                self.dt,
-            );
-            tau_p = info.relaxation_time;
-            t += self.dt;
-            steps += 1;
-            if let Some(p) = path.as_deref_mut()
-                && (steps.is_multiple_of(TRACK_EVERY) || p.is_empty())
-            {
-                p.push(g.x);
-            }
-            if g.x[2] - r_p <= 0.0 && g.u[2] < 0.0 {
-                // Where the sphere touched the plate within the step.
-                let f = ((before[2] - r_p) / (before[2] - g.x[2])).clamp(0.0, 1.0);
-                let (xi, yi) = (
-                    before[0] + f * (g.x[0] - before[0]),
-                    before[1] + f * (g.x[1] - before[1]),
-                );
-                if xi.abs() > half || yi.abs() > half {
-                    return (ledger, Fate::Left);
-                }
-                let un = -g.u[2];
-                let ut = (g.u[0] * g.u[0] + g.u[1] * g.u[1]).sqrt();
-                g.x[2] = r_p;
-                if un < RESTING_NORMAL_SPEED {
-                    g.u[2] = 0.0;
-                    // Sliding: kinetic Coulomb friction under the reduced weight.
-                    if ut > 0.0 {
-                        let dv = (self.sediment.friction_coefficient * reduced_g * self.dt).min(ut);
-                        g.u[0] -= g.u[0] / ut * dv;
-                        g.u[1] -= g.u[1] / ut * dv;
-                    }
-                    continue;
-                }
-                let speed = (un * un + ut * ut).sqrt();
-                let angle = un.atan2(ut).to_degrees().clamp(1e-6, 90.0);
-                let c = ImpactCondition {
-                    speed,
-                    angle,
-                    diameter: d,
-                };
-                let (en, et, e, extrapolated) = self.answer(&c);
-                let ix = (((xi + half) / spacing) as u32).min(n_side - 1);
-                let iy = (((yi + half) / spacing) as u32).min(n_side - 1);
-                ledger.push(LedgerEntry {
-                    sediment: id,
-                    impact: ledger.len() as u32,
-                    time: t,
-                    wall: iy * n_side + ix,
-                    x: xi,
-                    y: yi,
-                    speed,
-                    angle,
-                    diameter: d,
-                    mass: g.mass(),
-                    erosion_rate: e,
-                    restitution_normal: en,
-                    restitution_tangential: et,
-                    extrapolated,
-                });
-                g.u[2] = en * un;
-                g.u[0] *= et;
-                g.u[1] *= et;
-                if let Some(p) = path.as_deref_mut() {
-                    p.push([xi, yi, r_p]);
-                }
-                if ledger.len() as u32 >= self.scene.numerics.max_impacts {
-                    return (ledger, Fate::MaxImpacts);
-                }
-            }
-            let r = (g.x[0] * g.x[0] + g.x[1] * g.x[1]).sqrt();
-            if r > std::f64::consts::SQRT_2 * half || g.x[2] > 2.0 * self.standoff + r_p {
-                return (ledger, Fate::Left);
+        let mut here = self.flow.sample(g.x, s.t);
+        if self.scene.sediment.eddies && here.k > 0.0 {
+            let slip = norm([
+                here.velocity[0] - g.u[0],
+                here.velocity[1] - g.u[1],
+                here.velocity[2] - g.u[2],
+            ]);
+            let u = s
+                .eddy
+                .fluctuation(here.k, here.epsilon, s.tau_p, slip, self.dt, &mut s.rng);
+            for (v, du) in here.velocity.iter_mut().zip(u) {
+                *v += du;
             }
         }
-        (ledger, Fate::MaxTime)
+        let before = g.x;
+        s.x_prev = before;
+        let info = step(g, &here, &self.forces, &self.drag, &self.fluid, self.dt);
+        s.tau_p = info.relaxation_time;
+        s.t += self.dt;
+        s.steps += 1;
+        if let Some(p) = s.path.as_mut()
+            && (s.steps.is_multiple_of(TRACK_EVERY) || p.is_empty())
+        {
+            p.push(g.x);
+        }
+        if g.x[2] - r_p <= 0.0 && g.u[2] < 0.0 {
+            // Where the sphere touched the plate within the step.
+            let f = ((before[2] - r_p) / (before[2] - g.x[2])).clamp(0.0, 1.0);
+            let (xi, yi) = (
+                before[0] + f * (g.x[0] - before[0]),
+                before[1] + f * (g.x[1] - before[1]),
+            );
+            if xi.abs() > half || yi.abs() > half {
+                s.fate = Some(Fate::Left);
+                return;
+            }
+            let un = -g.u[2];
+            let ut = (g.u[0] * g.u[0] + g.u[1] * g.u[1]).sqrt();
+            g.x[2] = r_p;
+            if un < RESTING_NORMAL_SPEED {
+                g.u[2] = 0.0;
+                // Sliding: kinetic Coulomb friction under the reduced weight.
+                if ut > 0.0 {
+                    let dv = (self.sediment.friction_coefficient * reduced_g * self.dt).min(ut);
+                    g.u[0] -= g.u[0] / ut * dv;
+                    g.u[1] -= g.u[1] / ut * dv;
+                }
+                return;
+            }
+            let speed = (un * un + ut * ut).sqrt();
+            let angle = un.atan2(ut).to_degrees().clamp(1e-6, 90.0);
+            let c = ImpactCondition {
+                speed,
+                angle,
+                diameter: d,
+            };
+            let (en, et, e, extrapolated) = self.answer(&c);
+            let ix = (((xi + half) / spacing) as u32).min(n_side - 1);
+            let iy = (((yi + half) / spacing) as u32).min(n_side - 1);
+            s.ledger.push(LedgerEntry {
+                sediment: s.id,
+                impact: s.ledger.len() as u32,
+                time: s.t,
+                wall: iy * n_side + ix,
+                x: xi,
+                y: yi,
+                speed,
+                angle,
+                diameter: d,
+                mass: g.mass(),
+                erosion_rate: e,
+                restitution_normal: en,
+                restitution_tangential: et,
+                extrapolated,
+            });
+            g.u[2] = en * un;
+            g.u[0] *= et;
+            g.u[1] *= et;
+            if let Some(p) = s.path.as_mut() {
+                p.push([xi, yi, r_p]);
+            }
+            if s.ledger.len() as u32 >= self.scene.numerics.max_impacts {
+                s.fate = Some(Fate::MaxImpacts);
+                return;
+            }
+        }
+        let r = (g.x[0] * g.x[0] + g.x[1] * g.x[1]).sqrt();
+        if r > std::f64::consts::SQRT_2 * half || g.x[2] > 2.0 * self.standoff + r_p {
+            s.fate = Some(Fate::Left);
+        }
     }
+}
+
+/// A sediment being tracked.
+#[derive(Debug, Clone)]
+pub struct Tracked {
+    /// Sediment index.
+    pub id: u32,
+    /// The grain.
+    pub g: Grain,
+    /// Its position at the start of the last step, m.
+    pub x_prev: [f64; 3],
+    rng: Rng,
+    eddy: EddyState,
+    tau_p: f64,
+    /// Injection time, s.
+    pub t0: f64,
+    /// Its clock, s.
+    pub t: f64,
+    steps: u64,
+    /// Its impacts.
+    pub ledger: Vec<LedgerEntry>,
+    /// Its recorded path, when kept.
+    pub path: Option<Vec<[f64; 3]>>,
+    /// How its track ended, once it has.
+    pub fate: Option<Fate>,
 }
 
 /// The result of a run.
@@ -372,6 +424,8 @@ pub struct RunResult {
     pub injection_interval: f64,
     /// Positions along the tracks of the first sediments (see [`run`]'s `tracks`), m.
     pub tracks: Vec<Vec<[f64; 3]>>,
+    /// Sediment–sediment collisions resolved (0 when they are switched off).
+    pub collisions: u64,
 }
 
 /// Runs `count` sediments on `threads` threads, reporting progress (done count), and
@@ -405,8 +459,11 @@ pub fn run(
     let threads = threads.max(1).min(count.max(1) as usize);
     let per = (count as usize).div_ceil(threads);
     let done = std::sync::atomic::AtomicU64::new(0);
-    type Tracked = (Vec<LedgerEntry>, f64, Fate, Vec<[f64; 3]>);
-    let chunks: Vec<Vec<Tracked>> = std::thread::scope(|s| {
+    if setup.scene.sediment.collisions {
+        return run_together(setup, count, threads, tracks, interval, progress);
+    }
+    type Done = (Vec<LedgerEntry>, f64, Fate, Vec<[f64; 3]>);
+    let chunks: Vec<Vec<Done>> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..threads)
             .map(|k| {
                 let done = &done;
@@ -451,6 +508,7 @@ pub fn run(
         sediments,
         injection_interval: interval,
         tracks: paths,
+        collisions: 0,
     }
 }
 
@@ -636,4 +694,375 @@ pub fn wall_stats(
             w
         })
         .collect()
+}
+
+/// All sediments stepped together on one clock, so that they can collide: each step
+/// advances every injected, unfinished sediment (threads take contiguous blocks; a
+/// sediment's step depends on nothing but itself), then finds the pairs whose straight
+/// paths over the step brought them into contact (a cell list over the step's start
+/// positions, continuous detection so that fast grains cannot pass through each other),
+/// and resolves each, in index order, with the Hertz contact and Coulomb friction of the
+/// sediment card, sub-stepped over the contact (fluid forces are negligible during the
+/// ~0.1 µs of a contact). The pair is rewound to the moment of contact, collided, and
+/// carried ballistically over the rest of the step.
+fn run_together(
+    setup: &Setup,
+    count: u32,
+    threads: usize,
+    tracks: usize,
+    interval: f64,
+    progress: &(dyn Fn(u64) + Sync),
+) -> RunResult {
+    let mut all: Vec<Tracked> = (0..count)
+        .map(|id| setup.launch(id, id as f64 * interval, (id as usize) < tracks))
+        .collect();
+    let threads = threads.max(1);
+    let dt = setup.dt;
+    let mut t = 0.0;
+    let mut finished = 0u64;
+    let mut collisions = 0u64;
+    let law = |ri: f64, rj: f64| {
+        let c = &setup.sediment;
+        crate::sediment::contact::Hertz::new(
+            c.youngs_modulus,
+            c.poisson_ratio,
+            c.youngs_modulus,
+            c.poisson_ratio,
+            ri * rj / (ri + rj),
+            c.friction_coefficient,
+            c.friction_coefficient,
+        )
+    };
+    while finished < count as u64 {
+        let per = all.len().div_ceil(threads);
+        std::thread::scope(|s| {
+            for chunk in all.chunks_mut(per.max(1)) {
+                s.spawn(move || {
+                    for g in chunk.iter_mut() {
+                        if g.fate.is_none() && g.t0 <= t {
+                            setup.advance(g);
+                        }
+                    }
+                });
+            }
+        });
+        // Pairs among the sediments that moved this step.
+        let active: Vec<usize> = (0..all.len())
+            .filter(|&i| all[i].t0 <= t && all[i].fate.is_none())
+            .collect();
+        let reach = active
+            .iter()
+            .map(|&i| {
+                let g = &all[i];
+                0.5 * g.g.diameter
+                    + norm([
+                        g.g.x[0] - g.x_prev[0],
+                        g.g.x[1] - g.x_prev[1],
+                        g.g.x[2] - g.x_prev[2],
+                    ])
+            })
+            .fold(0.0f64, f64::max);
+        if reach > 0.0 && active.len() > 1 {
+            let cell = 2.0 * reach;
+            let key =
+                |x: [f64; 3]| -> [i64; 3] { std::array::from_fn(|d| (x[d] / cell).floor() as i64) };
+            let mut grid: std::collections::HashMap<[i64; 3], Vec<usize>> = Default::default();
+            for &i in &active {
+                grid.entry(key(all[i].x_prev)).or_default().push(i);
+            }
+            for &i in &active {
+                let k = key(all[i].x_prev);
+                let mut near: Vec<usize> = Vec::new();
+                for dx in -1..=1 {
+                    for dy in -1..=1 {
+                        for dz in -1..=1 {
+                            if let Some(v) = grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
+                                near.extend(v.iter().copied().filter(|&j| j > i));
+                            }
+                        }
+                    }
+                }
+                near.sort_unstable();
+                for j in near {
+                    if collide(&mut all, i, j, dt, &law) {
+                        collisions += 1;
+                    }
+                }
+            }
+        }
+        t += dt;
+        let now = all.iter().filter(|g| g.fate.is_some()).count() as u64;
+        if now != finished {
+            finished = now;
+            progress(finished);
+        }
+    }
+    let mut ledger = Vec::new();
+    let mut sediments = Vec::with_capacity(all.len());
+    let mut paths = Vec::new();
+    for g in all {
+        ledger.extend(g.ledger);
+        sediments.push((g.g.diameter, g.fate.unwrap_or(Fate::MaxTime)));
+        if let Some(p) = g.path
+            && !p.is_empty()
+        {
+            paths.push(p);
+        }
+    }
+    RunResult {
+        ledger,
+        sediments,
+        injection_interval: interval,
+        tracks: paths,
+        collisions,
+    }
+}
+
+/// Collides sediments `i` < `j` if their straight paths over the last step (from
+/// `x_prev` to `x`) met; true when they did.
+#[allow(clippy::needless_range_loop)] // component loops over two grains' vectors
+fn collide(
+    all: &mut [Tracked],
+    i: usize,
+    j: usize,
+    dt: f64,
+    law: &dyn Fn(f64, f64) -> crate::sediment::contact::Hertz,
+) -> bool {
+    let (a, b) = (&all[i], &all[j]);
+    let (ri, rj) = (0.5 * a.g.diameter, 0.5 * b.g.diameter);
+    let reach = ri + rj;
+    // Relative motion over the step, assumed straight.
+    let p0: [f64; 3] = std::array::from_fn(|d| a.x_prev[d] - b.x_prev[d]);
+    let p1: [f64; 3] = std::array::from_fn(|d| a.g.x[d] - b.g.x[d]);
+    let dp: [f64; 3] = std::array::from_fn(|d| p1[d] - p0[d]);
+    let (aa, bb, cc) = (
+        dp.iter().map(|v| v * v).sum::<f64>(),
+        2.0 * (0..3).map(|d| p0[d] * dp[d]).sum::<f64>(),
+        p0.iter().map(|v| v * v).sum::<f64>() - reach * reach,
+    );
+    // Fraction of the step at first contact.
+    let f = if cc <= 0.0 {
+        0.0 // already touching at the start of the step
+    } else {
+        if aa <= 0.0 {
+            return false;
+        }
+        let disc = bb * bb - 4.0 * aa * cc;
+        if disc < 0.0 {
+            return false;
+        }
+        let f = (-bb - disc.sqrt()) / (2.0 * aa);
+        if !(0.0..=1.0).contains(&f) {
+            return false;
+        }
+        f
+    };
+    let (mi, mj) = (a.g.mass(), b.g.mass());
+    let m_star = mi * mj / (mi + mj);
+    let v_rel: [f64; 3] = std::array::from_fn(|d| a.g.u[d] - b.g.u[d]);
+    let at: [f64; 3] = std::array::from_fn(|d| p0[d] + f * dp[d]);
+    let dist = norm(at).max(1e-300);
+    let n: [f64; 3] = at.map(|v| v / dist);
+    let vn = (0..3).map(|d| v_rel[d] * n[d]).sum::<f64>();
+    if vn >= 0.0 {
+        return false; // separating
+    }
+    // Sub-stepped Hertz contact of the relative motion from touching.
+    let h = law(ri, rj);
+    let tc = h.contact_time(m_star, -vn);
+    let sub = tc / 60.0;
+    let mut r = at.map(|v| v * (reach / dist));
+    let mut v = v_rel;
+    let mut spring = crate::sediment::contact::Spring::default();
+    let force = |r: &[f64; 3], v: &[f64; 3], s: &mut crate::sediment::contact::Spring| {
+        let d = norm(*r).max(1e-300);
+        h.force(reach - d, r.map(|x| x / d), *v, s, sub)
+    };
+    let mut fr = force(&r, &v, &mut spring);
+    for _ in 0..100_000 {
+        for d in 0..3 {
+            v[d] += 0.5 * sub * fr[d] / m_star;
+            r[d] += sub * v[d];
+        }
+        fr = force(&r, &v, &mut spring);
+        for d in 0..3 {
+            v[d] += 0.5 * sub * fr[d] / m_star;
+        }
+        if norm(r) >= reach && (0..3).map(|d| r[d] * v[d]).sum::<f64>() > 0.0 {
+            break;
+        }
+    }
+    // New velocities (momentum conserved), positions from the contact point carried
+    // ballistically over the rest of the step.
+    let dv: [f64; 3] = std::array::from_fn(|d| v[d] - v_rel[d]);
+    let rest = (1.0 - f) * dt;
+    let (wi, wj) = (m_star / mi, m_star / mj);
+    for (k, w, sign) in [(i, wi, 1.0), (j, wj, -1.0)] {
+        let g = &mut all[k];
+        let x_contact: [f64; 3] =
+            std::array::from_fn(|d| g.x_prev[d] + f * (g.g.x[d] - g.x_prev[d]));
+        for d in 0..3 {
+            g.g.u[d] += sign * w * dv[d];
+            g.g.x[d] = x_contact[d] + g.g.u[d] * rest;
+        }
+    }
+    // Keep them apart if the rest of the step would overlap them again.
+    let sep: [f64; 3] = std::array::from_fn(|d| all[i].g.x[d] - all[j].g.x[d]);
+    let ds = norm(sep);
+    if ds < reach && ds > 0.0 {
+        let push = reach - ds;
+        for d in 0..3 {
+            all[i].g.x[d] += wi * push * sep[d] / ds;
+            all[j].g.x[d] -= wj * push * sep[d] / ds;
+        }
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn setup() -> Setup {
+        let scene = Scene::parse(include_str!("../../scenes/jet_analytic.toml"), "jet").unwrap();
+        Setup::new(scene, Closure::Correlation, 1).unwrap()
+    }
+
+    fn ke(all: &[Tracked]) -> f64 {
+        all.iter()
+            .map(|g| 0.5 * g.g.mass() * g.g.u.iter().map(|v| v * v).sum::<f64>())
+            .sum()
+    }
+
+    fn momentum(all: &[Tracked]) -> [f64; 3] {
+        std::array::from_fn(|d| all.iter().map(|g| g.g.mass() * g.g.u[d]).sum())
+    }
+
+    /// Two grains of diameter `d` moving with `ua`, `ub` from `xa`, `xb` over one step.
+    fn pair(
+        d: f64,
+        xa: [f64; 3],
+        ua: [f64; 3],
+        xb: [f64; 3],
+        ub: [f64; 3],
+        dt: f64,
+    ) -> Vec<Tracked> {
+        let s = setup();
+        let mut v = vec![s.launch(0, 0.0, false), s.launch(1, 0.0, false)];
+        for (g, (x, u)) in v.iter_mut().zip([(xa, ua), (xb, ub)]) {
+            g.g.diameter = d;
+            g.x_prev = x;
+            g.g.u = u;
+            g.g.x = std::array::from_fn(|k| x[k] + u[k] * dt);
+        }
+        v
+    }
+
+    #[test]
+    fn a_head_on_collision_of_equal_grains_exchanges_their_velocities() {
+        // 100 µm grains closing at 2 m/s, passing through each other within the step if
+        // nothing stopped them: the continuous detection finds the contact, the Hertz
+        // contact (elastic, no tangential motion) swaps the velocities.
+        let dt = 1e-4;
+        let mut v = pair(
+            1e-4,
+            [-1e-4, 0.0, 1e-3],
+            [1.0, 0.0, 0.0],
+            [1e-4, 0.0, 1e-3],
+            [-1.0, 0.0, 0.0],
+            dt,
+        );
+        let (e0, p0) = (ke(&v), momentum(&v));
+        let law = |ri: f64, rj: f64| {
+            crate::sediment::contact::Hertz::new(
+                94e9,
+                0.17,
+                94e9,
+                0.17,
+                ri * rj / (ri + rj),
+                0.4,
+                0.4,
+            )
+        };
+        assert!(collide(&mut v, 0, 1, dt, &law));
+        assert!(
+            (v[0].g.u[0] + 1.0).abs() < 1e-4 && (v[1].g.u[0] - 1.0).abs() < 1e-4,
+            "{:?} {:?}",
+            v[0].g.u,
+            v[1].g.u
+        );
+        assert!((ke(&v) / e0 - 1.0).abs() < 1e-4);
+        let p1 = momentum(&v);
+        assert!((0..3).all(|d| (p1[d] - p0[d]).abs() < 1e-12 * e0.sqrt()));
+        // Apart again after the step.
+        assert!((v[1].g.x[0] - v[0].g.x[0]) >= 1e-4 * (1.0 - 1e-9));
+    }
+
+    #[test]
+    fn an_oblique_collision_with_friction_creates_no_energy_and_conserves_momentum() {
+        let dt = 1e-4;
+        let mut v = pair(
+            1e-4,
+            [-1e-4, 3e-5, 1e-3],
+            [1.0, 0.3, 0.0],
+            [1e-4, 0.0, 1e-3],
+            [-1.0, -0.2, 0.1],
+            dt,
+        );
+        let (e0, p0) = (ke(&v), momentum(&v));
+        let law = |ri: f64, rj: f64| {
+            crate::sediment::contact::Hertz::new(
+                94e9,
+                0.17,
+                94e9,
+                0.17,
+                ri * rj / (ri + rj),
+                0.4,
+                0.4,
+            )
+        };
+        assert!(collide(&mut v, 0, 1, dt, &law));
+        assert!(ke(&v) <= e0 * (1.0 + 1e-6), "{} > {e0}", ke(&v));
+        let p1 = momentum(&v);
+        assert!((0..3).all(|d| (p1[d] - p0[d]).abs() < 1e-9 * (p0[d].abs() + 1e-12)));
+        // Grains that miss each other do not collide.
+        let mut w = pair(
+            1e-4,
+            [-1e-4, 5e-4, 1e-3],
+            [1.0, 0.0, 0.0],
+            [1e-4, 0.0, 1e-3],
+            [-1.0, 0.0, 0.0],
+            dt,
+        );
+        assert!(!collide(&mut w, 0, 1, dt, &law));
+    }
+
+    #[test]
+    fn colliding_runs_are_deterministic_and_do_collide() {
+        let mut scene =
+            Scene::parse(include_str!("../../scenes/jet_analytic.toml"), "jet").unwrap();
+        scene.sediment.collisions = true;
+        let a = run(
+            &Setup::new(scene.clone(), Closure::Correlation, 4).unwrap(),
+            400,
+            1,
+            5,
+            &|_| {},
+        );
+        let b = run(
+            &Setup::new(scene, Closure::Correlation, 4).unwrap(),
+            400,
+            2,
+            5,
+            &|_| {},
+        );
+        assert!(
+            a.collisions > 0,
+            "no collision among 400 grains at 1 % in the jet"
+        );
+        assert_eq!(a.collisions, b.collisions);
+        assert_eq!(a.ledger, b.ledger);
+        assert_eq!(a.tracks, b.tracks);
+        assert_eq!(a.sediments.len(), 400);
+    }
 }

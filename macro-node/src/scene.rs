@@ -14,6 +14,7 @@
 //! material = "silica"
 //! forces = ["drag", "pressure-gradient", "added-mass", "lift", "buoyancy", "gravity"]
 //! eddies = true
+//! collisions = false         # sediment–sediment collisions (all stepped together)
 //! mass_concentration = 0.01  # kg of sediment per kg of liquid
 //! count = 2000               # sediments injected
 //! size = { distribution = "weibull", scale = 1.5e-4, shape = 2.0, min = 2e-5, max = 6e-4, basis = "mass" }
@@ -104,6 +105,10 @@ pub struct SedimentSection {
     /// Turbulent dispersion (Gosman–Ioannides).
     #[serde(default)]
     pub eddies: bool,
+    /// Sediment–sediment collisions (Hertz contact with Coulomb friction); all sediments
+    /// are then stepped together.
+    #[serde(default)]
+    pub collisions: bool,
     /// Mass of sediment per mass of liquid, dimensionless.
     pub mass_concentration: f64,
     /// Sediments injected.

@@ -70,6 +70,7 @@ struct Summary {
     provisional_rebounds: usize,
     run_id: Option<String>,
     extrapolated_impacts: u64,
+    sediment_collisions: u64,
     fates: std::collections::BTreeMap<String, usize>,
     simulated_time_s: f64,
     time_step_s: f64,
@@ -362,15 +363,12 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         provisional_rebounds: provisional,
         run_id,
         extrapolated_impacts: result.ledger.iter().filter(|e| e.extrapolated).count() as u64,
+        sediment_collisions: result.collisions,
         fates,
         simulated_time_s: span,
         time_step_s: setup.dt,
         wall_time_s: t0.elapsed().as_secs_f64(),
-        not_built: vec![
-            "hertz-contacts-in-transport",
-            "sediment-collisions",
-            "vtk-import",
-        ],
+        not_built: vec!["hertz-wall-contacts", "vtk-import"],
     };
     write(
         &a.output.join("summary.json"),
