@@ -1,8 +1,9 @@
 //! The flow the sediments move in: one interface giving, at a point and time, the fluid
 //! velocity, its material derivative Du_f/Dt (without the hydrostatic part: buoyancy is
-//! its own force), the vorticity, and the turbulence k and ε. Implemented so far: still
-//! fluid and uniform flow; the analytic stagnation and impinging-jet fields, imported
-//! frozen fields and the FVPM fluid plug into the same trait.
+//! its own force), the vorticity, and the turbulence k and ε. Implemented: still fluid,
+//! uniform flow, the planar stagnation-point flow (inviscid or Hiemenz), the analytic
+//! impinging jet, and frozen fields imported from CSV or legacy VTK grids; the FVPM fluid
+//! will plug into the same trait.
 
 use serde::Serialize;
 
@@ -410,6 +411,171 @@ impl Gridded {
         (i[0] * self.axes[1].len() + i[1]) * self.axes[2].len() + i[2]
     }
 
+    /// Reads a legacy ASCII VTK file: `DATASET RECTILINEAR_GRID` (X/Y/Z_COORDINATES) or
+    /// `STRUCTURED_POINTS` (ORIGIN, SPACING), with `POINT_DATA` holding a `VECTORS` array
+    /// (named `velocity` or `U`, else the first one) and optionally `SCALARS k` and
+    /// `SCALARS epsilon` (x varies fastest, as VTK orders points).
+    pub fn from_vtk(path: &std::path::Path) -> Result<Self, FieldError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| FieldError::Io {
+            path: p.clone(),
+            cause: e,
+        })?;
+        Self::parse_vtk(&text, &p)
+    }
+
+    /// Parses legacy ASCII VTK text; `origin` names it in errors.
+    pub fn parse_vtk(text: &str, origin: &str) -> Result<Self, FieldError> {
+        let bad = |reason: String| FieldError::Bad {
+            path: origin.into(),
+            line: 0,
+            reason,
+        };
+        let mut lines = text.lines();
+        let head = lines.next().unwrap_or("");
+        if !head.starts_with("# vtk DataFile") {
+            return Err(bad(
+                "not a legacy VTK file (no \"# vtk DataFile\" header)".into()
+            ));
+        }
+        let _title = lines.next();
+        if lines.next().map(str::trim) != Some("ASCII") {
+            return Err(bad("only ASCII legacy VTK files are read".into()));
+        }
+        let toks: Vec<&str> = lines.flat_map(str::split_whitespace).collect();
+        let mut i = 0usize;
+        let next = |i: &mut usize| -> Result<&str, FieldError> {
+            let t = toks
+                .get(*i)
+                .copied()
+                .ok_or_else(|| bad("unexpected end of file".into()))?;
+            *i += 1;
+            Ok(t)
+        };
+        let num = |i: &mut usize| -> Result<f64, FieldError> {
+            let t = next(i)?;
+            t.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| bad(format!("{t:?} is not a finite number")))
+        };
+        let count = |i: &mut usize| -> Result<usize, FieldError> {
+            let t = next(i)?;
+            t.parse::<usize>()
+                .map_err(|_| bad(format!("{t:?} is not a count")))
+        };
+        if next(&mut i)? != "DATASET" {
+            return Err(bad("expected DATASET".into()));
+        }
+        let kind = next(&mut i)?.to_string();
+        let mut dims = [0usize; 3];
+        let mut axes: [Vec<f64>; 3] = Default::default();
+        let (mut origin_p, mut spacing) = ([0.0f64; 3], [1.0f64; 3]);
+        let mut n_points = 0usize;
+        let mut vectors: Option<Vec<f64>> = None;
+        let mut scalars: std::collections::HashMap<String, Vec<f64>> = Default::default();
+        while i < toks.len() {
+            match next(&mut i)? {
+                "DIMENSIONS" => {
+                    for d in &mut dims {
+                        *d = count(&mut i)?;
+                    }
+                }
+                c @ ("X_COORDINATES" | "Y_COORDINATES" | "Z_COORDINATES") => {
+                    let d = (c.as_bytes()[0] - b'X') as usize;
+                    let n = count(&mut i)?;
+                    next(&mut i)?; // type
+                    axes[d] = (0..n).map(|_| num(&mut i)).collect::<Result<_, _>>()?;
+                }
+                "ORIGIN" => origin_p = [num(&mut i)?, num(&mut i)?, num(&mut i)?],
+                "SPACING" | "ASPECT_RATIO" => spacing = [num(&mut i)?, num(&mut i)?, num(&mut i)?],
+                "POINT_DATA" => n_points = count(&mut i)?,
+                "VECTORS" => {
+                    let name = next(&mut i)?.to_string();
+                    next(&mut i)?;
+                    let v: Vec<f64> = (0..3 * n_points)
+                        .map(|_| num(&mut i))
+                        .collect::<Result<_, _>>()?;
+                    if vectors.is_none() || name == "velocity" || name == "U" {
+                        vectors = Some(v);
+                    }
+                }
+                "SCALARS" => {
+                    let name = next(&mut i)?.to_string();
+                    next(&mut i)?;
+                    // Optional component count, then LOOKUP_TABLE name.
+                    let mut t = next(&mut i)?;
+                    if t.parse::<usize>().is_ok() {
+                        t = next(&mut i)?;
+                    }
+                    if t != "LOOKUP_TABLE" {
+                        return Err(bad(format!(
+                            "SCALARS {name}: expected LOOKUP_TABLE, found {t:?}"
+                        )));
+                    }
+                    next(&mut i)?;
+                    let v: Vec<f64> = (0..n_points)
+                        .map(|_| num(&mut i))
+                        .collect::<Result<_, _>>()?;
+                    scalars.insert(name, v);
+                }
+                other => return Err(bad(format!("unsupported VTK keyword {other:?}"))),
+            }
+        }
+        match kind.as_str() {
+            "RECTILINEAR_GRID" => {}
+            "STRUCTURED_POINTS" => {
+                for d in 0..3 {
+                    axes[d] = (0..dims[d])
+                        .map(|k| origin_p[d] + k as f64 * spacing[d])
+                        .collect();
+                }
+            }
+            k => {
+                return Err(bad(format!(
+                    "DATASET {k}: only RECTILINEAR_GRID and STRUCTURED_POINTS"
+                )));
+            }
+        }
+        for d in 0..3 {
+            if axes[d].len() != dims[d] || dims[d] < 2 {
+                return Err(bad(format!(
+                    "axis {d}: {} coordinates for dimension {} (at least 2 needed)",
+                    axes[d].len(),
+                    dims[d]
+                )));
+            }
+            if axes[d].windows(2).any(|w| w[1] <= w[0]) {
+                return Err(bad(format!("axis {d}: coordinates not increasing")));
+            }
+        }
+        let n = dims[0] * dims[1] * dims[2];
+        if n_points != n {
+            return Err(bad(format!(
+                "POINT_DATA {n_points}, the grid has {n} points"
+            )));
+        }
+        let v = vectors.ok_or_else(|| bad("no VECTORS (the velocity)".into()))?;
+        let k = scalars.get("k");
+        let e = scalars.get("epsilon");
+        let mut nodes = vec![[0.0f64; 11]; n];
+        for iz in 0..dims[2] {
+            for iy in 0..dims[1] {
+                for ix in 0..dims[0] {
+                    let src = (iz * dims[1] + iy) * dims[0] + ix;
+                    let dst = (ix * dims[1] + iy) * dims[2] + iz;
+                    let node = &mut nodes[dst];
+                    node[..3].copy_from_slice(&v[3 * src..3 * src + 3]);
+                    node[9] = k.map_or(0.0, |k| k[src]);
+                    node[10] = e.map_or(0.0, |e| e[src]);
+                }
+            }
+        }
+        let mut g = Gridded { axes, nodes };
+        g.derivatives();
+        Ok(g)
+    }
+
     /// ∂u_c/∂x_d at node i by central (edge: one-sided) differences.
     fn gradient(&self, i: [usize; 3], c: usize, d: usize) -> f64 {
         let n = self.axes[d].len();
@@ -622,6 +788,49 @@ mod tests {
                 .unwrap_err()
                 .to_string();
             assert!(e.contains(needle), "{text:?}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_vtk_grid_reads_like_the_csv_one() {
+        let a = 50.0;
+        let (nx, ny, nz) = (6usize, 3usize, 5usize);
+        let mut vtk = format!(
+            "# vtk DataFile Version 3.0\nstagnation\nASCII\nDATASET STRUCTURED_POINTS\nDIMENSIONS {nx} {ny} {nz}\nORIGIN -1e-3 -1e-4 0\nSPACING 4e-4 1e-4 2e-4\nPOINT_DATA {}\nVECTORS velocity double\n",
+            nx * ny * nz
+        );
+        for iz in 0..nz {
+            for _iy in 0..ny {
+                for ix in 0..nx {
+                    let (x, z) = (-1e-3 + 4e-4 * ix as f64, 2e-4 * iz as f64);
+                    vtk.push_str(&format!("{} 0 {}\n", a * x, -a * z));
+                }
+            }
+        }
+        vtk.push_str("SCALARS k double 1\nLOOKUP_TABLE default\n");
+        for _ in 0..nx * ny * nz {
+            vtk.push_str("0.01\n");
+        }
+        let g = Gridded::parse_vtk(&vtk, "field.vtk").unwrap();
+        let exact = Stagnation::inviscid(a);
+        for p in [[1.3e-4, 0.0, 3.3e-4], [-7e-4, 5e-5, 1e-4]] {
+            let (s, e) = (g.sample(p, 0.0), exact.sample(p, 0.0));
+            for c in 0..3 {
+                assert!((s.velocity[c] - e.velocity[c]).abs() < 1e-12, "{p:?}");
+                assert!((s.acceleration[c] - e.acceleration[c]).abs() < 1e-9);
+            }
+            assert!((s.k - 0.01).abs() < 1e-15);
+        }
+        for (text, needle) in [
+            ("solid\n", "legacy VTK"),
+            ("# vtk DataFile Version 3.0\nx\nBINARY\n", "ASCII"),
+            (
+                "# vtk DataFile Version 3.0\nx\nASCII\nDATASET UNSTRUCTURED_GRID\n",
+                "UNSTRUCTURED_GRID",
+            ),
+        ] {
+            let e = Gridded::parse_vtk(text, "f.vtk").unwrap_err().to_string();
+            assert!(e.contains(needle), "{e}");
         }
     }
 }

@@ -146,7 +146,14 @@ impl Setup {
         let (flow, scale, inlet): (Box<dyn FlowField>, f64, f64) = match f.model.as_str() {
             "imported" => {
                 let path = std::path::PathBuf::from(f.file.as_deref().unwrap_or_default());
-                let g = Gridded::from_csv(&path)?;
+                let vtk = path
+                    .extension()
+                    .is_some_and(|e| e.eq_ignore_ascii_case("vtk"));
+                let g = if vtk {
+                    Gridded::from_vtk(&path)?
+                } else {
+                    Gridded::from_csv(&path)?
+                };
                 let scale = g.min_spacing() / f.speed;
                 (Box::new(g), scale, f.radius)
             }

@@ -50,8 +50,9 @@ use crate::sediment::sizes::{Basis, Weibull};
 pub struct FluidSection {
     /// `impinging-jet`, `imported`, `uniform` or `still`.
     pub model: String,
-    /// Imported field: a CSV of points on a rectilinear grid (`x,y,z,ux,uy,uz[,k,epsilon]`),
-    /// relative to the scene file.
+    /// Imported field, relative to the scene file: a CSV of points on a rectilinear grid
+    /// (`x,y,z,ux,uy,uz[,k,epsilon]`) or a legacy ASCII `.vtk` file (RECTILINEAR_GRID or
+    /// STRUCTURED_POINTS with a velocity VECTORS array and optional k, epsilon SCALARS).
     #[serde(default)]
     pub file: Option<String>,
     /// Carrier fluid card.

@@ -368,7 +368,7 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         simulated_time_s: span,
         time_step_s: setup.dt,
         wall_time_s: t0.elapsed().as_secs_f64(),
-        not_built: vec!["hertz-wall-contacts", "vtk-import"],
+        not_built: vec!["hertz-wall-contacts"],
     };
     write(
         &a.output.join("summary.json"),
