@@ -519,18 +519,14 @@ pub fn run(
     }
 }
 
-/// Wall and radial statistics of a ledger.
-#[derive(Debug, Clone, Serialize)]
-pub struct RadialBin {
-    /// Inner radius, m.
-    pub r_inner: f64,
-    /// Outer radius, m.
-    pub r_outer: f64,
+/// Statistics of the impacts on one part of the wall (a ring, a wall particle).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct ImpactStats {
     /// Impacts.
     pub impacts: u64,
     /// Erodent mass arrived, kg.
     pub erodent_mass: f64,
-    /// Erodent flux, kg/(m² s).
+    /// Erodent flux, kg/(m² s) over the simulated time.
     pub erodent_flux: f64,
     /// Mean impact speed, m/s.
     pub mean_speed: f64,
@@ -546,10 +542,79 @@ pub struct RadialBin {
     pub std_diameter: f64,
     /// Eroded mass, kg.
     pub eroded_mass: f64,
-    /// Erosion depth rate, m/s (eroded volume over the ring's area per simulated second).
+    /// Eroded depth over the simulated time, m (eroded volume over the area).
+    pub depth: f64,
+    /// Erosion depth rate, m/s.
     pub depth_rate: f64,
     /// Impacts served by extrapolation.
     pub extrapolated: u64,
+}
+
+/// Running sums behind [`ImpactStats`].
+#[derive(Debug, Clone, Copy, Default)]
+struct Sums {
+    n: u64,
+    mass: f64,
+    sum: [f64; 3],
+    squares: [f64; 3],
+    eroded: f64,
+    extrapolated: u64,
+}
+
+impl Sums {
+    fn add(&mut self, e: &LedgerEntry) {
+        self.n += 1;
+        self.mass += e.mass;
+        for (k, v) in [e.speed, e.angle, e.diameter].into_iter().enumerate() {
+            self.sum[k] += v;
+            self.squares[k] += v * v;
+        }
+        self.eroded += e.mass * e.erosion_rate;
+        self.extrapolated += e.extrapolated as u64;
+    }
+
+    /// Over `area` (m²) and `span` (s) on a target of density `rho` (kg/m³).
+    fn stats(&self, area: f64, span: f64, rho: f64) -> ImpactStats {
+        let c = self.n as f64;
+        let mean = |k: usize| if c > 0.0 { self.sum[k] / c } else { 0.0 };
+        let sd = |k: usize| {
+            if c > 1.0 {
+                ((self.squares[k] - self.sum[k] * self.sum[k] / c) / (c - 1.0))
+                    .max(0.0)
+                    .sqrt()
+            } else {
+                0.0
+            }
+        };
+        let depth = self.eroded / rho / area;
+        ImpactStats {
+            impacts: self.n,
+            erodent_mass: self.mass,
+            erodent_flux: self.mass / area / span,
+            mean_speed: mean(0),
+            std_speed: sd(0),
+            mean_angle: mean(1),
+            std_angle: sd(1),
+            mean_diameter: mean(2),
+            std_diameter: sd(2),
+            eroded_mass: self.eroded,
+            depth,
+            depth_rate: depth / span,
+            extrapolated: self.extrapolated,
+        }
+    }
+}
+
+/// One ring of the azimuthal averages.
+#[derive(Debug, Clone, Serialize)]
+pub struct RadialBin {
+    /// Inner radius, m.
+    pub r_inner: f64,
+    /// Outer radius, m.
+    pub r_outer: f64,
+    /// The ring's impacts.
+    #[serde(flatten)]
+    pub stats: ImpactStats,
 }
 
 /// Azimuthal averages over rings of width `width` (m) out to `r_max` (m), over the
@@ -562,59 +627,27 @@ pub fn radial_profile(
     target_density: f64,
 ) -> Vec<RadialBin> {
     let n = (r_max / width).ceil().max(1.0) as usize;
-    let mut acc = vec![[0.0f64; 10]; n];
-    let mut counts = vec![(0u64, 0u64); n];
+    let mut sums = vec![Sums::default(); n];
     for e in ledger {
         let r = (e.x * e.x + e.y * e.y).sqrt();
-        let i = ((r / width) as usize).min(n - 1);
-        let a = &mut acc[i];
-        a[0] += e.mass;
-        a[1] += e.speed;
-        a[2] += e.speed * e.speed;
-        a[3] += e.angle;
-        a[4] += e.angle * e.angle;
-        a[5] += e.diameter;
-        a[6] += e.diameter * e.diameter;
-        a[7] += e.mass * e.erosion_rate;
-        counts[i].0 += 1;
-        counts[i].1 += e.extrapolated as u64;
+        sums[((r / width) as usize).min(n - 1)].add(e);
     }
-    (0..n)
-        .map(|i| {
+    sums.iter()
+        .enumerate()
+        .map(|(i, s)| {
             let (ri, ro) = (i as f64 * width, (i + 1) as f64 * width);
             let area = std::f64::consts::PI * (ro * ro - ri * ri);
-            let a = &acc[i];
-            let c = counts[i].0 as f64;
-            let mean = |s: f64| if c > 0.0 { s / c } else { 0.0 };
-            let sd = |s: f64, s2: f64| {
-                if c > 1.0 {
-                    ((s2 - s * s / c) / (c - 1.0)).max(0.0).sqrt()
-                } else {
-                    0.0
-                }
-            };
             RadialBin {
                 r_inner: ri,
                 r_outer: ro,
-                impacts: counts[i].0,
-                erodent_mass: a[0],
-                erodent_flux: a[0] / area / span,
-                mean_speed: mean(a[1]),
-                std_speed: sd(a[1], a[2]),
-                mean_angle: mean(a[3]),
-                std_angle: sd(a[3], a[4]),
-                mean_diameter: mean(a[5]),
-                std_diameter: sd(a[5], a[6]),
-                eroded_mass: a[7],
-                depth_rate: a[7] / target_density / area / span,
-                extrapolated: counts[i].1,
+                stats: s.stats(area, span, target_density),
             }
         })
         .collect()
 }
 
-/// Statistics of one wall particle.
-#[derive(Debug, Clone, Default, Serialize)]
+/// One wall particle's impacts.
+#[derive(Debug, Clone, Serialize)]
 pub struct WallStats {
     /// Wall particle index.
     pub wall: u32,
@@ -622,30 +655,9 @@ pub struct WallStats {
     pub x: f64,
     /// Centre y, m.
     pub y: f64,
-    /// Impacts.
-    pub impacts: u64,
-    /// Erodent mass arrived, kg.
-    pub erodent_mass: f64,
-    /// Erodent flux, kg/(m² s) over the simulated time.
-    pub erodent_flux: f64,
-    /// Mean impact speed, m/s.
-    pub mean_speed: f64,
-    /// Its standard deviation, m/s.
-    pub std_speed: f64,
-    /// Mean impact angle, degrees.
-    pub mean_angle: f64,
-    /// Its standard deviation, degrees.
-    pub std_angle: f64,
-    /// Mean diameter, m.
-    pub mean_diameter: f64,
-    /// Its standard deviation, m.
-    pub std_diameter: f64,
-    /// Eroded mass, kg.
-    pub eroded_mass: f64,
-    /// Eroded depth over the simulated time, m (eroded volume over the particle's area).
-    pub depth: f64,
-    /// Impacts served by extrapolation.
-    pub extrapolated: u64,
+    /// Its impacts.
+    #[serde(flatten)]
+    pub stats: ImpactStats,
 }
 
 /// Per wall particle (only those hit, in index order), on a plate of side `plate` with
@@ -658,47 +670,16 @@ pub fn wall_stats(
     target_density: f64,
 ) -> Vec<WallStats> {
     let n_side = (plate / spacing).ceil() as u32;
-    let mut map: std::collections::BTreeMap<u32, WallStats> = Default::default();
-    let mut squares: std::collections::BTreeMap<u32, [f64; 3]> = Default::default();
+    let mut sums: std::collections::BTreeMap<u32, Sums> = Default::default();
     for e in ledger {
-        let sq = squares.entry(e.wall).or_default();
-        sq[0] += e.speed * e.speed;
-        sq[1] += e.angle * e.angle;
-        sq[2] += e.diameter * e.diameter;
-        let w = map.entry(e.wall).or_insert_with(|| WallStats {
-            wall: e.wall,
-            x: -0.5 * plate + ((e.wall % n_side) as f64 + 0.5) * spacing,
-            y: -0.5 * plate + ((e.wall / n_side) as f64 + 0.5) * spacing,
-            ..WallStats::default()
-        });
-        w.impacts += 1;
-        w.erodent_mass += e.mass;
-        w.mean_speed += e.speed;
-        w.mean_angle += e.angle;
-        w.mean_diameter += e.diameter;
-        w.eroded_mass += e.mass * e.erosion_rate;
-        w.extrapolated += e.extrapolated as u64;
+        sums.entry(e.wall).or_default().add(e);
     }
-    map.into_values()
-        .map(|mut w| {
-            let c = w.impacts as f64;
-            let sq = squares[&w.wall];
-            let sd = |sum: f64, sum2: f64| {
-                if c > 1.0 {
-                    ((sum2 - sum * sum / c) / (c - 1.0)).max(0.0).sqrt()
-                } else {
-                    0.0
-                }
-            };
-            w.std_speed = sd(w.mean_speed, sq[0]);
-            w.std_angle = sd(w.mean_angle, sq[1]);
-            w.std_diameter = sd(w.mean_diameter, sq[2]);
-            w.mean_speed /= c;
-            w.mean_angle /= c;
-            w.mean_diameter /= c;
-            w.erodent_flux = w.erodent_mass / (spacing * spacing) / span;
-            w.depth = w.eroded_mass / target_density / (spacing * spacing);
-            w
+    sums.into_iter()
+        .map(|(wall, s)| WallStats {
+            wall,
+            x: -0.5 * plate + ((wall % n_side) as f64 + 0.5) * spacing,
+            y: -0.5 * plate + ((wall / n_side) as f64 + 0.5) * spacing,
+            stats: s.stats(spacing * spacing, span, target_density),
         })
         .collect()
 }

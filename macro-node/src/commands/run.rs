@@ -423,18 +423,18 @@ fn profile_csv(bins: &[RadialBin]) -> String {
             "{:e},{:e},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{}",
             b.r_inner,
             b.r_outer,
-            b.impacts,
-            b.erodent_mass,
-            b.erodent_flux,
-            b.mean_speed,
-            b.std_speed,
-            b.mean_angle,
-            b.std_angle,
-            b.mean_diameter,
-            b.std_diameter,
-            b.eroded_mass,
-            b.depth_rate,
-            b.extrapolated
+            b.stats.impacts,
+            b.stats.erodent_mass,
+            b.stats.erodent_flux,
+            b.stats.mean_speed,
+            b.stats.std_speed,
+            b.stats.mean_angle,
+            b.stats.std_angle,
+            b.stats.mean_diameter,
+            b.stats.std_diameter,
+            b.stats.eroded_mass,
+            b.stats.depth_rate,
+            b.stats.extrapolated
         );
     }
     s
@@ -443,7 +443,7 @@ fn profile_csv(bins: &[RadialBin]) -> String {
 /// Erosion depth rate (µm/h) against r/r0.
 fn profile_svg(bins: &[RadialBin], r0: f64) -> String {
     let (w, h, ml, mb, mt, mr) = (720.0, 420.0, 70.0, 50.0, 30.0, 20.0);
-    let rate = |b: &RadialBin| b.depth_rate * 1e6 * 3600.0;
+    let rate = |b: &RadialBin| b.stats.depth_rate * 1e6 * 3600.0;
     let xmax = bins.last().map_or(1.0, |b| b.r_outer / r0);
     let ymax = bins.iter().map(rate).fold(0.0f64, f64::max).max(1e-12);
     let px = |x: f64| ml + x / xmax * (w - ml - mr);
@@ -602,18 +602,18 @@ fn wall_csv(w: &[WallStats]) -> String {
             p.wall,
             p.x,
             p.y,
-            p.impacts,
-            p.erodent_mass,
-            p.erodent_flux,
-            p.mean_speed,
-            p.std_speed,
-            p.mean_angle,
-            p.std_angle,
-            p.mean_diameter,
-            p.std_diameter,
-            p.eroded_mass,
-            p.depth,
-            p.extrapolated
+            p.stats.impacts,
+            p.stats.erodent_mass,
+            p.stats.erodent_flux,
+            p.stats.mean_speed,
+            p.stats.std_speed,
+            p.stats.mean_angle,
+            p.stats.std_angle,
+            p.stats.mean_diameter,
+            p.stats.std_diameter,
+            p.stats.eroded_mass,
+            p.stats.depth,
+            p.stats.extrapolated
         );
     }
     s
@@ -636,12 +636,12 @@ fn wall_vtk(w: &[WallStats]) -> String {
     let _ = writeln!(s, "POINT_DATA {}", w.len());
     type Field = (&'static str, fn(&WallStats) -> f64);
     let fields: [Field; 6] = [
-        ("impacts", |p| p.impacts as f64),
-        ("erodent_mass_kg", |p| p.erodent_mass),
-        ("mean_speed_m_per_s", |p| p.mean_speed),
-        ("mean_angle_deg", |p| p.mean_angle),
-        ("eroded_mass_kg", |p| p.eroded_mass),
-        ("depth_m", |p| p.depth),
+        ("impacts", |p| p.stats.impacts as f64),
+        ("erodent_mass_kg", |p| p.stats.erodent_mass),
+        ("mean_speed_m_per_s", |p| p.stats.mean_speed),
+        ("mean_angle_deg", |p| p.stats.mean_angle),
+        ("eroded_mass_kg", |p| p.stats.eroded_mass),
+        ("depth_m", |p| p.stats.depth),
     ];
     for (name, f) in fields {
         let _ = writeln!(s, "SCALARS {name} double 1\nLOOKUP_TABLE default");
