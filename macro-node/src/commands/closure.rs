@@ -444,14 +444,10 @@ fn read_ledger(path: &Path) -> Result<Vec<closure::refine::Impact>> {
 fn refine(a: RefineArgs) -> Result<i32> {
     use closure::refine::{Lattice, Refiner};
     use closure::table::ClosureTable;
-    use macro_node::refine::{DispatchSampler, StopReason, drive};
-    let cores = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
-    let options = a.knobs.options(
-        a.closure_tolerance,
-        4 * a.pool.nodes.max_local_micro.unwrap_or(cores).max(1),
-    )?;
+    use macro_node::refine::StopReason;
+    let options = a
+        .knobs
+        .options(a.closure_tolerance, default_batch(&a.pool.nodes))?;
     let impacts = read_ledger(&a.ledger)?;
     let (target, sediment) = a.pool.materials.cards()?;
     let fid = a.pool.fidelity.fidelity()?;
@@ -477,7 +473,6 @@ fn refine(a: RefineArgs) -> Result<i32> {
     let lattice = Lattice::covering(&impacts, a.knobs.min_sample_speed, [5, 7, 5])?;
     let refiner = Refiner::new(lattice, options);
     let recorder = RecorderChild::start_if_asked(&a.pool)?;
-    let (mut d, run_id, stop) = dispatcher(&a.pool.nodes, "refine")?;
     let bar = ProgressBar::new(options.budget as u64);
     bar.set_style(
         ProgressStyle::with_template(
@@ -485,43 +480,24 @@ fn refine(a: RefineArgs) -> Result<i32> {
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let mut last_save = Instant::now();
-    let out_path = a.output.clone();
-    let outcome = {
-        let mut sampler = DispatchSampler {
-            dispatcher: &mut d,
-            target: target.clone(),
-            sediment: sediment.clone(),
-            fidelity: fid,
-        };
-        let mut merges = 0u64;
-        drive(
-            &refiner,
-            &mut table,
-            &impacts,
-            &mut sampler,
-            &stop,
-            limit,
-            true,
-            &mut |t, e| {
-                merges += 1;
-                bar.set_position(t.samples.len() as u64);
-                if let Some(e) = e {
-                    bar.set_message(format!("estimated error {:.2} %", 100.0 * e.relative_error));
-                }
-                if last_save.elapsed() > Duration::from_secs(1) || merges == 1 {
-                    t.save(&out_path)?;
-                    last_save = Instant::now();
-                }
-                Ok(())
-            },
-        )
-        .with_context(|| format!("refine {run_id}"))?
-    };
+    let (outcome, run_id) = refine_over_pool(
+        &a.pool.nodes,
+        "refine",
+        &refiner,
+        &mut table,
+        &impacts,
+        (target, sediment, fid),
+        limit,
+        &a.output,
+        &mut |t, e| {
+            bar.set_position(t.samples.len() as u64);
+            if let Some(e) = e {
+                bar.set_message(format!("estimated error {:.2} %", 100.0 * e.relative_error));
+            }
+        },
+    )?;
     bar.finish_and_clear();
     table.save(&a.output)?;
-    d.shutdown();
-    drop(d);
     drop(recorder);
     if a.json {
         let mut v = serde_json::to_value(&outcome)?;
@@ -556,4 +532,64 @@ fn refine(a: RefineArgs) -> Result<i32> {
     } else {
         1
     })
+}
+
+/// Requests in flight by default: 4 per local micro-node allowed (cores when unset).
+pub(crate) fn default_batch(nodes: &NodeArgs) -> usize {
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    4 * nodes.max_local_micro.unwrap_or(cores).max(1)
+}
+
+/// Runs the refinement driver over the micro-node pool (answers in flight drained),
+/// saving the table to `save_to` after the first merge and then at most once a second;
+/// `progress` sees every merge. Returns the outcome and the run id.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn refine_over_pool(
+    nodes: &NodeArgs,
+    prefix: &str,
+    refiner: &closure::refine::Refiner,
+    table: &mut closure::table::ClosureTable,
+    impacts: &[closure::refine::Impact],
+    (target, sediment, fidelity): (
+        protocol::MaterialCard,
+        protocol::SedimentCard,
+        protocol::Fidelity,
+    ),
+    limit: Option<Duration>,
+    save_to: &Path,
+    progress: &mut dyn FnMut(&closure::table::ClosureTable, Option<&closure::refine::Estimate>),
+) -> Result<(macro_node::refine::DriveOutcome, String)> {
+    use macro_node::refine::{DispatchSampler, drive};
+    let (mut d, run_id, stop) = dispatcher(nodes, prefix)?;
+    let mut last_save: Option<Instant> = None;
+    let outcome = {
+        let mut sampler = DispatchSampler {
+            dispatcher: &mut d,
+            target,
+            sediment,
+            fidelity,
+        };
+        drive(
+            refiner,
+            table,
+            impacts,
+            &mut sampler,
+            &stop,
+            limit,
+            true,
+            &mut |t, e| {
+                progress(t, e);
+                if last_save.is_none_or(|l| l.elapsed() > Duration::from_secs(1)) {
+                    t.save(save_to)?;
+                    last_save = Some(Instant::now());
+                }
+                Ok(())
+            },
+        )
+        .with_context(|| format!("refining the closure ({run_id})"))?
+    };
+    d.shutdown();
+    Ok((outcome, run_id))
 }

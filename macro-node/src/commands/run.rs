@@ -492,7 +492,6 @@ fn refine_for(
     a: &RunArgs,
 ) -> Result<(ClosureTable, macro_node::refine::DriveOutcome, String)> {
     use closure::refine::{Impact, Lattice, RefineOptions, Refiner};
-    use macro_node::refine::{DispatchSampler, drive};
     let impacts: Vec<Impact> = ledger
         .iter()
         .map(|e| Impact {
@@ -521,9 +520,6 @@ fn refine_for(
         }
         .fidelity()?,
     };
-    let cores = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
     let mut lattice = Lattice::covering(&impacts, scene.closure.min_sample_speed, [5, 7, 5])?;
     // Grazing film impacts reach angles near 0°, where ln E falls without bound: samples
     // start at MIN_SAMPLE_ANGLE and shallower impacts are served clamped (and flagged).
@@ -533,7 +529,7 @@ fn refine_for(
         RefineOptions {
             tolerance: scene.closure.tolerance,
             budget: scene.closure.budget,
-            batch: 4 * a.nodes.max_local_micro.unwrap_or(cores).max(1),
+            batch: super::closure::default_batch(&a.nodes),
             ..RefineOptions::default()
         },
     );
@@ -550,37 +546,18 @@ fn refine_for(
         Some(t) => bail!("--closure-timeout {t}: must be > 0 seconds"),
         None => None,
     };
-    let (mut d, run_id, stop) = super::closure::dispatcher(&a.nodes, "run")?;
     let mut table = ClosureTable::new(&target.name, &sediment.name);
-    let out_table = a.output.join("closure-table.json");
-    let mut last_save = Instant::now();
-    let outcome = {
-        let mut sampler = DispatchSampler {
-            dispatcher: &mut d,
-            target,
-            sediment,
-            fidelity,
-        };
-        drive(
-            &refiner,
-            &mut table,
-            &impacts,
-            &mut sampler,
-            &stop,
-            limit,
-            true,
-            &mut |t, _| {
-                if last_save.elapsed() > std::time::Duration::from_secs(1) {
-                    t.save(&out_table)?;
-                    last_save = Instant::now();
-                }
-                Ok(())
-            },
-        )
-        .with_context(|| format!("refining the closure ({run_id})"))?
-    };
-    d.shutdown();
-    drop(d);
+    let (outcome, run_id) = super::closure::refine_over_pool(
+        &a.nodes,
+        "run",
+        &refiner,
+        &mut table,
+        &impacts,
+        (target, sediment, fidelity),
+        limit,
+        &a.output.join("closure-table.json"),
+        &mut |_, _| {},
+    )?;
     drop(recorder);
     if table.samples.is_empty() {
         bail!(
