@@ -722,18 +722,23 @@ fn run_together(
         )
     };
     while finished < count as u64 {
-        let per = all.len().div_ceil(threads);
-        std::thread::scope(|s| {
-            for chunk in all.chunks_mut(per.max(1)) {
-                s.spawn(move || {
-                    for g in chunk.iter_mut() {
-                        if g.fate.is_none() && g.t0 <= t {
-                            setup.advance(g);
-                        }
-                    }
-                });
+        let step_all = |chunk: &mut [Tracked]| {
+            for g in chunk.iter_mut() {
+                if g.fate.is_none() && g.t0 <= t {
+                    setup.advance(g);
+                }
             }
-        });
+        };
+        if threads == 1 {
+            step_all(&mut all);
+        } else {
+            let per = all.len().div_ceil(threads);
+            std::thread::scope(|s| {
+                for chunk in all.chunks_mut(per.max(1)) {
+                    s.spawn(move || step_all(chunk));
+                }
+            });
+        }
         // Pairs among the sediments that moved this step.
         let active: Vec<usize> = (0..all.len())
             .filter(|&i| all[i].t0 <= t && all[i].fate.is_none())
@@ -916,6 +921,11 @@ mod tests {
         Setup::new(scene, Closure::Correlation, 1).unwrap()
     }
 
+    /// Quartz on quartz, µ = 0.4.
+    fn quartz(ri: f64, rj: f64) -> crate::sediment::contact::Hertz {
+        crate::sediment::contact::Hertz::new(94e9, 0.17, 94e9, 0.17, ri * rj / (ri + rj), 0.4, 0.4)
+    }
+
     fn ke(all: &[Tracked]) -> f64 {
         all.iter()
             .map(|g| 0.5 * g.g.mass() * g.g.u.iter().map(|v| v * v).sum::<f64>())
@@ -961,17 +971,7 @@ mod tests {
             dt,
         );
         let (e0, p0) = (ke(&v), momentum(&v));
-        let law = |ri: f64, rj: f64| {
-            crate::sediment::contact::Hertz::new(
-                94e9,
-                0.17,
-                94e9,
-                0.17,
-                ri * rj / (ri + rj),
-                0.4,
-                0.4,
-            )
-        };
+        let law = quartz;
         assert!(collide(&mut v, 0, 1, dt, &law));
         assert!(
             (v[0].g.u[0] + 1.0).abs() < 1e-4 && (v[1].g.u[0] - 1.0).abs() < 1e-4,
@@ -998,17 +998,7 @@ mod tests {
             dt,
         );
         let (e0, p0) = (ke(&v), momentum(&v));
-        let law = |ri: f64, rj: f64| {
-            crate::sediment::contact::Hertz::new(
-                94e9,
-                0.17,
-                94e9,
-                0.17,
-                ri * rj / (ri + rj),
-                0.4,
-                0.4,
-            )
-        };
+        let law = quartz;
         assert!(collide(&mut v, 0, 1, dt, &law));
         assert!(ke(&v) <= e0 * (1.0 + 1e-6), "{} > {e0}", ke(&v));
         let p1 = momentum(&v);
