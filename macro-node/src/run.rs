@@ -1,4 +1,4 @@
-//! The coupled run: sediments injected into the flow, tracked one by one (one-way
+//! The coupled run: sediments injected into the flow, tracked (one-way
 //! coupling: the flow does not feel them), every wall impact looked up in the closure and
 //! written to the ledger, the wall statistics and the global erosion rate computed from
 //! the ledger.
@@ -11,20 +11,24 @@
 //! * transport: the scene's force modules, the Gosman–Ioannides eddies when switched on,
 //!   the exponential grain update (`sediment::grain`);
 //! * wall: a plate z = 0 of side `target.plate`, one layer of square wall particles of
-//!   side `target.wall_spacing`; a grain reaching the plate with a normal speed of at
-//!   least [`RESTING_NORMAL_SPEED`] is an impact: speed, angle from the surface,
-//!   diameter and mass at the wall particle under it, looked up in the closure, and the
-//!   rebound is v_n' = e_n v_n, v_t' = e_t v_t with the closure's restitution. Slower
-//!   arrivals rest on the plate and slide, braked by kinetic Coulomb friction under their
-//!   reduced weight (the sediment card's friction coefficient).
+//!   side `target.wall_spacing` tiling it; a grain reaching the plate is an impact (speed,
+//!   angle from the surface, diameter and mass at the wall particle under it, looked up
+//!   in the closure, rebound v_n' = e_n v_n, v_t' = e_t v_t with the closure's
+//!   restitution) unless it arrives slower than [`RESTING_NORMAL_SPEED`] or no faster
+//!   than twice what the step's own forcing drove into the wall: then it rests on the
+//!   wall particle, in the quasi-static limit of the Hertz contact with static–kinetic
+//!   Coulomb friction ([`Hertz::resting`]; the contact time, 10–100 ns, is far below the
+//!   step): the wall takes the penetrating momentum and friction holds the grain or
+//!   brakes its slide, until the flow lifts it off;
+//! * sediment–sediment collisions (`sediment.collisions`): all sediments stepped on one
+//!   clock, continuous detection over a cell list, the Hertz contact with Coulomb
+//!   friction sub-stepped over the contact (see `run_together`).
 //!
-//! Not built yet (the issue stays open for them): Hertz penalty contacts with
-//! static/kinetic friction and sediment–sediment collisions, the adaptive and `mcap:`
-//! closure sources, `--passes 2`, VTK output, imported flow fields.
-//!
-//! Determinism: every sediment has its own random stream (seed, sediment index) and is
-//! integrated independently; threads take contiguous blocks and the results are joined in
-//! sediment order, so the ledger is bit-identical whatever the thread count.
+//! Determinism: every sediment has its own random stream (seed, sediment index); without
+//! collisions each is integrated independently, threads take contiguous blocks and the
+//! results are joined in sediment order; with them, the step of one sediment depends on
+//! nothing but itself and pairs are resolved in index order on one thread. Either way
+//! the ledger is bit-identical whatever the thread count.
 
 use closure::interp::{Extrapolation, Interpolator};
 use protocol::{ImpactCondition, MaterialCard, SedimentCard};
@@ -33,18 +37,19 @@ use serde::Serialize;
 use crate::flow::{FieldError, FlowField, Gridded, ImpingingJet, Still, Uniform};
 use crate::rng::Rng;
 use crate::scene::Scene;
+use crate::sediment::Fluid;
+use crate::sediment::contact::Hertz;
 use crate::sediment::drag::HaiderLevenspiel;
 use crate::sediment::eddy::EddyState;
 use crate::sediment::forces::{ForceSet, norm};
 use crate::sediment::grain::{Grain, step};
 use crate::sediment::sizes::Weibull;
-use crate::sediment::{Fluid, G0};
 
 /// A recorded track keeps one position every this many steps.
 pub const TRACK_EVERY: u64 = 4;
 
-/// Arrivals slower than this (normal component, m/s) rest on the plate instead of
-/// impacting it.
+/// Arrivals slower than this (normal component, m/s), or no faster than twice what the
+/// last step's forces drove into the wall, rest on the plate instead of impacting it.
 pub const RESTING_NORMAL_SPEED: f64 = 1e-3;
 
 /// Where the closure comes from.
@@ -127,6 +132,8 @@ pub struct Setup {
     pub drag: HaiderLevenspiel,
     /// Closure.
     pub closure: Closure,
+    /// The grains' contact law against the wall (resting grains).
+    pub wall: Hertz,
     /// Time step, s.
     pub dt: f64,
     /// Injection height, m.
@@ -176,17 +183,27 @@ impl Setup {
             _ => (Box::new(Still), 1e-3, 0.5 * scene.target.plate),
         };
         let sediment = SedimentCard::builtin(&scene.sediment.material).expect("validated scene");
+        let target = MaterialCard::builtin(&scene.target.material).expect("validated scene");
         let standoff = f
             .standoff
             .unwrap_or(5.0 * f.radius.max(scene.target.wall_spacing));
         Ok(Self {
             flow,
             fluid: Fluid::builtin(&f.fluid).expect("validated scene"),
-            target: MaterialCard::builtin(&scene.target.material).expect("validated scene"),
             forces: scene.forces().expect("validated scene"),
             sizes: scene.sizes().expect("validated scene"),
             drag: HaiderLevenspiel::new(sediment.sphericity),
+            wall: Hertz::new(
+                sediment.youngs_modulus,
+                sediment.poisson_ratio,
+                target.youngs_modulus,
+                target.poisson_ratio,
+                0.5 * scene.sizes().expect("validated scene").max,
+                sediment.friction_coefficient,
+                sediment.friction_coefficient,
+            ),
             sediment,
+            target,
             closure,
             dt: scene.numerics.dt_factor * scale,
             standoff,
@@ -281,6 +298,8 @@ impl Setup {
             t0,
             t: t0,
             steps: 0,
+            resting: false,
+            resting_speed: 0.0,
             ledger: Vec::new(),
             path: keep_path.then(Vec::new),
             fate: None,
@@ -302,7 +321,6 @@ impl Setup {
         let half = 0.5 * self.scene.target.plate;
         let spacing = self.scene.target.wall_spacing;
         let n_side = (self.scene.target.plate / spacing).ceil() as u32;
-        let reduced_g = (1.0 - self.fluid.density / self.sediment.density) * G0;
         let mut here = self.flow.sample(g.x, s.t);
         if self.scene.sediment.eddies && here.k > 0.0 {
             let slip = norm([
@@ -318,6 +336,7 @@ impl Setup {
             }
         }
         let before = g.x;
+        let uz_before = g.u[2];
         s.x_prev = before;
         let info = step(g, &here, &self.forces, &self.drag, &self.fluid, self.dt);
         s.tau_p = info.relaxation_time;
@@ -342,14 +361,24 @@ impl Setup {
             let un = -g.u[2];
             let ut = (g.u[0] * g.u[0] + g.u[1] * g.u[1]).sqrt();
             g.x[2] = r_p;
-            if un < RESTING_NORMAL_SPEED {
+            // What the step's own forcing drove into the wall, m/s: an arrival no faster
+            // than two steps of it cannot be told from a grain pressed onto the wall
+            // (bouncing at that speed would chatter, one micro-impact per step).
+            let pressed = (uz_before - g.u[2]).max(0.0);
+            if s.resting || un < RESTING_NORMAL_SPEED.max(2.0 * pressed) {
+                // Resting contact (quasi-static Hertz–Coulomb): the wall takes the
+                // penetrating momentum, friction brakes or holds the tangential motion.
                 g.u[2] = 0.0;
-                // Sliding: kinetic Coulomb friction under the reduced weight.
-                if ut > 0.0 {
-                    let dv = (self.sediment.friction_coefficient * reduced_g * self.dt).min(ut);
-                    g.u[0] -= g.u[0] / ut * dv;
-                    g.u[1] -= g.u[1] / ut * dv;
-                }
+                let moving = s.resting_speed > 0.0;
+                let [ux, uy] = self.wall.resting([g.u[0], g.u[1]], un, moving);
+                g.u[0] = ux;
+                g.u[1] = uy;
+                // The step moved it with the unbraked velocity: along the wall it moves
+                // with the braked one (implicit in the contact).
+                g.x[0] = before[0] + ux * self.dt;
+                g.x[1] = before[1] + uy * self.dt;
+                s.resting = true;
+                s.resting_speed = ux.hypot(uy);
                 return;
             }
             let speed = (un * un + ut * ut).sqrt();
@@ -389,6 +418,8 @@ impl Setup {
                 return;
             }
         }
+        // Not pressed onto the wall this step: it has lifted off (or never rested).
+        s.resting = false;
         let r = (g.x[0] * g.x[0] + g.x[1] * g.x[1]).sqrt();
         if r > std::f64::consts::SQRT_2 * half || g.x[2] > 2.0 * self.standoff + r_p {
             s.fate = Some(Fate::Left);
@@ -413,6 +444,10 @@ pub struct Tracked {
     /// Its clock, s.
     pub t: f64,
     steps: u64,
+    /// Resting on the wall (pressed onto it at the end of the last step).
+    pub resting: bool,
+    /// Its sliding speed after the last resting contact, m/s (0 when stuck).
+    resting_speed: f64,
     /// Its impacts.
     pub ledger: Vec<LedgerEntry>,
     /// Its recorded path, when kept.
@@ -433,6 +468,8 @@ pub struct RunResult {
     pub tracks: Vec<Vec<[f64; 3]>>,
     /// Sediment–sediment collisions resolved (0 when they are switched off).
     pub collisions: u64,
+    /// Steps taken, summed over the sediments.
+    pub sediment_steps: u64,
 }
 
 /// Runs `count` sediments on `threads` threads, reporting progress (done count), and
@@ -464,13 +501,12 @@ pub fn run(
     let sediment_flow = setup.scene.sediment.mass_concentration * liquid_flow;
     let interval = masses / count as f64 / sediment_flow;
     let threads = threads.max(1).min(count.max(1) as usize);
-    let per = (count as usize).div_ceil(threads);
-    let done = std::sync::atomic::AtomicU64::new(0);
     if setup.scene.sediment.collisions {
         return run_together(setup, count, threads, tracks, interval, progress);
     }
-    type Done = (Vec<LedgerEntry>, f64, Fate, Vec<[f64; 3]>);
-    let chunks: Vec<Vec<Done>> = std::thread::scope(|s| {
+    let per = (count as usize).div_ceil(threads);
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let chunks: Vec<Vec<Tracked>> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..threads)
             .map(|k| {
                 let done = &done;
@@ -479,15 +515,13 @@ pub fn run(
                     let hi = ((k + 1) * per).min(count as usize) as u32;
                     (lo..hi)
                         .map(|id| {
-                            let mut path = Vec::new();
-                            let keep = (id as usize) < tracks;
-                            let (l, fate) = setup.track_with_path(
-                                id,
-                                id as f64 * interval,
-                                keep.then_some(&mut path),
-                            );
+                            let mut g =
+                                setup.launch(id, id as f64 * interval, (id as usize) < tracks);
+                            while g.fate.is_none() {
+                                setup.advance(&mut g);
+                            }
                             progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
-                            (l, setup.diameter(id), fate, path)
+                            g
                         })
                         .collect::<Vec<_>>()
                 })
@@ -498,16 +532,28 @@ pub fn run(
             .map(|h| h.join().expect("tracking thread"))
             .collect()
     });
+    finish(chunks.into_iter().flatten(), count, interval, 0)
+}
+
+/// The result of tracked sediments given in index order.
+fn finish(
+    all: impl Iterator<Item = Tracked>,
+    count: u32,
+    interval: f64,
+    collisions: u64,
+) -> RunResult {
     let mut ledger = Vec::new();
     let mut sediments = Vec::with_capacity(count as usize);
     let mut paths = Vec::new();
-    for c in chunks {
-        for (l, d, fate, path) in c {
-            ledger.extend(l);
-            sediments.push((d, fate));
-            if !path.is_empty() {
-                paths.push(path);
-            }
+    let mut steps = 0;
+    for g in all {
+        ledger.extend(g.ledger);
+        sediments.push((g.g.diameter, g.fate.unwrap_or(Fate::MaxTime)));
+        steps += g.steps;
+        if let Some(p) = g.path
+            && !p.is_empty()
+        {
+            paths.push(p);
         }
     }
     RunResult {
@@ -515,7 +561,8 @@ pub fn run(
         sediments,
         injection_interval: interval,
         tracks: paths,
-        collisions: 0,
+        collisions,
+        sediment_steps: steps,
     }
 }
 
@@ -701,13 +748,13 @@ fn run_together(
     interval: f64,
     progress: &(dyn Fn(u64) + Sync),
 ) -> RunResult {
-    let mut all: Vec<Tracked> = (0..count)
-        .map(|id| setup.launch(id, id as f64 * interval, (id as usize) < tracks))
-        .collect();
+    // The injected, unfinished sediments in index order; finished ones move to `done`.
+    let mut live: Vec<Tracked> = Vec::new();
+    let mut done: Vec<Tracked> = Vec::with_capacity(count as usize);
+    let mut next = 0u32;
     let threads = threads.max(1);
     let dt = setup.dt;
     let mut t = 0.0;
-    let mut finished = 0u64;
     let mut collisions = 0u64;
     let law = |ri: f64, rj: f64| {
         let c = &setup.sediment;
@@ -721,32 +768,34 @@ fn run_together(
             c.friction_coefficient,
         )
     };
-    while finished < count as u64 {
+    let mut cells = CellList::default();
+    let mut near: Vec<usize> = Vec::new();
+    while (done.len() as u32) < count {
+        while next < count && next as f64 * interval <= t {
+            live.push(setup.launch(next, next as f64 * interval, (next as usize) < tracks));
+            next += 1;
+        }
         let step_all = |chunk: &mut [Tracked]| {
             for g in chunk.iter_mut() {
-                if g.fate.is_none() && g.t0 <= t {
-                    setup.advance(g);
-                }
+                setup.advance(g);
             }
         };
-        if threads == 1 {
-            step_all(&mut all);
+        // Threads are spawned per step: worth it only for many sediments in flight.
+        if threads == 1 || live.len() < PARALLEL_STEP_MIN * threads {
+            step_all(&mut live);
         } else {
-            let per = all.len().div_ceil(threads);
+            let per = live.len().div_ceil(threads);
             std::thread::scope(|s| {
-                for chunk in all.chunks_mut(per.max(1)) {
+                for chunk in live.chunks_mut(per) {
                     s.spawn(move || step_all(chunk));
                 }
             });
         }
-        // Pairs among the sediments that moved this step.
-        let active: Vec<usize> = (0..all.len())
-            .filter(|&i| all[i].t0 <= t && all[i].fate.is_none())
-            .collect();
-        let reach = active
+        // Pairs among the sediments that moved this step and go on.
+        let reach = live
             .iter()
-            .map(|&i| {
-                let g = &all[i];
+            .filter(|g| g.fate.is_none())
+            .map(|g| {
                 0.5 * g.g.diameter
                     + norm([
                         g.g.x[0] - g.x_prev[0],
@@ -755,59 +804,193 @@ fn run_together(
                     ])
             })
             .fold(0.0f64, f64::max);
-        if reach > 0.0 && active.len() > 1 {
-            let cell = 2.0 * reach;
-            let key =
-                |x: [f64; 3]| -> [i64; 3] { std::array::from_fn(|d| (x[d] / cell).floor() as i64) };
-            let mut grid: std::collections::HashMap<[i64; 3], Vec<usize>> = Default::default();
-            for &i in &active {
-                grid.entry(key(all[i].x_prev)).or_default().push(i);
-            }
-            for &i in &active {
-                let k = key(all[i].x_prev);
-                let mut near: Vec<usize> = Vec::new();
-                for dx in -1..=1 {
-                    for dy in -1..=1 {
-                        for dz in -1..=1 {
-                            if let Some(v) = grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
-                                near.extend(v.iter().copied().filter(|&j| j > i));
-                            }
-                        }
-                    }
+        if reach > 0.0 && live.len() > 1 {
+            cells.build(&live, 2.0 * reach);
+            for i in 0..live.len() {
+                if live[i].fate.is_some() {
+                    continue;
                 }
-                near.sort_unstable();
-                for j in near {
-                    if collide(&mut all, i, j, dt, &law) {
+                cells.neighbours_after(i, &mut near);
+                for &j in &near {
+                    if cells.may_meet(i, j) && collide(&mut live, i, j, dt, &law) {
                         collisions += 1;
+                        cells.moved(i, live[i].g.x);
+                        cells.moved(j, live[j].g.x);
                     }
                 }
             }
         }
         t += dt;
-        let now = all.iter().filter(|g| g.fate.is_some()).count() as u64;
-        if now != finished {
-            finished = now;
-            progress(finished);
+        if live.iter().any(|g| g.fate.is_some()) {
+            let (gone, stay): (Vec<Tracked>, Vec<Tracked>) =
+                live.drain(..).partition(|g| g.fate.is_some());
+            live = stay;
+            done.extend(gone);
+            progress(done.len() as u64);
+        }
+        // Nothing in flight: on to the step of the next injection (the clock is a sum of
+        // steps, as when stepping through).
+        while live.is_empty() && next < count && next as f64 * interval > t {
+            t += dt;
         }
     }
-    let mut ledger = Vec::new();
-    let mut sediments = Vec::with_capacity(all.len());
-    let mut paths = Vec::new();
-    for g in all {
-        ledger.extend(g.ledger);
-        sediments.push((g.g.diameter, g.fate.unwrap_or(Fate::MaxTime)));
-        if let Some(p) = g.path
-            && !p.is_empty()
-        {
-            paths.push(p);
+    done.sort_by_key(|g| g.id);
+    finish(done.into_iter(), count, interval, collisions)
+}
+
+/// Sediments in flight per thread below which a colliding run steps them on one thread
+/// (the bench `transport` shows spawning threads per step costing more than it saves
+/// below it).
+const PARALLEL_STEP_MIN: usize = 8192;
+
+/// A cell list over the step's start positions of the sediments in flight: a dense grid
+/// of cubic cells over their bounding box (z the fastest index, so the three cells along z
+/// of one (x, y) column are consecutive), filled by a counting sort in index order so that
+/// each cell lists its sediments in index order.
+#[derive(Default)]
+struct CellList {
+    /// Cell side, m.
+    cell: f64,
+    /// Lower corner of the grid, m.
+    lo: [f64; 3],
+    /// Cells per axis.
+    n: [usize; 3],
+    /// Start of each cell's run in `order` (one more entry than cells).
+    start: Vec<u32>,
+    /// Live indices, grouped by cell.
+    order: Vec<u32>,
+    /// Each live sediment's cell (x, y, z), or none when it is finished.
+    cell_of: Vec<Option<[usize; 3]>>,
+    /// Each live sediment's position at the start of the step, m.
+    from: Vec<[f64; 3]>,
+    /// Each live sediment's position at the end of the step (after the collisions
+    /// resolved so far), m.
+    to: Vec<[f64; 3]>,
+    /// Each live sediment's radius, m.
+    radius: Vec<f64>,
+}
+
+impl CellList {
+    /// At most this many cells per sediment in flight (bigger cells beyond: more
+    /// candidates, same pairs).
+    const CELLS_PER_SEDIMENT: usize = 8;
+
+    fn build(&mut self, live: &[Tracked], cell: f64) {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        let mut active = 0usize;
+        for g in live.iter().filter(|g| g.fate.is_none()) {
+            active += 1;
+            for d in 0..3 {
+                lo[d] = lo[d].min(g.x_prev[d]);
+                hi[d] = hi[d].max(g.x_prev[d]);
+            }
+        }
+        let limit = (Self::CELLS_PER_SEDIMENT * active).max(4096) as f64;
+        let mut side = cell;
+        let extent = |side: f64| -> [usize; 3] {
+            std::array::from_fn(|d| ((hi[d] - lo[d]) / side).floor() as usize + 1)
+        };
+        let cells = |n: [usize; 3]| n[0] as f64 * n[1] as f64 * n[2] as f64;
+        while cells(extent(side)) > limit {
+            side *= (cells(extent(side)) / limit).cbrt().max(1.01);
+        }
+        self.cell = side;
+        self.lo = lo;
+        self.n = extent(side);
+        let total = self.n[0] * self.n[1] * self.n[2];
+        self.start.clear();
+        self.start.resize(total + 1, 0);
+        self.cell_of.clear();
+        self.from.clear();
+        self.to.clear();
+        self.radius.clear();
+        for g in live {
+            self.from.push(g.x_prev);
+            self.to.push(g.g.x);
+            self.radius.push(0.5 * g.g.diameter);
+            let c = g.fate.is_none().then(|| {
+                std::array::from_fn(|d| {
+                    (((g.x_prev[d] - lo[d]) / side).floor() as usize).min(self.n[d] - 1)
+                })
+            });
+            if let Some(c) = c {
+                let k = self.index(c);
+                self.start[k + 1] += 1;
+            }
+            self.cell_of.push(c);
+        }
+        for k in 0..total {
+            self.start[k + 1] += self.start[k];
+        }
+        self.order.clear();
+        self.order.resize(active, 0);
+        let mut fill = self.start.clone();
+        for (i, c) in self.cell_of.iter().enumerate() {
+            if let Some(c) = c {
+                let k = self.index(*c);
+                self.order[fill[k] as usize] = i as u32;
+                fill[k] += 1;
+            }
         }
     }
-    RunResult {
-        ledger,
-        sediments,
-        injection_interval: interval,
-        tracks: paths,
-        collisions,
+
+    /// Sediment `i`'s end-of-step position is now `x` (m).
+    fn moved(&mut self, i: usize, x: [f64; 3]) {
+        self.to[i] = x;
+    }
+
+    /// Whether the straight paths of `i` and `j` over the step come within contact: the
+    /// closest approach of the relative motion, with a relative margin of 1e-6 so that
+    /// [`collide`]'s own test decides every borderline pair. Finished sediments never
+    /// meet.
+    fn may_meet(&self, i: usize, j: usize) -> bool {
+        if self.cell_of[j].is_none() {
+            return false;
+        }
+        let (a0, a1, b0, b1) = (self.from[i], self.to[i], self.from[j], self.to[j]);
+        let p0: [f64; 3] = std::array::from_fn(|d| a0[d] - b0[d]);
+        let dp: [f64; 3] = std::array::from_fn(|d| (a1[d] - a0[d]) - (b1[d] - b0[d]));
+        let (pp, pd) = (
+            p0[0] * p0[0] + p0[1] * p0[1] + p0[2] * p0[2],
+            p0[0] * dp[0] + p0[1] * dp[1] + p0[2] * dp[2],
+        );
+        let dd = dp[0] * dp[0] + dp[1] * dp[1] + dp[2] * dp[2];
+        let f = if dd > 0.0 {
+            (-pd / dd).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let closest = pp + 2.0 * f * pd + f * f * dd;
+        let reach = (self.radius[i] + self.radius[j]) * (1.0 + 1e-6);
+        closest <= reach * reach
+    }
+
+    fn index(&self, c: [usize; 3]) -> usize {
+        (c[0] * self.n[1] + c[1]) * self.n[2] + c[2]
+    }
+
+    /// The sediments after `i` in the 27 cells around its own, in index order.
+    fn neighbours_after(&self, i: usize, out: &mut Vec<usize>) {
+        out.clear();
+        let Some(c) = self.cell_of[i] else {
+            return;
+        };
+        let range = |v: usize, n: usize| v.saturating_sub(1)..=(v + 1).min(n - 1);
+        let (z0, z1) = (c[2].saturating_sub(1), (c[2] + 1).min(self.n[2] - 1));
+        for x in range(c[0], self.n[0]) {
+            for y in range(c[1], self.n[1]) {
+                let a = self.start[self.index([x, y, z0])] as usize;
+                let b = self.start[self.index([x, y, z1]) + 1] as usize;
+                out.extend(
+                    self.order[a..b]
+                        .iter()
+                        .map(|&j| j as usize)
+                        .filter(|&j| j > i),
+                );
+            }
+        }
+        out.sort_unstable();
     }
 }
 
@@ -1013,6 +1196,79 @@ mod tests {
             dt,
         );
         assert!(!collide(&mut w, 0, 1, dt, &law));
+    }
+
+    /// The jet scene in still water (or a flow set afterwards) with the given forces.
+    fn resting_setup(forces: &str) -> Setup {
+        let text = include_str!("../../scenes/jet_analytic.toml")
+            .replace("model = \"impinging-jet\"", "model = \"still\"")
+            .replace("eddies = true", "eddies = false")
+            .replace("max_time = 0.02", "max_time = 10.0")
+            .replace(
+                "forces = [\"drag\", \"pressure-gradient\", \"added-mass\", \"lift\", \"buoyancy\", \"gravity\"]",
+                &format!("forces = {forces}"),
+            );
+        let scene = Scene::parse(&text, "resting").unwrap();
+        Setup::new(scene, Closure::Correlation, 1).unwrap()
+    }
+
+    /// A grain of diameter `d` resting on the plate at the origin with velocity `u`.
+    fn resting_grain(s: &Setup, d: f64, u: [f64; 3]) -> Tracked {
+        let mut g = s.launch(0, 0.0, false);
+        g.g.diameter = d;
+        g.g.x = [0.0, 0.0, 0.5 * d];
+        g.g.u = u;
+        g
+    }
+
+    #[test]
+    fn a_grain_sliding_on_the_plate_stops_where_coulomb_says() {
+        // Gravity and buoyancy only: kinetic friction under the reduced weight g' stops a
+        // grain launched along the plate at v0 after v0² / (2 µ g') (within 1 %), it
+        // records no impact and then stays.
+        let s = resting_setup("[\"gravity\", \"buoyancy\"]");
+        let (v0, mu) = (0.05, s.sediment.friction_coefficient);
+        let g_red = (1.0 - s.fluid.density / s.sediment.density) * crate::sediment::G0;
+        let mut g = resting_grain(&s, 1e-4, [v0, 0.0, 0.0]);
+        let t_stop = v0 / (mu * g_red);
+        for _ in 0..(1.5 * t_stop / s.dt) as usize {
+            s.advance(&mut g);
+        }
+        let want = v0 * v0 / (2.0 * mu * g_red);
+        assert!(
+            (g.g.x[0] / want - 1.0).abs() < 0.01,
+            "{} vs {want}",
+            g.g.x[0]
+        );
+        assert!(g.ledger.is_empty() && g.resting && g.fate.is_none());
+        assert_eq!(g.g.u, [0.0; 3]);
+        assert_eq!(g.g.x[2], 0.5e-4);
+    }
+
+    #[test]
+    fn a_grain_pressed_on_the_plate_by_the_flow_sticks_or_slides_as_coulomb_says() {
+        // A flow pressing onto the plate at 0.5 m/s with a tangential part: below the
+        // friction cone (0.1 / 0.5 < µ = 0.4) the grain stays where it is; above it
+        // (0.5 / 0.5) it slides, slower than the flow. Neither records an impact.
+        for (ux, slides) in [(0.1, false), (0.5, true)] {
+            let mut s = resting_setup(
+                "[\"drag\", \"pressure-gradient\", \"added-mass\", \"buoyancy\", \"gravity\"]",
+            );
+            s.flow = Box::new(Uniform {
+                velocity: [ux, 0.0, -0.5],
+            });
+            let mut g = resting_grain(&s, 1e-4, [0.0; 3]);
+            for _ in 0..2000 {
+                s.advance(&mut g);
+            }
+            assert!(g.ledger.is_empty(), "{} impacts", g.ledger.len());
+            assert!(g.resting);
+            if slides {
+                assert!(g.g.u[0] > 0.0 && g.g.u[0] < ux, "{:?}", g.g.u);
+            } else {
+                assert_eq!((g.g.x[0], g.g.u[0]), (0.0, 0.0));
+            }
+        }
     }
 
     #[test]

@@ -71,11 +71,16 @@ struct Summary {
     run_id: Option<String>,
     extrapolated_impacts: u64,
     sediment_collisions: u64,
+    /// Steps taken, summed over the sediments (the last pass).
+    sediment_steps: u64,
+    /// Wall time spent tracking sediments, all passes, s.
+    transport_wall_time_s: f64,
+    /// Sediment steps of all passes over the tracking time, 1/s.
+    sediment_steps_per_second: f64,
     fates: std::collections::BTreeMap<String, usize>,
     simulated_time_s: f64,
     time_step_s: f64,
     wall_time_s: f64,
-    not_built: Vec<&'static str>,
 }
 
 /// Where the closure of a run comes from.
@@ -234,13 +239,19 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
+    // Wall time spent tracking sediments (all passes), s.
+    let transport_time = std::cell::Cell::new(0.0);
+    let transport_steps = std::cell::Cell::new(0u64);
     let transport = |closure: Closure, pass: &str| {
         bar.reset();
         bar.set_message(pass.to_string());
         let setup = Setup::new(scene.clone(), closure, a.seed)?;
+        let start = Instant::now();
         let r = run(&setup, count, a.threads, a.tracks, &|done| {
             bar.set_position(done)
         });
+        transport_time.set(transport_time.get() + start.elapsed().as_secs_f64());
+        transport_steps.set(transport_steps.get() + r.sediment_steps);
         anyhow::Ok((setup, r))
     };
     let (mut refinement, mut run_id, mut provisional) = (None, None, 0usize);
@@ -364,11 +375,13 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         run_id,
         extrapolated_impacts: result.ledger.iter().filter(|e| e.extrapolated).count() as u64,
         sediment_collisions: result.collisions,
+        sediment_steps: result.sediment_steps,
+        transport_wall_time_s: transport_time.get(),
+        sediment_steps_per_second: transport_steps.get() as f64 / transport_time.get().max(1e-9),
         fates,
         simulated_time_s: span,
         time_step_s: setup.dt,
         wall_time_s: t0.elapsed().as_secs_f64(),
-        not_built: vec!["hertz-wall-contacts"],
     };
     write(
         &a.output.join("summary.json"),

@@ -137,6 +137,43 @@ impl Hertz {
     }
 }
 
+impl Hertz {
+    /// The quasi-static limit of the contact for a grain *resting* on a wall, for flow steps
+    /// far longer than the contact's own time (t_c ≈ 10–100 ns against Δt ≈ µs): within one
+    /// step the penalty spring settles, so its normal impulse is exactly the momentum that
+    /// would have carried the grain into the wall (`dvn`, the penetrating normal velocity the
+    /// step produced, m/s, per unit mass), and the tangential spring either holds the grain
+    /// (stick) or slips at the kinetic limit. `moving` says whether the grain was sliding at
+    /// the start of the step (kinetic limit) or at rest (static limit to break loose);
+    /// `ut` is the tangential velocity the step produced without the contact (m/s). Returns
+    /// the tangential velocity after the contact's friction impulse.
+    ///
+    /// ```
+    /// use macro_node::sediment::contact::Hertz;
+    /// let law = Hertz::new(1e9, 0.3, 1e9, 0.3, 1e-4, 0.5, 0.4);
+    /// // At rest, pushed tangentially by 0.04 m/s against a normal impulse of 0.1 m/s:
+    /// // 0.04 ≤ µ_s 0.1, it sticks.
+    /// assert_eq!(law.resting([0.04, 0.0], 0.1, false), [0.0, 0.0]);
+    /// // Sliding at 0.1 m/s: braked by µ_k 0.1 = 0.04 m/s.
+    /// let u = law.resting([0.1, 0.0], 0.1, true);
+    /// assert!((u[0] - 0.06).abs() < 1e-15);
+    /// ```
+    pub fn resting(&self, ut: [f64; 2], dvn: f64, moving: bool) -> [f64; 2] {
+        let mag = ut[0].hypot(ut[1]);
+        let dvn = dvn.max(0.0);
+        if !moving && mag <= self.mu_static * dvn {
+            return [0.0, 0.0];
+        }
+        let brake = self.mu_kinetic * dvn;
+        if mag <= brake {
+            [0.0, 0.0]
+        } else {
+            let k = 1.0 - brake / mag;
+            [ut[0] * k, ut[1] * k]
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
