@@ -1,0 +1,31 @@
+//! Finite volume particle method (FVPM) numerics shared by the micro- and macro-nodes:
+//! particle clouds with sphere-supported top-hat kernels, their neighbour search, and the
+//! geometry the method's fluxes need (physics.md §8).
+//!
+//! * [`Neighbours`]: every pair of overlapping kernel supports, row by row in index
+//!   order (so parallel loops over rows give the same bits on any thread count);
+//! * [`geometry`]: interaction vectors Γ_ij, boundary vectors Γ_i^b and volumes V_i of
+//!   the Shepard partition of unity, exact ([`Method::Exact`]) or by a surface
+//!   quadrature whose point count is the accuracy knob ([`Method::Surface`]).
+//!
+//! ```
+//! use fvpm::{Method, Neighbours, geometry};
+//! // Two overlapping kernels of radius 1 m, 1 m apart.
+//! let x = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]];
+//! let h = [1.0, 1.0];
+//! let nb = Neighbours::find(&x, &h);
+//! let g = geometry(&x, &h, &nb, Method::Exact).unwrap();
+//! // Each holds half the union of the balls: 2·(4π/3) − π(4 + 1)(2 − 1)²/12.
+//! let union = 8.0 * std::f64::consts::PI / 3.0 - 5.0 * std::f64::consts::PI / 12.0;
+//! assert!((g.volume[0] - union / 2.0).abs() < 1e-12);
+//! // Γ_01 points from 0 to 1; Γ_01 + Γ_0^b = 0.
+//! assert!(g.gamma[0][0] > 0.0);
+//! assert!((g.gamma[0][0] + g.boundary[0][0]).abs() < 1e-12);
+//! ```
+
+pub mod neighbours;
+pub mod tophat;
+pub mod vec3;
+
+pub use neighbours::Neighbours;
+pub use tophat::{Geometry, GeometryError, Method, geometry};
