@@ -6,7 +6,9 @@
 //!   order (so parallel loops over rows give the same bits on any thread count);
 //! * [`geometry`]: interaction vectors Γ_ij, boundary vectors Γ_i^b and volumes V_i of
 //!   the Shepard partition of unity, exact ([`Method::Exact`]) or by a surface
-//!   quadrature whose point count is the accuracy knob ([`Method::Surface`]).
+//!   quadrature whose point count is the accuracy knob ([`Method::Surface`]);
+//! * [`gradient::gradient`]: the renormalised particle gradient, exact for linear fields;
+//! * [`rk2`]: Heun's second-order Runge–Kutta step and the stability-limited step size.
 //!
 //! ```
 //! use fvpm::{Method, Neighbours, geometry};
@@ -23,7 +25,9 @@
 //! assert!((g.gamma[0][0] + g.boundary[0][0]).abs() < 1e-12);
 //! ```
 
+pub mod gradient;
 pub mod neighbours;
+pub mod rk2;
 pub mod tophat;
 pub mod vec3;
 
