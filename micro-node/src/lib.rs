@@ -2,7 +2,11 @@
 //!
 //! * [`compute::compute`]: one closure in-process (the `correlation` fidelity now; the
 //!   `fvpm` fidelity answers a typed `Unsupported` failure until the FVPM campaign lands);
-//! * [`serve::serve`]: the serving loop (queue, worker, heartbeats, graceful stop).
+//! * [`serve::serve`]: the serving loop (queue, worker, heartbeats, graceful stop);
+//! * [`solid`]: the solid's constitutive models (Mie-Grüneisen, Johnson-Cook strength
+//!   and damage, radial return with the Jaumann rate, heating), each pinned by a
+//!   doctest; the FVPM solid solver that will use them is being built on the `fvpm`
+//!   crate.
 //!
 //! ```
 //! use micro_node::compute::{compute, Control};
@@ -20,3 +24,4 @@
 
 pub mod compute;
 pub mod serve;
+pub mod solid;

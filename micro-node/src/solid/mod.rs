@@ -1,0 +1,13 @@
+//! The solid's constitutive models (§II.A.3 of the paper), one file per model, each with
+//! its equation and a pinned value:
+//!
+//! * [`mie_gruneisen`]: pressure, eq. (9);
+//! * [`plasticity`]: Hooke's law for the deviator with the Jaumann rate, eq. (8), and
+//!   the von Mises radial return;
+//! * [`johnson_cook`]: flow stress, eq. (10), failure strain, eq. (11), damage, eq. (12);
+//! * [`heating`]: plastic and friction heating, eqs. (13)–(15).
+
+pub mod heating;
+pub mod johnson_cook;
+pub mod mie_gruneisen;
+pub mod plasticity;
