@@ -366,20 +366,27 @@ fn exact_row(i: usize, x: &[V3], h: &[f64], row: &[u32]) -> Result<Row, Geometry
             anti: first.anti + form.turn(),
             ..first
         });
-        // The set covering the first arc, tested at its midpoint.
+        // The set covering the longest arc, tested at its midpoint (never at a crossing,
+        // where a test would be ambiguous); the walk starts there and goes round.
         for &l in &members {
             place[l] = usize::MAX;
         }
         members.clear();
-        let mid = c.at(0.5 * (points[0].t + points[1].t));
+        let start = (0..n)
+            .max_by(|&p, &q| {
+                (points[p + 1].t - points[p].t).total_cmp(&(points[q + 1].t - points[q].t))
+            })
+            .unwrap_or(0);
+        let mid = c.at(0.5 * (points[start].t + points[start + 1].t));
         for (l, d) in circles.iter().enumerate() {
             if l != k && d.covers(mid) {
                 place[l] = members.len();
                 members.push(l);
             }
         }
-        for q in 0..n {
-            if q > 0 {
+        for step in 0..n {
+            let q = (start + step) % n;
+            if step > 0 {
                 let l = ts[q].1;
                 if place[l] == usize::MAX {
                     place[l] = members.len();
@@ -702,5 +709,50 @@ mod tests {
             geometry(&x, &h, &nb, Method::Exact),
             Err(GeometryError::Invalid { i: 1 })
         );
+    }
+}
+#[cfg(test)]
+mod lattice {
+    use super::*;
+
+    #[test]
+    fn a_perfect_lattice_with_its_degenerate_crossings_is_exact() {
+        // On a regular lattice many circles cross at one point; the walk along each circle
+        // must still find the right covering sets. By symmetry an interior particle's
+        // volume is Δx³ and its interaction vectors sum to zero, both to round-off; the
+        // finest quadrature agrees to 1e-3.
+        for ratio in [1.1, 1.3, 1.5] {
+            let mut x = Vec::new();
+            for k in 0..7 {
+                for j in 0..7 {
+                    for i in 0..7 {
+                        x.push([i as f64, j as f64, k as f64]);
+                    }
+                }
+            }
+            let h = vec![ratio; x.len()];
+            let nb = Neighbours::find(&x, &h);
+            let g = geometry(&x, &h, &nb, Method::Exact).unwrap();
+            let i = (3 * 7 + 3) * 7 + 3;
+            let mut sum = g.boundary[i];
+            for k in nb.offset[i]..nb.offset[i + 1] {
+                sum = add(sum, g.gamma[k]);
+            }
+            assert!(norm(sum) < 1e-12, "{ratio}: {sum:?}");
+            assert!(
+                (g.volume[i] - 1.0).abs() < 1e-12,
+                "{ratio}: {}",
+                g.volume[i]
+            );
+            let total: f64 = g.volume.iter().sum();
+            assert!(total > 216.0, "{total}");
+            let q = geometry(&x, &h, &nb, Method::Surface { points: 20000 }).unwrap();
+            for k in nb.offset[i]..nb.offset[i + 1] {
+                assert!(
+                    norm(sub(g.gamma[k], q.gamma[k])) < 1e-3 * ratio * ratio,
+                    "{ratio}"
+                );
+            }
+        }
     }
 }
