@@ -28,6 +28,88 @@ enum Cmd {
     Serve(ServeArgs),
     /// Compute one closure in-process and print it.
     Run(RunArgs),
+    /// One FVPM sphere impact on a fresh sample, against Hertz (restitution, contact
+    /// time, peak force, crater depth, energy budget).
+    Impact(ImpactArgs),
+}
+
+#[derive(clap::Args)]
+struct ImpactArgs {
+    #[command(flatten)]
+    condition: protocol::cli::ConditionArgs,
+    #[command(flatten)]
+    materials: protocol::cli::MaterialArgs,
+    /// Solid particles per sediment diameter.
+    #[arg(long, default_value_t = 8.0)]
+    resolution: f64,
+    /// Elastic solid: no yield, no damage, no heating.
+    #[arg(long)]
+    elastic: bool,
+    /// No adiabatic heating (isothermal solid).
+    #[arg(long = "no-heating")]
+    no_heating: bool,
+    /// No damage (no particle is removed).
+    #[arg(long = "no-damage")]
+    no_damage: bool,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+fn impact(a: ImpactArgs) -> Result<i32> {
+    let (target, sediment) = a.materials.cards()?;
+    let condition = a
+        .condition
+        .condition()
+        .context("invalid impact condition")?;
+    let mut model = if a.elastic {
+        micro_node::solid::solver::SolidModel::elastic(&target)
+    } else {
+        micro_node::solid::solver::SolidModel::of(&target)
+    };
+    if a.no_heating {
+        model.heating = None;
+    }
+    if a.no_damage {
+        model.damage = None;
+    }
+    let r = micro_node::solid::impact::single(
+        &condition,
+        &target,
+        &sediment,
+        a.resolution,
+        &model,
+        micro_node::solid::solver::Numerics::default(),
+    )
+    .context("FVPM impact")?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        println!(
+            "{} m/s, {}°, {} m, {} particles per diameter ({} particles, {} steps, {:.1} s):\n  restitution normal     {:.4}\n  restitution tangential {:.4}\n  contact time           {:.4e} s (Hertz {:.4e})\n  peak force             {:.4} N (Hertz {:.4})\n  crater depth           {:.4e} m\n  energy: sphere {:.3}, solid kinetic {:.3}, elastic {:.3}, plastic {:.3}, dissipated {:.3}, damped {:.3}",
+            condition.speed,
+            condition.angle,
+            condition.diameter,
+            a.resolution,
+            r.particles,
+            r.steps,
+            r.wall_time_s,
+            r.restitution_normal,
+            r.restitution_tangential,
+            r.contact_time,
+            r.hertz_contact_time,
+            r.peak_force,
+            r.hertz_peak_force,
+            r.crater_depth,
+            r.energy.sphere,
+            r.energy.solid_kinetic,
+            r.energy.solid_elastic,
+            r.energy.plastic,
+            r.energy.dissipated,
+            r.energy.damped
+        );
+    }
+    Ok(0)
 }
 
 #[derive(clap::Args)]
@@ -134,6 +216,7 @@ fn main() {
     let r = match cli.cmd {
         Cmd::Serve(a) => serve_cmd(a),
         Cmd::Run(a) => run(a),
+        Cmd::Impact(a) => impact(a),
     };
     match r {
         Ok(code) => std::process::exit(code),

@@ -5,9 +5,13 @@
 //! * [`plasticity`]: Hooke's law for the deviator with the Jaumann rate, eq. (8), and
 //!   the von Mises radial return;
 //! * [`johnson_cook`]: flow stress, eq. (10), failure strain, eq. (11), damage, eq. (12);
-//! * [`heating`]: plastic and friction heating, eqs. (13)–(15).
+//! * [`heating`]: plastic and friction heating, eqs. (13)–(15);
+//! * [`solver`]: the total-Lagrangian FVPM solid and the rigid sphere's Hertz contact;
+//! * [`impact`]: one impact on a fresh sample, against Hertz.
 
 pub mod heating;
+pub mod impact;
 pub mod johnson_cook;
 pub mod mie_gruneisen;
 pub mod plasticity;
+pub mod solver;

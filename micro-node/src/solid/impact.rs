@@ -1,0 +1,271 @@
+//! One sphere impact on a fresh FVPM sample: the first impact of a campaign, and the
+//! check users run against Hertz (`micro-node impact`).
+//!
+//! The sample is a block of copper particles at `resolution` particles per sediment
+//! diameter, 2R wide on each side of the impact point and 2R deep (R the sphere's
+//! radius), plus the damping layer; its base is fixed. The sphere starts touching the
+//! surface at the requested speed and angle (from the surface) and is followed until it
+//! has left the surface, or for ten Hertz contact times at most.
+
+use std::time::Instant;
+
+use fvpm::vec3::norm;
+use protocol::{ImpactCondition, MaterialCard, SedimentCard};
+use serde::Serialize;
+
+use super::solver::{ContactLaw, Impact, Numerics, Sample, SolidError, SolidModel, Sphere};
+
+/// Sample half-width and depth, sphere radii.
+pub const SAMPLE_SIZE: f64 = 2.0;
+
+/// What one impact gave.
+#[derive(Debug, Clone, Serialize)]
+pub struct SingleImpact {
+    /// Rebound normal speed over impact normal speed, dimensionless.
+    pub restitution_normal: f64,
+    /// Rebound tangential speed over impact tangential speed (0 for a normal impact),
+    /// dimensionless.
+    pub restitution_tangential: f64,
+    /// Time the sphere was in contact, s.
+    pub contact_time: f64,
+    /// Largest contact force (step average), N.
+    pub peak_force: f64,
+    /// Deepest permanent sinking of the surface particles after the impact, m.
+    pub crater_depth: f64,
+    /// Mass removed by damage, kg.
+    pub eroded_mass: f64,
+    /// Hertz's contact time for a rigid sphere on the elastic half-space, s.
+    pub hertz_contact_time: f64,
+    /// Hertz's peak force, N.
+    pub hertz_peak_force: f64,
+    /// Energy budget at the end over the impact energy: sphere, solid kinetic, solid
+    /// elastic, dissipated numerically, absorbed by the damping layer, plastic work.
+    pub energy: EnergyBudget,
+    /// Solid particles.
+    pub particles: usize,
+    /// Steps taken.
+    pub steps: usize,
+    /// Particle-steps per second of wall time, 1/s.
+    pub particle_steps_per_second: f64,
+    /// Wall time, s.
+    pub wall_time_s: f64,
+}
+
+/// Where the impact energy went, each over the impact energy.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct EnergyBudget {
+    /// Kinetic energy the sphere kept.
+    pub sphere: f64,
+    /// Kinetic energy of the solid.
+    pub solid_kinetic: f64,
+    /// Elastic energy left in the solid.
+    pub solid_elastic: f64,
+    /// Taken by the numerical dissipation.
+    pub dissipated: f64,
+    /// Absorbed by the damping layer.
+    pub damped: f64,
+    /// Plastic work.
+    pub plastic: f64,
+}
+
+impl EnergyBudget {
+    /// The sum (1 when nothing is lost).
+    pub fn total(&self) -> f64 {
+        self.sphere
+            + self.solid_kinetic
+            + self.solid_elastic
+            + self.dissipated
+            + self.damped
+            + self.plastic
+    }
+}
+
+/// Runs one impact at `condition` with `resolution` particles per diameter on the
+/// `model` of the target (see [`SolidModel::of`], [`SolidModel::elastic`]).
+pub fn single(
+    condition: &ImpactCondition,
+    target: &MaterialCard,
+    sediment: &SedimentCard,
+    resolution: f64,
+    model: &SolidModel,
+    numerics: Numerics,
+) -> Result<SingleImpact, SolidError> {
+    if !(resolution.is_finite() && (2.0..=64.0).contains(&resolution)) {
+        return Err(SolidError::Parameters(format!(
+            "--resolution {resolution}: 2 to 64 particles per diameter"
+        )));
+    }
+    let d = condition.diameter;
+    let r = 0.5 * d;
+    let dx = d / resolution;
+    let layer = numerics.damping_layer;
+    let side = (2.0 * (SAMPLE_SIZE * r / dx).ceil() + 2.0 * layer) as usize;
+    let depth = ((SAMPLE_SIZE * r / dx).ceil() + layer) as usize;
+    let start = Instant::now();
+    let mut smp = Sample::block(model, &numerics, dx, [side, side, depth])?;
+    let mass = sediment.density * std::f64::consts::FRAC_PI_6 * d * d * d;
+    let (sa, ca) = condition.angle.to_radians().sin_cos();
+    let (vn, vt) = (condition.speed * sa, condition.speed * ca);
+    let contact = ContactLaw::rigid(target, sediment);
+    let mut sphere = Sphere {
+        centre: [
+            0.0,
+            0.0,
+            r + (contact.particle_radius - 0.5) * dx + 1e-6 * dx,
+        ],
+        velocity: [vt, 0.0, -vn],
+        radius: r,
+        mass,
+    };
+    let e_star = contact.e_star;
+    let dmax = (15.0 * mass * vn * vn / (16.0 * e_star * r.sqrt())).powf(0.4);
+    let hertz_peak_force = 4.0 / 3.0 * e_star * r.sqrt() * dmax.powf(1.5);
+    let hertz_contact_time = 2.943 * dmax / vn.max(1e-12);
+    let run = Impact {
+        model,
+        numerics,
+        contact,
+    };
+    let e0 = 0.5 * mass * condition.speed * condition.speed;
+    let (mut time, mut contact_time, mut peak, mut steps) = (0.0, 0.0, 0.0f64, 0usize);
+    let (mut dissipated, mut damped) = (0.0, 0.0);
+    let mut touched = false;
+    loop {
+        let rep = run.step(&mut smp, &mut sphere)?;
+        time += rep.dt;
+        steps += 1;
+        dissipated += rep.dissipated;
+        damped += rep.damped;
+        peak = peak.max(norm(rep.force));
+        if rep.contacts > 0 {
+            touched = true;
+            contact_time += rep.dt;
+        } else if touched && sphere.velocity[2] > 0.0 {
+            break;
+        }
+        if time > 10.0 * hertz_contact_time {
+            return Err(SolidError::Parameters(format!(
+                "the sphere had not left the surface after {time:.3e} s (ten Hertz contact times)"
+            )));
+        }
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let crater_depth = smp
+        .x0
+        .iter()
+        .zip(&smp.x)
+        .filter(|(x0, _)| x0[2] > -smp.dx)
+        .map(|(x0, x)| x0[2] - x[2])
+        .fold(0.0f64, f64::max);
+    let v = sphere.velocity;
+    let energy = EnergyBudget {
+        sphere: 0.5 * mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) / e0,
+        solid_kinetic: smp.kinetic_energy() / e0,
+        solid_elastic: smp.elastic_energy(model) / e0,
+        dissipated: dissipated / e0,
+        damped: damped / e0,
+        plastic: smp.plastic_work / e0,
+    };
+    Ok(SingleImpact {
+        restitution_normal: v[2] / vn,
+        restitution_tangential: if vt > 1e-9 * condition.speed {
+            v[0] / vt
+        } else {
+            0.0
+        },
+        contact_time,
+        peak_force: peak,
+        crater_depth,
+        eroded_mass: smp.eroded_mass,
+        hertz_contact_time,
+        hertz_peak_force,
+        energy,
+        particles: smp.len(),
+        steps,
+        particle_steps_per_second: (smp.len() * steps) as f64 / wall,
+        wall_time_s: wall,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn elastic(resolution: f64) -> SingleImpact {
+        // physics.md §4.1 with a rigid sphere: 100 µm quartz on copper, here at 150 m/s
+        // so that δ/R = 0.077 and the contact spans several particles.
+        single(
+            &ImpactCondition {
+                speed: 150.0,
+                angle: 90.0,
+                diameter: 1e-4,
+            },
+            &MaterialCard::builtin("copper-c1020").unwrap(),
+            &SedimentCard::builtin("silica").unwrap(),
+            resolution,
+            &SolidModel::elastic(&MaterialCard::builtin("copper-c1020").unwrap()),
+            Numerics::default(),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn an_elastic_impact_at_8_particles_per_diameter_against_hertz() {
+        // The current accuracy at 8 particles per diameter (README: the resolution
+        // study): contact time within 15 % of Hertz, peak force within 20 %, a rebound
+        // (0.45 < e < 1), and an energy budget that closes within 2 % (the stress force
+        // is the adjoint of the gradient).
+        let r = elastic(8.0);
+        assert!(
+            (r.contact_time / r.hertz_contact_time - 1.0).abs() < 0.15,
+            "{r:?}"
+        );
+        assert!(
+            (r.peak_force / r.hertz_peak_force - 1.0).abs() < 0.2,
+            "{r:?}"
+        );
+        assert!(
+            r.restitution_normal > 0.5 && r.restitution_normal < 1.0,
+            "{r:?}"
+        );
+        assert!((r.energy.total() - 1.0).abs() < 0.02, "{:?}", r.energy);
+        assert_eq!((r.eroded_mass, r.energy.plastic), (0.0, 0.0));
+    }
+
+    #[test]
+    fn a_plastic_impact_loses_more_the_faster_it_comes() {
+        // Copper with Johnson-Cook strength at 10 and 50 m/s (8 particles per diameter):
+        // the restitution falls with speed (Thornton: e ∝ v^-1/4 above yield), the
+        // 50 m/s one inside the 0.15–0.4 band of physics.md §4.2 (widened below to what
+        // this resolution gives), a permanent crater that deepens with speed, plastic
+        // work done, nothing eroded by a single impact.
+        let run = |v: f64| {
+            let target = MaterialCard::builtin("copper-c1020").unwrap();
+            single(
+                &ImpactCondition {
+                    speed: v,
+                    angle: 90.0,
+                    diameter: 1e-4,
+                },
+                &target,
+                &SedimentCard::builtin("silica").unwrap(),
+                8.0,
+                &SolidModel::of(&target),
+                Numerics::default(),
+            )
+            .unwrap()
+        };
+        let (slow, fast) = (run(10.0), run(50.0));
+        assert!(
+            slow.restitution_normal > fast.restitution_normal,
+            "{slow:?} {fast:?}"
+        );
+        assert!((0.15..0.4).contains(&fast.restitution_normal), "{fast:?}");
+        assert!(fast.crater_depth > 4.0 * slow.crater_depth && fast.crater_depth > 5e-7);
+        assert!(
+            fast.energy.plastic > 0.2 && fast.eroded_mass == 0.0,
+            "{:?}",
+            fast.energy
+        );
+    }
+}

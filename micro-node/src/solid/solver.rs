@@ -1,0 +1,894 @@
+//! The FVPM solid: a total-Lagrangian finite volume particle discretisation of
+//! ρ0 ∂u/∂t = ∇_X·P (P the first Piola–Kirchhoff stress) over a block of copper, hit by a
+//! rigid sphere through a Hertz penalty contact.
+//!
+//! Why total-Lagrangian: the interaction vectors Γ⁰_ij, boundary vectors and volumes of
+//! the top-hat kernels ([`fvpm::geometry`], exact) are computed once on the reference
+//! positions, and every step only needs sums over them; the deformation lives in the
+//! deformation gradient F. They are recomputed (on the survivors' reference positions)
+//! only when damage removes particles.
+//!
+//! Per particle and Runge–Kutta stage (Heun, [`fvpm::rk2`]):
+//! * G = ∇_X u, by default the plain FVPM gradient Σ_j ½(u_j − u_i) ⊗ Γ⁰_ij / V_i
+//!   ([`Numerics::renormalised`] for the renormalised one, exact for linear fields);
+//!   Ḟ = G, L = G F⁻¹, D = sym L, W = skew L;
+//! * deviator rate ṡ = 2G_s D′ + W s − s W (Hooke with the Jaumann rate), pressure
+//!   from Mie-Grüneisen at ρ = ρ0/det F, σ = s − p I, P = det F σ F⁻ᵀ;
+//! * m_i u̇_i = Σ_j [½(P_i + P_j) Γ⁰_ij + ½ α ρ0 c |Γ⁰_ij| (u_j − u_i − ū_ij)] plus
+//!   f_contact − m_i ζ_i u_i. The stress force is the exact adjoint of the gradient
+//!   (the work of the stresses is the stress power Σ V_i P_i : Ḟ_i, so the energy budget
+//!   closes; with the renormalised gradient its adjoint V_i P_i g_ij − V_j P_j g_ji,
+//!   g_ij = M_i⁻¹ Γ⁰_ij, is used). The local Lax–Friedrichs dissipation, scaled by
+//!   `dissipation` α, acts on the velocity jump left after the linear reconstruction
+//!   ū_ij (second order; on closing pairs only on request). The free surface is
+//!   traction-free; a damping layer ζ along the sides and base absorbs the waves;
+//! * after the step: von Mises radial return with the Johnson-Cook flow stress, plastic
+//!   heating, Johnson-Cook damage; particles reaching δ ≥ 1 are removed (their mass is
+//!   the eroded mass).
+//!
+//! The sphere is rigid: each solid particle within its reach feels
+//! F = (4/3) E* √R*_i δ_i^{3/2} along the line of centres (δ_i the overlap of the
+//! sphere with the particle's contact radius Δx/2, R*_i the pair's effective radius),
+//! with kinetic Coulomb friction on the sliding velocity; the sphere feels the sum.
+
+use fvpm::gradient::{M3, invert, moments};
+use fvpm::vec3::{V3, add, dot, norm, scale, sub};
+use fvpm::{Method, Neighbours, geometry};
+use protocol::{MaterialCard, SedimentCard};
+use rayon::prelude::*;
+
+use super::johnson_cook::{Damage, JohnsonCook};
+use super::mie_gruneisen::MieGruneisen;
+use super::plasticity::{radial_return, von_mises};
+
+/// What can stop the solid.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SolidError {
+    /// The reference geometry could not be built.
+    #[error("sample geometry: {0}")]
+    Geometry(#[from] fvpm::GeometryError),
+    /// A particle's neighbourhood supports no gradient.
+    #[error("sample geometry: {0}")]
+    Gradient(#[from] fvpm::gradient::Singular),
+    /// The step size collapsed or a state went non-finite.
+    #[error("time step: {0}")]
+    Step(#[from] fvpm::rk2::StepError),
+    /// A particle was compressed beyond the equation of state's limit or inverted.
+    #[error("particle {i}: det F = {det} outside (0, {limit}) — the sample is crushed")]
+    Crushed {
+        /// The particle.
+        i: usize,
+        /// det F.
+        det: f64,
+        /// The largest allowed compression ratio.
+        limit: f64,
+    },
+    /// Bad parameters.
+    #[error("{0}")]
+    Parameters(String),
+}
+
+/// The solid's models, each switchable.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SolidModel {
+    /// Pressure.
+    pub eos: MieGruneisen,
+    /// Shear modulus, Pa.
+    pub shear_modulus: f64,
+    /// Flow stress; none = elastic (no yield).
+    pub strength: Option<JohnsonCook>,
+    /// Damage and removal; none = no damage.
+    pub damage: Option<Damage>,
+    /// Adiabatic heating by plastic work (Taylor–Quinney fraction, dimensionless);
+    /// none = isothermal.
+    pub heating: Option<f64>,
+}
+
+impl SolidModel {
+    /// The full model of a target card.
+    pub fn of(card: &MaterialCard) -> Self {
+        Self {
+            eos: MieGruneisen::of(card),
+            shear_modulus: card.shear_modulus,
+            strength: Some(JohnsonCook::of(card)),
+            damage: Some(Damage::of(card)),
+            heating: Some(card.thermal.taylor_quinney),
+        }
+    }
+
+    /// Elastic only: no yield, no damage, no heating.
+    pub fn elastic(card: &MaterialCard) -> Self {
+        Self {
+            strength: None,
+            damage: None,
+            heating: None,
+            ..Self::of(card)
+        }
+    }
+}
+
+/// Numerical knobs. The defaults come from the elastic impact study in the README: h/Δx
+/// 1.1 (33 neighbours; 1.3 and 1.5 cost 1.4× and 1.8× a step and 5× and 9× the geometry
+/// for no better contact), the plain gradient with the central flux (with the
+/// renormalised gradient and its adjoint force the peak force of an elastic impact is
+/// 17 % low at 8–12 particles per diameter, against 1–3 %), α = 0.2 on every pair (a
+/// free block shaken at random blows up with α = 0 and holds from α = 0.05), CFL 0.4.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Numerics {
+    /// Kernel radius over particle spacing, dimensionless.
+    pub kernel_ratio: f64,
+    /// Courant number of the step, dimensionless.
+    pub cfl: f64,
+    /// Lax–Friedrichs dissipation coefficient α, dimensionless (0 = central fluxes).
+    pub dissipation: f64,
+    /// The velocity gradient: renormalised (M_i⁻¹ Σ_j (u_j − u_i) ⊗ Γ_ij, exact for linear
+    /// fields) with its adjoint stress force, or plain FVPM (Σ_j ½(u_j − u_i) ⊗ Γ_ij / V_i)
+    /// with its adjoint, the central flux Σ_j ½(P_i + P_j) Γ_ij (which also leaves a
+    /// uniform stress in equilibrium). Both conserve energy.
+    pub renormalised: bool,
+    /// Apply the dissipation only to pairs closing in (as an artificial viscosity).
+    pub compressive_only: bool,
+    /// Thickness of the damping layer along the sides and base, particle spacings.
+    pub damping_layer: f64,
+    /// Smallest step allowed before the run stops, s.
+    pub min_step: f64,
+}
+
+impl Default for Numerics {
+    fn default() -> Self {
+        Self {
+            kernel_ratio: 1.1,
+            cfl: 0.4,
+            dissipation: 0.2,
+            renormalised: false,
+            compressive_only: false,
+            damping_layer: 3.0,
+            min_step: 1e-15,
+        }
+    }
+}
+
+/// A rigid spherical sediment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sphere {
+    /// Centre, m.
+    pub centre: V3,
+    /// Velocity, m/s.
+    pub velocity: V3,
+    /// Radius, m.
+    pub radius: f64,
+    /// Mass, kg.
+    pub mass: f64,
+}
+
+/// The contact law between the sphere and the solid particles.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactLaw {
+    /// Effective modulus of the pair, Pa (rigid sphere: E/(1 − ν²) of the target).
+    pub e_star: f64,
+    /// Coulomb friction coefficient, dimensionless.
+    pub friction: f64,
+    /// Penalty stiffness over the Hertz stiffness of a particle pair, dimensionless: the
+    /// penalty's own overlap, in series with the solid's deformation, shrinks as its
+    /// −2/3 power, the stable step as its −1/2 power.
+    pub stiffness: f64,
+    /// Contact radius of a solid particle over the particle spacing, dimensionless (0.5:
+    /// the particles' spheres touch; larger spreads the contact over more particles).
+    pub particle_radius: f64,
+}
+
+impl ContactLaw {
+    /// A rigid sediment on the target card's solid, with a penalty 10× the pair's Hertz
+    /// stiffness (1× lengthens the contact by 16–22 % at 8–16 particles per diameter,
+    /// 10× puts it within 1–9 %).
+    pub fn rigid(target: &MaterialCard, sediment: &SedimentCard) -> Self {
+        let nu = target.poisson_ratio;
+        Self {
+            e_star: target.youngs_modulus / (1.0 - nu * nu),
+            friction: sediment.friction_coefficient,
+            stiffness: 10.0,
+            particle_radius: 0.5,
+        }
+    }
+}
+
+/// A block of solid particles and its state.
+pub struct Sample {
+    /// Particle spacing, m.
+    pub dx: f64,
+    /// Reference positions, m.
+    pub x0: Vec<V3>,
+    /// Current positions, m.
+    pub x: Vec<V3>,
+    /// Velocities, m/s.
+    pub u: Vec<V3>,
+    /// Masses, kg.
+    pub mass: Vec<f64>,
+    /// Kernel radii, m.
+    pub h: Vec<f64>,
+    /// Deformation gradients.
+    pub f: Vec<M3>,
+    /// Cauchy stress deviators, Pa.
+    pub s: Vec<M3>,
+    /// Equivalent plastic strain, dimensionless.
+    pub eps_p: Vec<f64>,
+    /// Damage δ, dimensionless.
+    pub damage: Vec<f64>,
+    /// Temperature, K.
+    pub temperature: Vec<f64>,
+    /// Damping rate of the absorbing layer, 1/s.
+    pub zeta: Vec<f64>,
+    /// Held fixed (the base).
+    pub fixed: Vec<bool>,
+    /// Mass removed by damage so far, kg.
+    pub eroded_mass: f64,
+    nb: Neighbours,
+    gamma: Vec<V3>,
+    /// Corrected gradient vectors g_ij = M_i⁻¹ Γ_ij in the layout of the neighbour rows.
+    corrected: Vec<V3>,
+    /// For each (i, j) slot, the slot of (j, i).
+    mirror: Vec<usize>,
+    /// Reference volumes, m³.
+    vol0: Vec<f64>,
+    /// Plastic work dissipated so far, J.
+    pub plastic_work: f64,
+}
+
+fn det(m: &M3) -> f64 {
+    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+}
+
+fn matmul(a: &M3, b: &M3) -> M3 {
+    std::array::from_fn(|i| std::array::from_fn(|j| (0..3).map(|k| a[i][k] * b[k][j]).sum()))
+}
+
+fn transpose(a: &M3) -> M3 {
+    std::array::from_fn(|i| std::array::from_fn(|j| a[j][i]))
+}
+
+const IDENTITY: M3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+impl Sample {
+    /// A block `nx` × `ny` × `nz` particles of spacing `dx` (m), centred on x = y = 0 with
+    /// its free surface at z = 0 (the particles' centres at z = −dx/2, −3dx/2, …), the
+    /// bottom layer fixed and a damping layer along the sides and base.
+    pub fn block(
+        model: &SolidModel,
+        numerics: &Numerics,
+        dx: f64,
+        [nx, ny, nz]: [usize; 3],
+    ) -> Result<Self, SolidError> {
+        if !(dx > 0.0 && dx.is_finite()) || nx < 2 || ny < 2 || nz < 2 {
+            return Err(SolidError::Parameters(format!(
+                "sample: spacing {dx} m and at least 2 particles per side (got {nx}×{ny}×{nz})"
+            )));
+        }
+        let mut x0 = Vec::with_capacity(nx * ny * nz);
+        for k in 0..nz {
+            for j in 0..ny {
+                for i in 0..nx {
+                    x0.push([
+                        (i as f64 + 0.5 - 0.5 * nx as f64) * dx,
+                        (j as f64 + 0.5 - 0.5 * ny as f64) * dx,
+                        -(k as f64 + 0.5) * dx,
+                    ]);
+                }
+            }
+        }
+        let n = x0.len();
+        let h = vec![numerics.kernel_ratio * dx; n];
+        let (half_x, half_y, depth) = (0.5 * nx as f64 * dx, 0.5 * ny as f64 * dx, nz as f64 * dx);
+        let layer = numerics.damping_layer * dx;
+        let c = model.eos.a;
+        let zeta = x0
+            .iter()
+            .map(|p| {
+                let into = [
+                    p[0].abs() - (half_x - layer),
+                    p[1].abs() - (half_y - layer),
+                    -p[2] - (depth - layer),
+                ]
+                .into_iter()
+                .fold(0.0f64, f64::max);
+                if layer > 0.0 && into > 0.0 {
+                    (c / layer) * (into / layer).powi(2)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let fixed = x0.iter().map(|p| -p[2] > depth - dx).collect();
+        let mut s = Self {
+            dx,
+            x: x0.clone(),
+            u: vec![[0.0; 3]; n],
+            mass: vec![0.0; n],
+            h,
+            f: vec![IDENTITY; n],
+            s: vec![[[0.0; 3]; 3]; n],
+            eps_p: vec![0.0; n],
+            damage: vec![0.0; n],
+            temperature: vec![model.eos.t0; n],
+            zeta,
+            fixed,
+            eroded_mass: 0.0,
+            nb: Neighbours::default(),
+            gamma: Vec::new(),
+            corrected: Vec::new(),
+            mirror: Vec::new(),
+            vol0: Vec::new(),
+            plastic_work: 0.0,
+            x0,
+        };
+        let volumes = s.rebuild()?;
+        s.mass = volumes.iter().map(|v| model.eos.rho0 * v).collect();
+        Ok(s)
+    }
+
+    /// Recomputes the reference geometry; returns the particle volumes (m³).
+    fn rebuild(&mut self) -> Result<Vec<f64>, SolidError> {
+        self.nb = Neighbours::find(&self.x0, &self.h);
+        let g = geometry(&self.x0, &self.h, &self.nb, Method::Exact)?;
+        self.gamma = g.gamma;
+        let minv: Vec<M3> = moments(&self.x0, &self.nb, &self.gamma)
+            .iter()
+            .enumerate()
+            .map(|(i, m)| invert(m, 1e-12).ok_or(fvpm::gradient::Singular { i }))
+            .collect::<Result<_, _>>()?;
+        self.corrected = Vec::with_capacity(self.gamma.len());
+        self.mirror = Vec::with_capacity(self.gamma.len());
+        for (i, mi) in minv.iter().enumerate() {
+            for k in self.nb.offset[i]..self.nb.offset[i + 1] {
+                let gk = self.gamma[k];
+                self.corrected.push(std::array::from_fn(|b| {
+                    mi[b][0] * gk[0] + mi[b][1] * gk[1] + mi[b][2] * gk[2]
+                }));
+                let j = self.nb.index[k] as usize;
+                self.mirror.push(
+                    self.nb
+                        .position(j, i as u32)
+                        .expect("neighbour rows are symmetric"),
+                );
+            }
+        }
+        self.vol0 = g.volume.clone();
+        Ok(g.volume)
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// No particles.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Elastic energy stored in the solid, J: Σ V_i (s:s/(4G) + p²/(2K)) with the bulk
+    /// modulus K = ρ0 a² (small-strain estimate).
+    pub fn elastic_energy(&self, model: &SolidModel) -> f64 {
+        let k = model.eos.rho0 * model.eos.a * model.eos.a;
+        (0..self.len())
+            .map(|i| {
+                let j = det(&self.f[i]);
+                let v = self.mass[i] / model.eos.rho0 * j;
+                let p = model.eos.pressure(model.eos.rho0 / j, self.temperature[i]);
+                let ss: f64 = self.s[i].iter().flatten().map(|x| x * x).sum();
+                v * (ss / (4.0 * model.shear_modulus) + p * p / (2.0 * k))
+            })
+            .sum()
+    }
+
+    /// Kinetic energy of the solid, J.
+    pub fn kinetic_energy(&self) -> f64 {
+        self.mass
+            .iter()
+            .zip(&self.u)
+            .map(|(m, u)| 0.5 * m * dot(*u, *u))
+            .sum()
+    }
+}
+
+/// The rates of one stage.
+struct Rates {
+    du: Vec<V3>,
+    df: Vec<M3>,
+    ds: Vec<M3>,
+    /// Force on the sphere, N.
+    sphere_force: V3,
+    /// Power taken by the Lax–Friedrichs dissipation, W.
+    dissipation_power: f64,
+    /// Power taken by the damping layer, W.
+    damping_power: f64,
+}
+
+/// Runs the solid and the sphere together.
+pub struct Impact<'a> {
+    /// The models.
+    pub model: &'a SolidModel,
+    /// The knobs.
+    pub numerics: Numerics,
+    /// The contact law.
+    pub contact: ContactLaw,
+}
+
+/// What one step reports.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepReport {
+    /// The step taken, s.
+    pub dt: f64,
+    /// Total contact force on the sphere, N.
+    pub force: V3,
+    /// Particles in contact.
+    pub contacts: usize,
+    /// Energy taken by the Lax–Friedrichs dissipation over the step, J.
+    pub dissipated: f64,
+    /// Energy taken by the damping layer over the step, J.
+    pub damped: f64,
+}
+
+impl Impact<'_> {
+    fn pressure(&self, rho: f64, t: f64) -> f64 {
+        self.model.eos.pressure(rho, t)
+    }
+
+    /// Stress rates, accelerations and the contact force at the given state.
+    fn rates(
+        &self,
+        smp: &Sample,
+        x: &[V3],
+        u: &[V3],
+        f: &[M3],
+        s: &[M3],
+        sphere: &Sphere,
+    ) -> Result<Rates, SolidError> {
+        let n = smp.len();
+        let g_s = self.model.shear_modulus;
+        let rho0 = self.model.eos.rho0;
+        let limit = 1.0 + self.model.eos.compression_limit();
+        let renormalised = self.numerics.renormalised;
+        // Pass 1, per particle: velocity gradient, deviator rate, first Piola–Kirchhoff
+        // stress, sound speed.
+        struct Local {
+            grad: M3,
+            ds: M3,
+            piola: M3,
+            sound: f64,
+        }
+        let local: Vec<Local> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let mut grad = [[0.0; 3]; 3];
+                for k in smp.nb.offset[i]..smp.nb.offset[i + 1] {
+                    let j = smp.nb.index[k] as usize;
+                    let du = sub(u[j], u[i]);
+                    let gk = if renormalised {
+                        smp.corrected[k]
+                    } else {
+                        scale(smp.gamma[k], 0.5 / smp.vol0[i])
+                    };
+                    for a in 0..3 {
+                        for b in 0..3 {
+                            grad[a][b] += du[a] * gk[b];
+                        }
+                    }
+                }
+                let j_det = det(&f[i]);
+                if !(j_det > 1.0 / limit && j_det.is_finite()) {
+                    return Err(SolidError::Crushed {
+                        i,
+                        det: j_det,
+                        limit: 1.0 / limit,
+                    });
+                }
+                let finv = invert(&f[i], 0.0).ok_or(SolidError::Crushed {
+                    i,
+                    det: j_det,
+                    limit,
+                })?;
+                let l = matmul(&grad, &finv);
+                let d: M3 =
+                    std::array::from_fn(|a| std::array::from_fn(|b| 0.5 * (l[a][b] + l[b][a])));
+                let w: M3 =
+                    std::array::from_fn(|a| std::array::from_fn(|b| 0.5 * (l[a][b] - l[b][a])));
+                let rho = rho0 / j_det;
+                let p = self.pressure(rho, smp.temperature[i]);
+                let sigma: M3 = std::array::from_fn(|a| {
+                    std::array::from_fn(|b| s[i][a][b] - if a == b { p } else { 0.0 })
+                });
+                Ok(Local {
+                    grad,
+                    ds: rate_of_deviator(&s[i], &d, &w, g_s),
+                    piola: matmul(&sigma, &transpose(&finv)).map(|row| row.map(|v| v * j_det)),
+                    sound: (self.model.eos.dp_drho(rho).max(0.0) + 4.0 * g_s / (3.0 * rho)).sqrt(),
+                })
+            })
+            .collect::<Result<_, _>>()?;
+        // Pass 2, per particle: stress fluxes, dissipation, damping.
+        let alpha = self.numerics.dissipation;
+        let compressive_only = self.numerics.compressive_only;
+        let per: Vec<(V3, f64, f64)> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let mut acc = [0.0; 3];
+                let mut llf = [0.0; 3];
+                let li = &local[i];
+                for k in smp.nb.offset[i]..smp.nb.offset[i + 1] {
+                    let j = smp.nb.index[k] as usize;
+                    let lj = &local[j];
+                    let gk = smp.gamma[k];
+                    // The stress force is the adjoint of the gradient: with the plain
+                    // gradient g_ij = Γ_ij/(2V_i), V_i g_ij − V_j g_ji... = ½Γ_ij each.
+                    let (gi, gj, vi, vj) = if renormalised {
+                        (
+                            smp.corrected[k],
+                            smp.corrected[smp.mirror[k]],
+                            smp.vol0[i],
+                            smp.vol0[j],
+                        )
+                    } else {
+                        (scale(gk, 0.5), scale(gk, -0.5), 1.0, 1.0)
+                    };
+                    let dx0 = sub(smp.x0[j], smp.x0[i]);
+                    let mut jump = [0.0; 3];
+                    for a in 0..3 {
+                        let mut flux = 0.0;
+                        let mut linear = 0.0;
+                        for b in 0..3 {
+                            flux += vi * li.piola[a][b] * gi[b] - vj * lj.piola[a][b] * gj[b];
+                            linear += (li.grad[a][b] + lj.grad[a][b]) * dx0[b];
+                        }
+                        acc[a] += flux;
+                        // The velocity jump left after the linear reconstruction from
+                        // both ends (zero for linear fields: second-order dissipation).
+                        jump[a] = u[j][a] - u[i][a] - 0.5 * linear;
+                    }
+                    if alpha > 0.0 && (!compressive_only || dot(jump, gk) < 0.0) {
+                        let k = 0.25 * alpha * rho0 * (li.sound + lj.sound) * norm(gk);
+                        for a in 0..3 {
+                            llf[a] += k * jump[a];
+                        }
+                    }
+                }
+                let du = add(
+                    scale(add(acc, llf), 1.0 / smp.mass[i]),
+                    scale(u[i], -smp.zeta[i]),
+                );
+                if smp.fixed[i] {
+                    (du, 0.0, 0.0)
+                } else {
+                    (
+                        du,
+                        -dot(llf, u[i]),
+                        smp.mass[i] * smp.zeta[i] * dot(u[i], u[i]),
+                    )
+                }
+            })
+            .collect();
+        let mut du: Vec<V3> = per.iter().map(|p| p.0).collect();
+        let dissipation_power: f64 = per.iter().map(|p| p.1).sum();
+        let damping_power: f64 = per.iter().map(|p| p.2).sum();
+        let mut df: Vec<M3> = local.iter().map(|l| l.grad).collect();
+        let ds: Vec<M3> = local.iter().map(|l| l.ds).collect();
+        // Contact with the rigid sphere.
+        let r_c = self.contact.particle_radius * smp.dx;
+        let mut sphere_force = [0.0; 3];
+        for i in 0..n {
+            let d = sub(x[i], sphere.centre);
+            let dist = norm(d);
+            let delta = sphere.radius + r_c - dist;
+            if delta <= 0.0 || dist == 0.0 {
+                continue;
+            }
+            let nrm = scale(d, 1.0 / dist);
+            let r_star = sphere.radius * r_c / (sphere.radius + r_c);
+            let fn_ = self.contact.stiffness * 4.0 / 3.0
+                * self.contact.e_star
+                * r_star.sqrt()
+                * delta.powf(1.5);
+            let mut fc = scale(nrm, fn_);
+            if self.contact.friction > 0.0 {
+                let rel = sub(u[i], sphere.velocity);
+                let vt = sub(rel, scale(nrm, dot(rel, nrm)));
+                let vt_mag = norm(vt);
+                // Kinetic friction, regularised below 1 mm/s of slip.
+                let reg = vt_mag.max(1e-3);
+                fc = add(fc, scale(vt, -self.contact.friction * fn_ / reg));
+            }
+            du[i] = add(du[i], scale(fc, 1.0 / smp.mass[i]));
+            sphere_force = sub(sphere_force, fc);
+        }
+        for i in 0..n {
+            if smp.fixed[i] {
+                du[i] = [0.0; 3];
+                df[i] = [[0.0; 3]; 3];
+            }
+        }
+        Ok(Rates {
+            du,
+            df,
+            ds,
+            sphere_force,
+            dissipation_power,
+            damping_power,
+        })
+    }
+
+    /// The stable step at the current state, s.
+    fn step_size(&self, smp: &Sample, sphere: &Sphere) -> Result<f64, SolidError> {
+        let rho0 = self.model.eos.rho0;
+        let g_s = self.model.shear_modulus;
+        let n = smp.len();
+        let mut c = Vec::with_capacity(n);
+        let mut speed = Vec::with_capacity(n);
+        for i in 0..n {
+            let rho = rho0 / det(&smp.f[i]);
+            c.push((self.model.eos.dp_drho(rho).max(0.0) + 4.0 * g_s / (3.0 * rho)).sqrt());
+            speed.push(norm(smp.u[i]).max(norm(sphere.velocity)));
+        }
+        let mut dt = fvpm::rk2::stable_step(
+            &smp.h,
+            &c,
+            &speed,
+            self.numerics.cfl,
+            self.numerics.min_step,
+        )?;
+        // The penalty springs: a tenth of a particle's contact period at the overlap it
+        // would reach over the step.
+        let r_c = self.contact.particle_radius * smp.dx;
+        let r_star = sphere.radius * r_c / (sphere.radius + r_c);
+        for i in 0..n {
+            let dist = norm(sub(smp.x[i], sphere.centre));
+            let reach = sphere.radius + r_c - dist + norm(sphere.velocity) * dt;
+            if reach > 0.0 {
+                let k =
+                    2.0 * self.contact.stiffness * self.contact.e_star * (r_star * reach).sqrt();
+                dt = dt.min(0.2 * (smp.mass[i] / k).sqrt());
+            }
+        }
+        if dt.is_nan() || dt < self.numerics.min_step {
+            return Err(fvpm::rk2::StepError::Collapsed {
+                dt,
+                floor: self.numerics.min_step,
+                i: 0,
+            }
+            .into());
+        }
+        Ok(dt)
+    }
+
+    /// One Heun step of the solid and the sphere.
+    pub fn step(&self, smp: &mut Sample, sphere: &mut Sphere) -> Result<StepReport, SolidError> {
+        let dt = self.step_size(smp, sphere)?;
+        let n = smp.len();
+        let k1 = self.rates(smp, &smp.x, &smp.u, &smp.f, &smp.s, sphere)?;
+        let x1: Vec<V3> = (0..n).map(|i| add(smp.x[i], scale(smp.u[i], dt))).collect();
+        let u1: Vec<V3> = (0..n).map(|i| add(smp.u[i], scale(k1.du[i], dt))).collect();
+        let f1: Vec<M3> = (0..n).map(|i| madd(&smp.f[i], &k1.df[i], dt)).collect();
+        let s1: Vec<M3> = (0..n).map(|i| madd(&smp.s[i], &k1.ds[i], dt)).collect();
+        let a1 = scale(k1.sphere_force, 1.0 / sphere.mass);
+        let sp1 = Sphere {
+            centre: add(sphere.centre, scale(sphere.velocity, dt)),
+            velocity: add(sphere.velocity, scale(a1, dt)),
+            ..*sphere
+        };
+        let k2 = self.rates(smp, &x1, &u1, &f1, &s1, &sp1)?;
+        let a2 = scale(k2.sphere_force, 1.0 / sphere.mass);
+        sphere.centre = add(
+            sphere.centre,
+            scale(add(sphere.velocity, sp1.velocity), 0.5 * dt),
+        );
+        sphere.velocity = add(sphere.velocity, scale(add(a1, a2), 0.5 * dt));
+        let contacts = (0..n)
+            .filter(|&i| {
+                norm(sub(smp.x[i], sphere.centre))
+                    < sphere.radius + self.contact.particle_radius * smp.dx
+            })
+            .count();
+        for (i, u1) in u1.iter().enumerate() {
+            smp.x[i] = add(smp.x[i], scale(add(smp.u[i], *u1), 0.5 * dt));
+            smp.u[i] = add(smp.u[i], scale(add(k1.du[i], k2.du[i]), 0.5 * dt));
+            smp.f[i] = madd(&madd(&smp.f[i], &k1.df[i], 0.5 * dt), &k2.df[i], 0.5 * dt);
+            smp.s[i] = madd(&madd(&smp.s[i], &k1.ds[i], 0.5 * dt), &k2.ds[i], 0.5 * dt);
+        }
+        self.plasticity(smp, dt);
+        Ok(StepReport {
+            dt,
+            force: scale(add(k1.sphere_force, k2.sphere_force), -0.5),
+            contacts,
+            dissipated: 0.5 * dt * (k1.dissipation_power + k2.dissipation_power),
+            damped: 0.5 * dt * (k1.damping_power + k2.damping_power),
+        })
+    }
+
+    /// Radial return, heating and damage after a step of `dt` (s).
+    fn plasticity(&self, smp: &mut Sample, dt: f64) {
+        let Some(jc) = &self.model.strength else {
+            return;
+        };
+        let g_s = self.model.shear_modulus;
+        let rho0 = self.model.eos.rho0;
+        for i in 0..smp.len() {
+            let sigma_y = jc.flow_stress(smp.eps_p[i], 0.0, smp.temperature[i]);
+            let q = von_mises(&smp.s[i]);
+            if q <= sigma_y {
+                continue;
+            }
+            // Rate-dependent flow stress at the rate this step's return implies.
+            let rate = (q - sigma_y) / (3.0 * g_s) / dt;
+            let sigma_y = jc.flow_stress(smp.eps_p[i], rate, smp.temperature[i]);
+            let (s, d_eps) = radial_return(smp.s[i], sigma_y, g_s);
+            smp.s[i] = s;
+            smp.eps_p[i] += d_eps;
+            let vol = smp.mass[i] / rho0 * det(&smp.f[i]);
+            smp.plastic_work += sigma_y * d_eps * vol;
+            if let Some(beta) = self.model.heating {
+                let rho = rho0 / det(&smp.f[i]);
+                smp.temperature[i] +=
+                    super::heating::plastic_heating(beta, sigma_y, d_eps, rho, self.model.eos.cp);
+            }
+            if let Some(dmg) = &self.model.damage {
+                let rho = rho0 / det(&smp.f[i]);
+                let p = self.pressure(rho, smp.temperature[i]);
+                let triax = if sigma_y > 0.0 { -p / sigma_y } else { 0.0 };
+                smp.damage[i] =
+                    dmg.accumulate(smp.damage[i], d_eps, triax, d_eps / dt, smp.temperature[i]);
+            }
+        }
+    }
+}
+
+fn madd(a: &M3, b: &M3, s: f64) -> M3 {
+    std::array::from_fn(|i| std::array::from_fn(|j| a[i][j] + s * b[i][j]))
+}
+
+/// ṡ = 2G D′ + W s − s W.
+fn rate_of_deviator(s: &M3, d: &M3, w: &M3, g: f64) -> M3 {
+    let tr = (d[0][0] + d[1][1] + d[2][2]) / 3.0;
+    std::array::from_fn(|a| {
+        std::array::from_fn(|b| {
+            let dev = d[a][b] - if a == b { tr } else { 0.0 };
+            let (mut ws, mut sw) = (0.0, 0.0);
+            for k in 0..3 {
+                ws += w[a][k] * s[k][b];
+                sw += s[a][k] * w[k][b];
+            }
+            2.0 * g * dev + ws - sw
+        })
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn setup() -> (SolidModel, Numerics, MaterialCard, SedimentCard) {
+        let target = MaterialCard::builtin("copper-c1020").unwrap();
+        let sed = SedimentCard::builtin("silica").unwrap();
+        (
+            SolidModel::elastic(&target),
+            Numerics::default(),
+            target,
+            sed,
+        )
+    }
+
+    #[test]
+    fn a_linear_velocity_field_gives_its_gradient_and_a_uniform_stress_no_interior_force() {
+        let (model, numerics, target, sed) = setup();
+        let mut smp = Sample::block(&model, &numerics, 1e-5, [6, 6, 6]).unwrap();
+        smp.fixed.iter_mut().for_each(|f| *f = false);
+        smp.zeta.iter_mut().for_each(|z| *z = 0.0);
+        let g = [[0.0, 0.0, 1e5], [2e4, 0.0, 0.0], [0.0, -3e4, 1e4]];
+        let u: Vec<V3> = smp
+            .x0
+            .iter()
+            .map(|p| std::array::from_fn(|a| (0..3).map(|b| g[a][b] * p[b]).sum()))
+            .collect();
+        let imp = Impact {
+            model: &model,
+            numerics,
+            contact: ContactLaw::rigid(&target, &sed),
+        };
+        let far = Sphere {
+            centre: [0.0, 0.0, 1.0],
+            velocity: [0.0; 3],
+            radius: 1e-5,
+            mass: 1.0,
+        };
+        // The plain gradient (the default) at an interior particle of the lattice, the
+        // renormalised one at every particle, edges and corners included.
+        let interior = (2 * 6 + 2) * 6 + 2;
+        let r = imp.rates(&smp, &smp.x, &u, &smp.f, &smp.s, &far).unwrap();
+        for a in 0..3 {
+            for b in 0..3 {
+                let got = r.df[interior][a][b];
+                assert!(
+                    (got - g[a][b]).abs() < 0.02 * 1e5,
+                    "{a}{b}: {got} vs {}",
+                    g[a][b]
+                );
+            }
+        }
+        let renormalised = Impact {
+            numerics: Numerics {
+                renormalised: true,
+                ..numerics
+            },
+            ..imp
+        };
+        let r = renormalised
+            .rates(&smp, &smp.x, &u, &smp.f, &smp.s, &far)
+            .unwrap();
+        for (i, df) in r.df.iter().enumerate() {
+            for a in 0..3 {
+                for b in 0..3 {
+                    assert!(
+                        (df[a][b] - g[a][b]).abs() < 1e-6 * 1e5,
+                        "{i} {a}{b}: {df:?}"
+                    );
+                }
+            }
+        }
+        // A uniform deviator: no force on interior particles.
+        let s = vec![[[1e8, 2e7, 0.0], [2e7, -1e8, 0.0], [0.0, 0.0, 0.0]]; smp.len()];
+        let zero = vec![[0.0; 3]; smp.len()];
+        let r = imp.rates(&smp, &smp.x, &zero, &smp.f, &s, &far).unwrap();
+        assert!(
+            norm(r.du[interior]) < 1e-6 * 1e8 * 1e-10 / smp.mass[interior],
+            "{:?}",
+            r.du[interior]
+        );
+    }
+
+    #[test]
+    fn a_free_block_shaken_at_random_stays_bounded() {
+        // 10³ particles, random velocities of ±0.5 m/s, no base, no damping layer, the
+        // default dissipation: after 3000 steps the kinetic energy is what the waves and
+        // the drift of the mean momentum leave, never more than the start (central
+        // fluxes alone, α = 0, blow up here within a few hundred steps).
+        let (model, numerics, target, sed) = setup();
+        let numerics = Numerics {
+            damping_layer: 0.0,
+            ..numerics
+        };
+        let mut smp = Sample::block(&model, &numerics, 1e-5, [10, 10, 10]).unwrap();
+        smp.fixed.iter_mut().for_each(|f| *f = false);
+        let mut seed = 5u64;
+        for u in smp.u.iter_mut() {
+            for c in u.iter_mut() {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                *c = (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            }
+        }
+        let mut far = Sphere {
+            centre: [0.0, 0.0, 1.0],
+            velocity: [0.0; 3],
+            radius: 1e-5,
+            mass: 1.0,
+        };
+        let imp = Impact {
+            model: &model,
+            numerics,
+            contact: ContactLaw::rigid(&target, &sed),
+        };
+        let e0 = smp.kinetic_energy();
+        let mut worst: f64 = 0.0;
+        for step in 0..3000 {
+            imp.step(&mut smp, &mut far)
+                .unwrap_or_else(|e| panic!("step {step}: {e}"));
+            worst = worst.max(smp.kinetic_energy() / e0);
+        }
+        assert!(worst <= 1.0, "kinetic energy grew to {worst} of the start");
+        assert!(
+            smp.kinetic_energy() / e0 < 0.05,
+            "{}",
+            smp.kinetic_energy() / e0
+        );
+    }
+}
