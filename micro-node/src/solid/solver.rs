@@ -803,14 +803,10 @@ mod tests {
         // renormalised one at every particle, edges and corners included.
         let interior = (2 * 6 + 2) * 6 + 2;
         let r = imp.rates(&smp, &smp.x, &u, &smp.f, &smp.s, &far).unwrap();
-        for a in 0..3 {
-            for b in 0..3 {
+        for (a, row) in g.iter().enumerate() {
+            for (b, want) in row.iter().enumerate() {
                 let got = r.df[interior][a][b];
-                assert!(
-                    (got - g[a][b]).abs() < 0.02 * 1e5,
-                    "{a}{b}: {got} vs {}",
-                    g[a][b]
-                );
+                assert!((got - want).abs() < 0.02 * 1e5, "{a}{b}: {got} vs {want}");
             }
         }
         let renormalised = Impact {
