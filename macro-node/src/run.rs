@@ -110,6 +110,9 @@ pub enum Fate {
     MaxTime,
     /// Made the most impacts allowed.
     MaxImpacts,
+    /// Its position or velocity went non-finite (a flow field or force returning NaN or
+    /// infinity there): stopped before it could reach the ledger.
+    NonFinite,
 }
 
 /// Everything the run needs, resolved from the scene.
@@ -339,6 +342,10 @@ impl Setup {
         let uz_before = g.u[2];
         s.x_prev = before;
         let info = step(g, &here, &self.forces, &self.drag, &self.fluid, self.dt);
+        if !(g.x.iter().chain(&g.u).all(|v| v.is_finite())) {
+            s.fate = Some(Fate::NonFinite);
+            return;
+        }
         s.tau_p = info.relaxation_time;
         s.t += self.dt;
         s.steps += 1;
@@ -1269,6 +1276,34 @@ mod tests {
                 assert_eq!((g.g.x[0], g.g.u[0]), (0.0, 0.0));
             }
         }
+    }
+
+    #[test]
+    fn a_grain_that_goes_non_finite_is_stopped_and_counted_not_recorded() {
+        // A field that returns NaN below 1 mm: the grain stops there with its own fate
+        // and nothing non-finite reaches the ledger.
+        struct Broken;
+        impl FlowField for Broken {
+            fn sample(&self, x: [f64; 3], t: f64) -> crate::flow::FlowSample {
+                let mut s = Uniform {
+                    velocity: [0.0, 0.0, -1.0],
+                }
+                .sample(x, t);
+                if x[2] < 1e-3 {
+                    s.velocity = [f64::NAN; 3];
+                }
+                s
+            }
+        }
+        let mut s = setup();
+        s.flow = Box::new(Broken);
+        let r = run(&s, 20, 1, 0, &|_| {});
+        assert!(
+            r.sediments.iter().all(|(_, f)| *f == Fate::NonFinite),
+            "{:?}",
+            r.sediments
+        );
+        assert!(r.ledger.is_empty());
     }
 
     #[test]

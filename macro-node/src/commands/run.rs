@@ -354,6 +354,7 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
             Fate::Left => "left",
             Fate::MaxTime => "max-time",
             Fate::MaxImpacts => "max-impacts",
+            Fate::NonFinite => "non-finite",
         };
         *fates.entry(k.to_string()).or_insert(0) += 1;
     }
