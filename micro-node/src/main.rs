@@ -51,6 +51,15 @@ struct ImpactArgs {
     /// No damage (no particle is removed).
     #[arg(long = "no-damage")]
     no_damage: bool,
+    /// Penalty stiffness over the Hertz stiffness of a sphere–particle pair.
+    #[arg(long = "penalty-stiffness", default_value_t = 10.0)]
+    penalty_stiffness: f64,
+    /// Lax–Friedrichs dissipation coefficient (0 = central fluxes, unstable).
+    #[arg(long, default_value_t = 0.2)]
+    dissipation: f64,
+    /// Kernel radius over particle spacing.
+    #[arg(long = "kernel-ratio", default_value_t = 1.1)]
+    kernel_ratio: f64,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
@@ -73,13 +82,31 @@ fn impact(a: ImpactArgs) -> Result<i32> {
     if a.no_damage {
         model.damage = None;
     }
+    for (flag, v, lo, hi) in [
+        ("--penalty-stiffness", a.penalty_stiffness, 0.01, 1e4),
+        ("--dissipation", a.dissipation, 0.0, 10.0),
+        ("--kernel-ratio", a.kernel_ratio, 1.0, 2.0),
+    ] {
+        if !(v.is_finite() && (lo..=hi).contains(&v)) {
+            bail!("{flag} {v}: must be within {lo}..={hi}");
+        }
+    }
+    let numerics = micro_node::solid::solver::Numerics {
+        dissipation: a.dissipation,
+        kernel_ratio: a.kernel_ratio,
+        ..Default::default()
+    };
+    let contact = micro_node::solid::solver::ContactLaw {
+        stiffness: a.penalty_stiffness,
+        ..micro_node::solid::solver::ContactLaw::rigid(&target, &sediment)
+    };
     let r = micro_node::solid::impact::single(
         &condition,
-        &target,
         &sediment,
         a.resolution,
         &model,
-        micro_node::solid::solver::Numerics::default(),
+        numerics,
+        contact,
     )
     .context("FVPM impact")?;
     if a.json {

@@ -10,7 +10,7 @@
 use std::time::Instant;
 
 use fvpm::vec3::norm;
-use protocol::{ImpactCondition, MaterialCard, SedimentCard};
+use protocol::{ImpactCondition, SedimentCard};
 use serde::Serialize;
 
 use super::solver::{ContactLaw, Impact, Numerics, Sample, SolidError, SolidModel, Sphere};
@@ -80,15 +80,17 @@ impl EnergyBudget {
     }
 }
 
-/// Runs one impact at `condition` with `resolution` particles per diameter on the
-/// `model` of the target (see [`SolidModel::of`], [`SolidModel::elastic`]).
+/// Runs one impact of a `sediment` sphere at `condition` with `resolution` particles per
+/// diameter on the
+/// `model` of the target (see [`SolidModel::of`], [`SolidModel::elastic`]) with the
+/// contact law `contact` (see [`ContactLaw::rigid`]).
 pub fn single(
     condition: &ImpactCondition,
-    target: &MaterialCard,
     sediment: &SedimentCard,
     resolution: f64,
     model: &SolidModel,
     numerics: Numerics,
+    contact: ContactLaw,
 ) -> Result<SingleImpact, SolidError> {
     if !(resolution.is_finite() && (2.0..=64.0).contains(&resolution)) {
         return Err(SolidError::Parameters(format!(
@@ -106,7 +108,6 @@ pub fn single(
     let mass = sediment.density * std::f64::consts::FRAC_PI_6 * d * d * d;
     let (sa, ca) = condition.angle.to_radians().sin_cos();
     let (vn, vt) = (condition.speed * sa, condition.speed * ca);
-    let contact = ContactLaw::rigid(target, sediment);
     let mut sphere = Sphere {
         centre: [
             0.0,
@@ -190,6 +191,7 @@ pub fn single(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use protocol::MaterialCard;
 
     fn elastic(resolution: f64) -> SingleImpact {
         // physics.md §4.1 with a rigid sphere: 100 µm quartz on copper, here at 150 m/s
@@ -200,11 +202,14 @@ mod tests {
                 angle: 90.0,
                 diameter: 1e-4,
             },
-            &MaterialCard::builtin("copper-c1020").unwrap(),
             &SedimentCard::builtin("silica").unwrap(),
             resolution,
             &SolidModel::elastic(&MaterialCard::builtin("copper-c1020").unwrap()),
             Numerics::default(),
+            ContactLaw::rigid(
+                &MaterialCard::builtin("copper-c1020").unwrap(),
+                &SedimentCard::builtin("silica").unwrap(),
+            ),
         )
         .unwrap()
     }
@@ -247,11 +252,11 @@ mod tests {
                     angle: 90.0,
                     diameter: 1e-4,
                 },
-                &target,
                 &SedimentCard::builtin("silica").unwrap(),
                 8.0,
                 &SolidModel::of(&target),
                 Numerics::default(),
+                ContactLaw::rigid(&target, &SedimentCard::builtin("silica").unwrap()),
             )
             .unwrap()
         };

@@ -179,8 +179,8 @@ pub struct ContactLaw {
 
 impl ContactLaw {
     /// A rigid sediment on the target card's solid, with a penalty 10× the pair's Hertz
-    /// stiffness (1× lengthens the contact by 16–22 % at 8–16 particles per diameter,
-    /// 10× puts it within 1–9 %).
+    /// stiffness (at 12 particles per diameter, 150 m/s: 1× lengthens the contact by
+    /// 20 % and rebounds at e = 0.81, 3× by 7 % at 0.76, 10× by 0.8 % at 0.72).
     pub fn rigid(target: &MaterialCard, sediment: &SedimentCard) -> Self {
         let nu = target.poisson_ratio;
         Self {
