@@ -24,9 +24,9 @@ pub fn von_mises(s: &T3) -> f64 {
     (1.5 * s.iter().flatten().map(|v| v * v).sum::<f64>()).sqrt()
 }
 
-/// The elastic trial deviator after `dt` (s) under the rate of deformation `d` and spin
-/// `w` (1/s), shear modulus `g` (Pa).
-pub fn trial(s: &T3, d: &T3, w: &T3, g: f64, dt: f64) -> T3 {
+/// The deviator's rate ṡ = 2G D′ + W s − s W under the rate of deformation `d` and spin
+/// `w` (1/s), shear modulus `g` (Pa): Hooke's law for the deviator with the Jaumann rate.
+pub fn jaumann_rate(s: &T3, d: &T3, w: &T3, g: f64) -> T3 {
     let tr = (d[0][0] + d[1][1] + d[2][2]) / 3.0;
     std::array::from_fn(|a| {
         std::array::from_fn(|b| {
@@ -36,9 +36,15 @@ pub fn trial(s: &T3, d: &T3, w: &T3, g: f64, dt: f64) -> T3 {
                 ws += w[a][k] * s[k][b];
                 sw += s[a][k] * w[k][b];
             }
-            s[a][b] + dt * (2.0 * g * dev + ws - sw)
+            2.0 * g * dev + ws - sw
         })
     })
+}
+
+/// The elastic trial deviator after `dt` (s): s + Δt ṡ ([`jaumann_rate`]).
+pub fn trial(s: &T3, d: &T3, w: &T3, g: f64, dt: f64) -> T3 {
+    let r = jaumann_rate(s, d, w, g);
+    std::array::from_fn(|a| std::array::from_fn(|b| s[a][b] + dt * r[a][b]))
 }
 
 /// Returns a trial deviator to the yield surface of flow stress `sigma_y` (Pa) with shear

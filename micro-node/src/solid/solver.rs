@@ -39,7 +39,7 @@ use rayon::prelude::*;
 
 use super::johnson_cook::{Damage, JohnsonCook};
 use super::mie_gruneisen::MieGruneisen;
-use super::plasticity::{radial_return, von_mises};
+use super::plasticity::{jaumann_rate, radial_return, von_mises};
 
 /// What can stop the solid.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -501,7 +501,7 @@ impl Impact<'_> {
                 });
                 Ok(Local {
                     grad,
-                    ds: rate_of_deviator(&s[i], &d, &w, g_s),
+                    ds: jaumann_rate(&s[i], &d, &w, g_s),
                     piola: matmul(&sigma, &transpose(&finv)).map(|row| row.map(|v| v * j_det)),
                     sound: (self.model.eos.dp_drho(rho).max(0.0) + 4.0 * g_s / (3.0 * rho)).sqrt(),
                 })
@@ -743,22 +743,6 @@ impl Impact<'_> {
 
 fn madd(a: &M3, b: &M3, s: f64) -> M3 {
     std::array::from_fn(|i| std::array::from_fn(|j| a[i][j] + s * b[i][j]))
-}
-
-/// ṡ = 2G D′ + W s − s W.
-fn rate_of_deviator(s: &M3, d: &M3, w: &M3, g: f64) -> M3 {
-    let tr = (d[0][0] + d[1][1] + d[2][2]) / 3.0;
-    std::array::from_fn(|a| {
-        std::array::from_fn(|b| {
-            let dev = d[a][b] - if a == b { tr } else { 0.0 };
-            let (mut ws, mut sw) = (0.0, 0.0);
-            for k in 0..3 {
-                ws += w[a][k] * s[k][b];
-                sw += s[a][k] * w[k][b];
-            }
-            2.0 * g * dev + ws - sw
-        })
-    })
 }
 
 #[cfg(test)]
