@@ -108,8 +108,8 @@ impl SolidModel {
 }
 
 /// Numerical knobs. The defaults come from the elastic impact study in the README: h/Δx
-/// 1.1 (33 neighbours; 1.3 and 1.5 cost 1.4× and 1.8× a step and 5× and 9× the geometry
-/// for no better contact), the plain gradient with the central flux (with the
+/// 1.1 (33 neighbours; 1.3 and 1.5 take 2.1× and 3.2× the wall time of an impact at 12
+/// particles per diameter and rebound lower, e = 0.70 and 0.68 against 0.72), the plain gradient with the central flux (with the
 /// renormalised gradient and its adjoint force the peak force of an elastic impact is
 /// 17 % low at 8–12 particles per diameter, against 1–3 %), α = 0.2 on every pair (a
 /// free block shaken at random blows up with α = 0 and holds from α = 0.05), CFL 0.4.
