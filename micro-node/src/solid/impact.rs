@@ -34,6 +34,10 @@ pub struct SingleImpact {
     pub crater_depth: f64,
     /// Mass removed by damage, kg.
     pub eroded_mass: f64,
+    /// Largest damage δ left in the sample (1 = failed and removed), dimensionless.
+    pub max_damage: f64,
+    /// Largest equivalent plastic strain in the sample, dimensionless.
+    pub max_plastic_strain: f64,
     /// Hertz's contact time for a rigid sphere on the elastic half-space, s.
     pub hertz_contact_time: f64,
     /// Hertz's peak force, N.
@@ -178,6 +182,8 @@ pub fn single(
         peak_force: peak,
         crater_depth,
         eroded_mass: smp.eroded_mass,
+        max_damage: smp.damage.iter().copied().fold(0.0, f64::max),
+        max_plastic_strain: smp.eps_p.iter().copied().fold(0.0, f64::max),
         hertz_contact_time,
         hertz_peak_force,
         energy,

@@ -357,6 +357,43 @@ impl Sample {
         Ok(g.volume)
     }
 
+    /// Removes the particles whose damage reached 1 (eq. (12)): their mass joins the
+    /// eroded mass, and the reference geometry is rebuilt on the survivors' reference
+    /// positions (the neighbours of a removed particle now own its share of space; their
+    /// masses stay). Returns how many were removed.
+    pub fn remove_failed(&mut self) -> Result<usize, SolidError> {
+        let keep: Vec<bool> = self.damage.iter().map(|&d| d < 1.0).collect();
+        let removed = keep.iter().filter(|k| !**k).count();
+        if removed == 0 {
+            return Ok(0);
+        }
+        self.eroded_mass += self
+            .mass
+            .iter()
+            .zip(&keep)
+            .filter(|(_, k)| !**k)
+            .map(|(m, _)| m)
+            .sum::<f64>();
+        fn retain<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {
+            let mut it = keep.iter();
+            v.retain(|_| *it.next().expect("one flag per particle"));
+        }
+        retain(&mut self.x0, &keep);
+        retain(&mut self.x, &keep);
+        retain(&mut self.u, &keep);
+        retain(&mut self.mass, &keep);
+        retain(&mut self.h, &keep);
+        retain(&mut self.f, &keep);
+        retain(&mut self.s, &keep);
+        retain(&mut self.eps_p, &keep);
+        retain(&mut self.damage, &keep);
+        retain(&mut self.temperature, &keep);
+        retain(&mut self.zeta, &keep);
+        retain(&mut self.fixed, &keep);
+        self.rebuild()?;
+        Ok(removed)
+    }
+
     /// Number of particles.
     pub fn len(&self) -> usize {
         self.x.len()
@@ -424,6 +461,8 @@ pub struct StepReport {
     pub force: V3,
     /// Particles in contact.
     pub contacts: usize,
+    /// Particles removed by damage at the end of the step.
+    pub removed: usize,
     /// Energy taken by the Lax–Friedrichs dissipation over the step, J.
     pub dissipated: f64,
     /// Energy taken by the damping layer over the step, J.
@@ -695,10 +734,16 @@ impl Impact<'_> {
             smp.s[i] = madd(&madd(&smp.s[i], &k1.ds[i], 0.5 * dt), &k2.ds[i], 0.5 * dt);
         }
         self.plasticity(smp, dt);
+        let removed = if self.model.damage.is_some() {
+            smp.remove_failed()?
+        } else {
+            0
+        };
         Ok(StepReport {
             dt,
             force: scale(add(k1.sphere_force, k2.sphere_force), -0.5),
             contacts,
+            removed,
             dissipated: 0.5 * dt * (k1.dissipation_power + k2.dissipation_power),
             damped: 0.5 * dt * (k1.damping_power + k2.damping_power),
         })
@@ -870,5 +915,36 @@ mod tests {
             "{}",
             smp.kinetic_energy() / e0
         );
+    }
+
+    #[test]
+    fn a_failed_particle_is_removed_its_mass_eroded_and_the_rest_goes_on() {
+        let (_, numerics, target, sed) = setup();
+        let model = SolidModel::of(&target);
+        let mut smp = Sample::block(&model, &numerics, 1e-5, [6, 6, 6]).unwrap();
+        let (n, total) = (smp.len(), smp.mass.iter().sum::<f64>());
+        let top = (2 * 6) + 2; // a surface particle (z = −Δx/2)
+        let m = smp.mass[top];
+        smp.damage[top] = 1.0;
+        let mut far = Sphere {
+            centre: [0.0, 0.0, 1.0],
+            velocity: [0.0; 3],
+            radius: 1e-5,
+            mass: 1.0,
+        };
+        let imp = Impact {
+            model: &model,
+            numerics,
+            contact: ContactLaw::rigid(&target, &sed),
+        };
+        let rep = imp.step(&mut smp, &mut far).unwrap();
+        assert_eq!((rep.removed, smp.len()), (1, n - 1));
+        assert_eq!(smp.eroded_mass, m);
+        assert!((smp.mass.iter().sum::<f64>() + m - total).abs() < 1e-12 * total);
+        // The survivors step on, at rest.
+        for _ in 0..10 {
+            imp.step(&mut smp, &mut far).unwrap();
+        }
+        assert!(smp.kinetic_energy() < 1e-30, "{}", smp.kinetic_energy());
     }
 }
