@@ -135,7 +135,8 @@ pub struct Setup {
     pub drag: HaiderLevenspiel,
     /// Closure.
     pub closure: Closure,
-    /// The grains' contact law against the wall (resting grains).
+    /// The grains' contact law against the wall (resting grains; in its quasi-static
+    /// limit only the friction coefficients act).
     pub wall: Hertz,
     /// Time step, s.
     pub dt: f64,

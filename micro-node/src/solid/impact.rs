@@ -149,9 +149,10 @@ pub fn single(
             break;
         }
         if time > 10.0 * hertz_contact_time {
-            return Err(SolidError::Parameters(format!(
-                "the sphere had not left the surface after {time:.3e} s (ten Hertz contact times)"
-            )));
+            return Err(SolidError::NoRebound {
+                time,
+                limit: "ten Hertz contact times",
+            });
         }
     }
     let wall = start.elapsed().as_secs_f64();

@@ -66,6 +66,14 @@ pub enum SolidError {
     /// Bad parameters.
     #[error("{0}")]
     Parameters(String),
+    /// The sphere was still on the surface when the impact's time ran out.
+    #[error("the sphere had not left the surface after {time:e} s ({limit})")]
+    NoRebound {
+        /// Simulated time, s.
+        time: f64,
+        /// The limit it ran into.
+        limit: &'static str,
+    },
 }
 
 /// The solid's models, each switchable.
