@@ -67,7 +67,7 @@ pub enum SolidError {
     #[error("{0}")]
     Parameters(String),
     /// The sphere was still on the surface when the impact's time ran out.
-    #[error("the sphere had not left the surface after {time:e} s ({limit})")]
+    #[error("the sphere had not left the surface after {time:.3e} s ({limit})")]
     NoRebound {
         /// Simulated time, s.
         time: f64,
