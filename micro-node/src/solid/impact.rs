@@ -279,5 +279,10 @@ mod tests {
             "{:?}",
             fast.energy
         );
+        // The energy budget, plastic work included, closes within 8 % (README: 0.94–0.98
+        // from 5 to 100 m/s; the rest is the small-strain estimate of the elastic energy).
+        for r in [&slow, &fast] {
+            assert!((r.energy.total() - 1.0).abs() < 0.08, "{:?}", r.energy);
+        }
     }
 }

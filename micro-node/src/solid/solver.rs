@@ -238,7 +238,8 @@ pub struct Sample {
     mirror: Vec<usize>,
     /// Reference volumes, m³.
     vol0: Vec<f64>,
-    /// Plastic work dissipated so far, J.
+    /// Plastic work dissipated so far (the deviatoric elastic energy the radial returns
+    /// removed), J.
     pub plastic_work: f64,
 }
 
@@ -774,10 +775,13 @@ impl Impact<'_> {
             let rate = (q - sigma_y) / (3.0 * g_s) / dt;
             let sigma_y = jc.flow_stress(smp.eps_p[i], rate, smp.temperature[i]);
             let (s, d_eps) = radial_return(smp.s[i], sigma_y, g_s);
+            // The energy the return takes out of the deviatoric elastic energy s:s/(4G)
+            // (the plastic dissipation of this step, between σ_y Δε_p and q* Δε_p).
+            let sq = |t: &M3| t.iter().flatten().map(|v| v * v).sum::<f64>();
+            let vol = smp.mass[i] / rho0 * det(&smp.f[i]);
+            smp.plastic_work += vol * (sq(&smp.s[i]) - sq(&s)) / (4.0 * g_s);
             smp.s[i] = s;
             smp.eps_p[i] += d_eps;
-            let vol = smp.mass[i] / rho0 * det(&smp.f[i]);
-            smp.plastic_work += sigma_y * d_eps * vol;
             if let Some(beta) = self.model.heating {
                 let rho = rho0 / det(&smp.f[i]);
                 smp.temperature[i] +=
