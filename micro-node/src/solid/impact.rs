@@ -5,7 +5,7 @@
 //! diameter, 2R wide on each side of the impact point and 2R deep (R the sphere's
 //! radius), plus the damping layer; its base is fixed. The sphere starts touching the
 //! surface at the requested speed and angle (from the surface) and is followed until it
-//! has left the surface, or for ten Hertz contact times at most.
+//! has left the surface, or for forty Hertz contact times at most.
 
 use std::time::Instant;
 
@@ -148,10 +148,10 @@ pub fn single(
         } else if touched && sphere.velocity[2] > 0.0 {
             break;
         }
-        if time > 10.0 * hertz_contact_time {
+        if time > 40.0 * hertz_contact_time {
             return Err(SolidError::NoRebound {
                 time,
-                limit: "ten Hertz contact times",
+                limit: "forty Hertz contact times",
             });
         }
     }
