@@ -85,6 +85,17 @@ struct Row {
     own: f64,
 }
 
+impl Row {
+    /// A row of `n` neighbour slots, all zero.
+    fn zeros(n: usize) -> Self {
+        Self {
+            a: vec![[0.0; 3]; n],
+            w: vec![0.0; n],
+            ..Self::default()
+        }
+    }
+}
+
 /// A neighbour's circle on S_i, in coordinates relative to x_i.
 #[derive(Debug, Clone, Copy)]
 struct Circle {
@@ -297,11 +308,7 @@ fn crossing(p: &Circle, q: &Circle, h: f64) -> Option<(V3, V3)> {
 fn exact_row(i: usize, x: &[V3], h: &[f64], row: &[u32]) -> Result<Row, GeometryError> {
     let hi = h[i];
     let (circles, covers) = cut(i, x, h, row)?;
-    let mut out = Row {
-        a: vec![[0.0; 3]; row.len()],
-        w: vec![0.0; row.len()],
-        ..Row::default()
-    };
+    let mut out = Row::zeros(row.len());
     // The pole farthest (in height above the opposite pole) from every circle.
     let clearance = |pole: V3| {
         circles
@@ -441,11 +448,7 @@ fn surface_row(
 ) -> Result<Row, GeometryError> {
     let hi = h[i];
     let (circles, covers) = cut(i, x, h, row)?;
-    let mut out = Row {
-        a: vec![[0.0; 3]; row.len()],
-        w: vec![0.0; row.len()],
-        ..Row::default()
-    };
+    let mut out = Row::zeros(row.len());
     let area = 4.0 * std::f64::consts::PI * hi * hi / points as f64;
     let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
     let mut members = Vec::new();

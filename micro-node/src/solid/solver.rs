@@ -806,6 +806,16 @@ fn madd(a: &M3, b: &M3, s: f64) -> M3 {
 mod tests {
     use super::*;
 
+    /// A sphere far from the sample (no contact).
+    fn far_sphere() -> Sphere {
+        Sphere {
+            centre: [0.0, 0.0, 1.0],
+            velocity: [0.0; 3],
+            radius: 1e-5,
+            mass: 1.0,
+        }
+    }
+
     fn setup() -> (SolidModel, Numerics, MaterialCard, SedimentCard) {
         let target = MaterialCard::builtin("copper-c1020").unwrap();
         let sed = SedimentCard::builtin("silica").unwrap();
@@ -834,12 +844,7 @@ mod tests {
             numerics,
             contact: ContactLaw::rigid(&target, &sed),
         };
-        let far = Sphere {
-            centre: [0.0, 0.0, 1.0],
-            velocity: [0.0; 3],
-            radius: 1e-5,
-            mass: 1.0,
-        };
+        let far = far_sphere();
         // The plain gradient (the default) at an interior particle of the lattice, the
         // renormalised one at every particle, edges and corners included.
         let interior = (2 * 6 + 2) * 6 + 2;
@@ -903,12 +908,7 @@ mod tests {
                 *c = (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
             }
         }
-        let mut far = Sphere {
-            centre: [0.0, 0.0, 1.0],
-            velocity: [0.0; 3],
-            radius: 1e-5,
-            mass: 1.0,
-        };
+        let mut far = far_sphere();
         let imp = Impact {
             model: &model,
             numerics,
@@ -938,12 +938,7 @@ mod tests {
         let top = (2 * 6) + 2; // a surface particle (z = −Δx/2)
         let m = smp.mass[top];
         smp.damage[top] = 1.0;
-        let mut far = Sphere {
-            centre: [0.0, 0.0, 1.0],
-            velocity: [0.0; 3],
-            radius: 1e-5,
-            mass: 1.0,
-        };
+        let mut far = far_sphere();
         let imp = Impact {
             model: &model,
             numerics,
