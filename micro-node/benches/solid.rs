@@ -6,7 +6,6 @@
 
 use std::time::Instant;
 
-use micro_node::solid::impact::SAMPLE_SIZE;
 use micro_node::solid::solver::{ContactLaw, Impact, Numerics, Sample, SolidModel, Sphere};
 use protocol::{MaterialCard, SedimentCard};
 
@@ -29,9 +28,10 @@ fn main() {
                 let d = 1e-4;
                 let r = 0.5 * d;
                 let dx = d / ppd;
-                let side =
-                    (2.0 * (SAMPLE_SIZE * r / dx).ceil() + 2.0 * numerics.damping_layer) as usize;
-                let depth = ((SAMPLE_SIZE * r / dx).ceil() + numerics.damping_layer) as usize;
+                let side = (2.0 * (numerics.sample_size * r / dx).ceil()
+                    + 2.0 * numerics.damping_layer) as usize;
+                let depth =
+                    ((numerics.sample_size * r / dx).ceil() + numerics.damping_layer) as usize;
                 let t = Instant::now();
                 let mut smp =
                     Sample::block(&model, &numerics, dx, [side, side, depth]).expect("sample");

@@ -1,10 +1,14 @@
 //! One closure, computed in-process: the fidelity chosen by the request, or a typed
 //! failure. Used by `micro-node run` and by the serving loop.
 
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use protocol::{ClosureFailure, ClosureRequest, ClosureResponse, Fidelity};
+use protocol::{ClosureFailure, ClosureRequest, ClosureResponse, ClosureValues, Fidelity};
+
+use crate::solid::campaign::{self, Campaign, CampaignError, CampaignResult, Spec};
+use crate::solid::solver::{ContactLaw, Numerics, SolidError, SolidModel};
 
 /// What a computation can watch and report.
 #[derive(Debug, Default)]
@@ -15,6 +19,9 @@ pub struct Control {
     pub progress: AtomicU64,
     /// Artificial delay before computing (tests use it to hold a request), ms.
     pub test_delay_ms: AtomicU64,
+    /// Where FVPM campaigns keep their checkpoints (none: no checkpoints). A campaign
+    /// asked again after a crash resumes from its own file there.
+    pub checkpoint_dir: Option<PathBuf>,
 }
 
 impl Control {
@@ -22,7 +29,8 @@ impl Control {
     pub fn progress(&self) -> f64 {
         f64::from_bits(self.progress.load(Ordering::Relaxed))
     }
-    fn set_progress(&self, p: f64) {
+    /// Sets the progress, 0-1.
+    pub fn set_progress(&self, p: f64) {
         self.progress.store(p.to_bits(), Ordering::Relaxed);
     }
 }
@@ -57,11 +65,21 @@ pub fn compute(req: &ClosureRequest, node_id: &str, ctl: &Control) -> ClosureRes
         std::thread::sleep(Duration::from_millis(10).min(delay.saturating_sub(t0.elapsed())));
     }
     let out = match req.fidelity {
-        Fidelity::Correlation => closure::correlation::evaluate(&req.condition, &req.target, &req.sediment)
-            .map_err(|e| ClosureFailure::InvalidRequest { reason: e.to_string() }),
-        Fidelity::Fvpm { .. } => Err(ClosureFailure::Unsupported {
-            what: "fidelity fvpm: the FVPM impact campaign is not built yet; use --fidelity correlation".into(),
-        }),
+        Fidelity::Correlation => {
+            closure::correlation::evaluate(&req.condition, &req.target, &req.sediment).map_err(
+                |e| ClosureFailure::InvalidRequest {
+                    reason: e.to_string(),
+                },
+            )
+        }
+        Fidelity::Fvpm { .. } => {
+            let checkpoint = ctl
+                .checkpoint_dir
+                .as_ref()
+                .map(|d| d.join(checkpoint_name(req)));
+            fvpm_campaign(req, &CampaignOptions::default(), checkpoint, ctl, &|_| {})
+                .and_then(|r| values(&r, true))
+        }
     };
     ctl.set_progress(1.0);
     let wall = t0.elapsed().as_secs_f64();
@@ -71,10 +89,164 @@ pub fn compute(req: &ClosureRequest, node_id: &str, ctl: &Control) -> ClosureRes
     }
 }
 
+/// The campaign's knobs that the request does not carry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CampaignOptions {
+    /// Elastic solid (no yield, no damage, no heating): the check against Hertz.
+    pub elastic: bool,
+    /// Impact zone radius, sphere radii.
+    pub zone_radius: f64,
+    /// Settling between impacts, transit times.
+    pub settle: f64,
+}
+
+impl Default for CampaignOptions {
+    fn default() -> Self {
+        let s = Spec::new(
+            protocol::ImpactCondition {
+                speed: 1.0,
+                angle: 90.0,
+                diameter: 1.0,
+            },
+            8.0,
+            1,
+            1.0,
+            0,
+        );
+        Self {
+            elastic: false,
+            zone_radius: s.zone_radius,
+            settle: s.settle,
+        }
+    }
+}
+
+/// The checkpoint file name of the campaign `req` asks for: a hash of its condition,
+/// cards and fidelity (the campaign checks the file's full identity on resume).
+pub fn checkpoint_name(req: &ClosureRequest) -> String {
+    let id = format!(
+        "{:?} {:?} {:?} {:?}",
+        req.condition, req.target, req.sediment, req.fidelity
+    );
+    // FNV-1a, 64 bits: stable across builds and platforms.
+    let h = id.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    });
+    format!("campaign-{h:016x}.ckpt")
+}
+
+/// Runs the FVPM campaign `req` asks for (its fidelity must be `fvpm`), resuming from
+/// and writing to `checkpoint` when given, with progress and cancellation through `ctl`.
+pub fn fvpm_campaign(
+    req: &ClosureRequest,
+    opts: &CampaignOptions,
+    checkpoint: Option<PathBuf>,
+    ctl: &Control,
+    on_impact: &dyn Fn(&Campaign),
+) -> Result<CampaignResult, ClosureFailure> {
+    req.validate().map_err(|e| ClosureFailure::InvalidRequest {
+        reason: e.to_string(),
+    })?;
+    let Fidelity::Fvpm {
+        resolution,
+        max_impacts,
+        tolerance,
+        seed,
+    } = req.fidelity
+    else {
+        return Err(ClosureFailure::InvalidRequest {
+            reason: "not an fvpm request".into(),
+        });
+    };
+    let spec = Spec {
+        zone_radius: opts.zone_radius,
+        settle: opts.settle,
+        ..Spec::new(
+            req.condition,
+            resolution as f64,
+            max_impacts,
+            tolerance,
+            seed,
+        )
+    };
+    let model = if opts.elastic {
+        SolidModel::elastic(&req.target)
+    } else {
+        SolidModel::of(&req.target)
+    };
+    Campaign::new(
+        spec,
+        model,
+        Numerics::default(),
+        ContactLaw::rigid(&req.target, &req.sediment),
+        &req.sediment,
+    )
+    .and_then(|c| {
+        campaign::run(
+            c,
+            checkpoint.as_deref(),
+            &|c| {
+                ctl.set_progress(
+                    (c.records().len() as f64 / c.spec().max_impacts as f64).min(0.999),
+                );
+                on_impact(c);
+            },
+            &|| ctl.cancel.load(Ordering::Relaxed),
+        )
+    })
+    .map_err(|e| match e {
+        CampaignError::Solid {
+            source: SolidError::Cancelled,
+            ..
+        } => ClosureFailure::Interrupted {
+            node_id: req.node_id.clone(),
+        },
+        CampaignError::Parameters(e) => ClosureFailure::InvalidRequest {
+            reason: e.to_string(),
+        },
+        e => ClosureFailure::SolverFailed {
+            reason: e.to_string(),
+        },
+    })
+}
+
+/// The closure values of a campaign. Refused (as a solver failure naming the cause):
+/// a campaign with damage whose incubation was not over (no particle failed, so there
+/// is no steady-state rate, only a detection limit) when `need_steady` is set, and
+/// values outside the protocol's ranges (a mean normal restitution above 1 at grazing
+/// incidence, where the discrete surface kicks the sphere up).
+pub fn values(r: &CampaignResult, need_steady: bool) -> Result<ClosureValues, ClosureFailure> {
+    if need_steady && !r.rate.steady_state {
+        return Err(ClosureFailure::SolverFailed {
+            reason: format!(
+                "incubation not over: no particle failed in {} impacts ({:.3e} kg of erodent; largest damage {:.3}); the erosion rate is below {:.3e} kg/kg — raise max_impacts",
+                r.impacts,
+                r.erodent_mass,
+                r.records.last().map_or(0.0, |x| x.max_damage),
+                r.rate.erosion_rate_stderr
+            ),
+        });
+    }
+    let v = ClosureValues {
+        restitution_normal: r.restitution_normal,
+        restitution_tangential: r.restitution_tangential,
+        erosion_rate: r.rate.erosion_rate,
+        restitution_normal_stderr: r.restitution_normal_stderr,
+        restitution_tangential_stderr: r.restitution_tangential_stderr,
+        erosion_rate_stderr: r.rate.erosion_rate_stderr,
+        incubation_mass: r.rate.incubation_mass,
+        impacts_simulated: r.impacts,
+    };
+    v.validate().map_err(|e| ClosureFailure::SolverFailed {
+        reason: format!("the campaign's answer is unphysical: {e}"),
+    })?;
+    Ok(v)
+}
+
 /// Fidelities this build computes.
 pub fn capabilities() -> protocol::Capabilities {
     protocol::Capabilities {
-        fidelities: vec!["correlation".into()],
+        fidelities: vec!["correlation".into(), "fvpm".into()],
         protocol_version: protocol::PROTOCOL_VERSION,
     }
 }

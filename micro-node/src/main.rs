@@ -60,6 +60,12 @@ struct ImpactArgs {
     /// Kernel radius over particle spacing.
     #[arg(long = "kernel-ratio", default_value_t = 1.1)]
     kernel_ratio: f64,
+    /// Sample half-width and depth, sphere radii.
+    #[arg(long = "sample-size", default_value_t = 2.0)]
+    sample_size: f64,
+    /// Damping layer thickness, particle spacings.
+    #[arg(long = "damping-layer", default_value_t = 3.0)]
+    damping_layer: f64,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
@@ -86,6 +92,8 @@ fn impact(a: ImpactArgs) -> Result<i32> {
         ("--penalty-stiffness", a.penalty_stiffness, 0.01, 1e4),
         ("--dissipation", a.dissipation, 0.0, 10.0),
         ("--kernel-ratio", a.kernel_ratio, 1.0, 2.0),
+        ("--sample-size", a.sample_size, 0.5, 20.0),
+        ("--damping-layer", a.damping_layer, 0.0, 20.0),
     ] {
         if !(v.is_finite() && (lo..=hi).contains(&v)) {
             bail!("{flag} {v}: must be within {lo}..={hi}");
@@ -94,6 +102,8 @@ fn impact(a: ImpactArgs) -> Result<i32> {
     let numerics = micro_node::solid::solver::Numerics {
         dissipation: a.dissipation,
         kernel_ratio: a.kernel_ratio,
+        sample_size: a.sample_size,
+        damping_layer: a.damping_layer,
         ..Default::default()
     };
     let contact = micro_node::solid::solver::ContactLaw {
@@ -149,6 +159,10 @@ struct ServeArgs {
     /// Exit after this many seconds without work (for workers spawned on demand).
     #[arg(long = "idle-exit", value_name = "SECS")]
     idle_exit: Option<f64>,
+    /// Directory for FVPM campaign checkpoints (a campaign asked again after a crash
+    /// resumes from its own file there).
+    #[arg(long = "checkpoint-dir", value_name = "DIR")]
+    checkpoint_dir: Option<std::path::PathBuf>,
     /// Heartbeat period, s.
     #[arg(long, default_value_t = 1.0, hide = true)]
     heartbeat: f64,
@@ -165,6 +179,20 @@ struct RunArgs {
     materials: protocol::cli::MaterialArgs,
     #[command(flatten)]
     fidelity: protocol::cli::FidelityArgs,
+    /// FVPM: elastic solid (no yield, no damage, no heating), the check against Hertz.
+    #[arg(long)]
+    elastic: bool,
+    /// FVPM: checkpoint file, written after every impact; an existing one of the same
+    /// campaign is resumed.
+    #[arg(long, value_name = "FILE")]
+    checkpoint: Option<std::path::PathBuf>,
+    /// FVPM: radius of the impact zone, sphere radii.
+    #[arg(long = "zone-radius", default_value_t = micro_node::compute::CampaignOptions::default().zone_radius)]
+    zone_radius: f64,
+    /// FVPM: settling between impacts, transit times of the sample depth (0 = velocities
+    /// zeroed at once).
+    #[arg(long, default_value_t = micro_node::compute::CampaignOptions::default().settle)]
+    settle: f64,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
@@ -185,6 +213,9 @@ fn run(a: RunArgs) -> Result<i32> {
         sediment,
         fidelity: a.fidelity.fidelity()?,
     };
+    if matches!(req.fidelity, protocol::Fidelity::Fvpm { .. }) {
+        return run_fvpm(&a, &req);
+    }
     let r = compute(&req, "local", &Control::default());
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r)?);
@@ -206,6 +237,97 @@ fn run(a: RunArgs) -> Result<i32> {
         );
     }
     Ok(if r.failure.is_some() { 3 } else { 0 })
+}
+
+/// `micro-node run --fidelity fvpm`: the campaign, printed whole (every impact's record
+/// in the JSON). Exit 3 when it failed; an incubation that is not over is printed with
+/// `steady_state: false` and a warning (the bus answers it as a failure).
+fn run_fvpm(a: &RunArgs, req: &ClosureRequest) -> Result<i32> {
+    use micro_node::compute::{CampaignOptions, fvpm_campaign, values};
+    let opts = CampaignOptions {
+        elastic: a.elastic,
+        zone_radius: a.zone_radius,
+        settle: a.settle,
+    };
+    let ctl = Control::default();
+    // One progress line per impact on stderr (the bus gets the fraction in heartbeats).
+    let show = |c: &micro_node::solid::campaign::Campaign| {
+        let n = c.records().len();
+        if let Some(x) = c.records().last() {
+            let rate = c.rate();
+            eprintln!(
+                "impact {n}/{}: e_n {:.3}, e_t {:.3}, eroded {:.3e} kg, largest damage {:.3}, rate {:.3e} ± {:.2e} kg/kg{} ({:.1} s)",
+                c.spec().max_impacts,
+                x.restitution_normal,
+                x.restitution_tangential,
+                x.eroded_mass,
+                x.max_damage,
+                rate.erosion_rate,
+                rate.erosion_rate_stderr,
+                if rate.steady_state {
+                    ""
+                } else {
+                    " (incubating)"
+                },
+                x.wall_time_s
+            );
+        }
+    };
+    let r = match fvpm_campaign(req, &opts, a.checkpoint.clone(), &ctl, &show) {
+        Ok(r) => r,
+        Err(f) => {
+            let resp = protocol::ClosureResponse::failed(req, "local", f.clone(), 0.0);
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&resp)?);
+            }
+            eprintln!("micro-node: {f}");
+            return Ok(3);
+        }
+    };
+    let warning = values(&r, !a.elastic).err().map(|f| f.to_string());
+    if let Some(w) = &warning {
+        eprintln!("micro-node: warning: {w}");
+    }
+    let c = req.condition;
+    if a.json {
+        let mut v = serde_json::to_value(&r)?;
+        let o = v.as_object_mut().context("campaign JSON is an object")?;
+        o.insert("condition".into(), serde_json::to_value(c)?);
+        o.insert("fidelity".into(), serde_json::to_value(req.fidelity)?);
+        o.insert("elastic".into(), a.elastic.into());
+        o.insert("warning".into(), warning.into());
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "{} m/s, {}°, {} m, fvpm{} ({} impacts, {} particles, {:.1} s):\n  restitution normal     {:.4} ± {:.4}\n  restitution tangential {:.4} ± {:.4}\n  erosion rate           {:.4e} ± {:.2e} kg/kg{}\n  incubation             {} impacts, {:.4e} kg\n  first impact           contact {:.4e} s (Hertz {:.4e}), peak force {:.4} N (Hertz {:.4}), crater {:.4e} m",
+            c.speed,
+            c.angle,
+            c.diameter,
+            if a.elastic { ", elastic" } else { "" },
+            r.impacts,
+            r.particles,
+            r.wall_time_s,
+            r.restitution_normal,
+            r.restitution_normal_stderr,
+            r.restitution_tangential,
+            r.restitution_tangential_stderr,
+            r.rate.erosion_rate,
+            r.rate.erosion_rate_stderr,
+            if r.rate.steady_state {
+                ""
+            } else {
+                " (nothing eroded yet: a detection limit)"
+            },
+            r.rate.incubation_impacts,
+            r.rate.incubation_mass,
+            r.contact_time,
+            r.hertz_contact_time,
+            r.peak_force,
+            r.hertz_peak_force,
+            r.crater_depth
+        );
+    }
+    Ok(0)
 }
 
 fn serve_cmd(a: ServeArgs) -> Result<i32> {
@@ -230,6 +352,10 @@ fn serve_cmd(a: ServeArgs) -> Result<i32> {
     }
     opts.heartbeat = Duration::from_secs_f64(a.heartbeat);
     opts.test_delay_ms = a.test_delay_ms;
+    if let Some(d) = &a.checkpoint_dir {
+        std::fs::create_dir_all(d).with_context(|| format!("--checkpoint-dir {}", d.display()))?;
+    }
+    opts.checkpoint_dir = a.checkpoint_dir;
     serve(transport, &topics, &opts, stop).context("serving")?;
     Ok(0)
 }

@@ -40,6 +40,8 @@ pub struct ServeOptions {
     pub test_delay_ms: u64,
     /// How long the node stays on the bus after its last message before it exits.
     pub linger: Duration,
+    /// Directory of the FVPM campaigns' checkpoints (none: no checkpoints).
+    pub checkpoint_dir: Option<std::path::PathBuf>,
 }
 
 impl ServeOptions {
@@ -52,6 +54,7 @@ impl ServeOptions {
             max_payload: envelope::DEFAULT_MAX_SIZE,
             test_delay_ms: 0,
             linger: Duration::from_millis(300),
+            checkpoint_dir: None,
         }
     }
 }
@@ -191,7 +194,10 @@ pub fn serve(
             ..Default::default()
         }),
         wake: Condvar::new(),
-        ctl: Control::default(),
+        ctl: Control {
+            checkpoint_dir: opts.checkpoint_dir.clone(),
+            ..Control::default()
+        },
     });
     shared
         .ctl

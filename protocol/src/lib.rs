@@ -25,6 +25,7 @@ pub mod cards;
 pub mod cli;
 pub mod envelope;
 pub mod messages;
+pub mod rng;
 pub mod topics;
 pub mod transport;
 

@@ -2,21 +2,18 @@
 //! check users run against Hertz (`micro-node impact`).
 //!
 //! The sample is a block of copper particles at `resolution` particles per sediment
-//! diameter, 2R wide on each side of the impact point and 2R deep (R the sphere's
-//! radius), plus the damping layer; its base is fixed. The sphere starts touching the
+//! diameter, [`Numerics::sample_size`] sphere radii (2 by default) wide on each side of the
+//! impact point and as deep, plus the damping layer; its base is fixed. The sphere starts touching the
 //! surface at the requested speed and angle (from the surface) and is followed until it
 //! has left the surface, or for forty Hertz contact times at most.
 
 use std::time::Instant;
 
-use fvpm::vec3::norm;
+use fvpm::vec3::{V3, add, dot, norm, scale, sub};
 use protocol::{ImpactCondition, SedimentCard};
 use serde::Serialize;
 
 use super::solver::{ContactLaw, Impact, Numerics, Sample, SolidError, SolidModel, Sphere};
-
-/// Sample half-width and depth, sphere radii.
-pub const SAMPLE_SIZE: f64 = 2.0;
 
 /// What one impact gave.
 #[derive(Debug, Clone, Serialize)]
@@ -105,8 +102,14 @@ pub fn single(
     let r = 0.5 * d;
     let dx = d / resolution;
     let layer = numerics.damping_layer;
-    let side = (2.0 * (SAMPLE_SIZE * r / dx).ceil() + 2.0 * layer) as usize;
-    let depth = ((SAMPLE_SIZE * r / dx).ceil() + layer) as usize;
+    let size = numerics.sample_size;
+    if !(size.is_finite() && (0.5..=20.0).contains(&size)) {
+        return Err(SolidError::Parameters(format!(
+            "sample size {size}: 0.5 to 20 sphere radii"
+        )));
+    }
+    let side = (2.0 * (size * r / dx).ceil() + 2.0 * layer) as usize;
+    let depth = ((size * r / dx).ceil() + layer) as usize;
     let start = Instant::now();
     let mut smp = Sample::block(model, &numerics, dx, [side, side, depth])?;
     let mass = sediment.density * std::f64::consts::FRAC_PI_6 * d * d * d;
@@ -122,39 +125,30 @@ pub fn single(
         radius: r,
         mass,
     };
-    let e_star = contact.e_star;
-    let dmax = (15.0 * mass * vn * vn / (16.0 * e_star * r.sqrt())).powf(0.4);
-    let hertz_peak_force = 4.0 / 3.0 * e_star * r.sqrt() * dmax.powf(1.5);
-    let hertz_contact_time = 2.943 * dmax / vn.max(1e-12);
+    let (hertz_contact_time, hertz_peak_force) = hertz(contact.e_star, mass, r, vn);
     let run = Impact {
         model,
         numerics,
         contact,
     };
     let e0 = 0.5 * mass * condition.speed * condition.speed;
-    let (mut time, mut contact_time, mut peak, mut steps) = (0.0, 0.0, 0.0f64, 0usize);
-    let (mut dissipated, mut damped) = (0.0, 0.0);
-    let mut touched = false;
-    loop {
-        let rep = run.step(&mut smp, &mut sphere)?;
-        time += rep.dt;
-        steps += 1;
-        dissipated += rep.dissipated;
-        damped += rep.damped;
-        peak = peak.max(norm(rep.force));
-        if rep.contacts > 0 {
-            touched = true;
-            contact_time += rep.dt;
-        } else if touched && sphere.velocity[2] > 0.0 {
-            break;
-        }
-        if time > 40.0 * hertz_contact_time {
-            return Err(SolidError::NoRebound {
-                time,
-                limit: "forty Hertz contact times",
-            });
-        }
-    }
+    let footprint = (0.5 * side as f64 - layer) * dx;
+    let followed = follow(
+        &run,
+        &mut smp,
+        &mut sphere,
+        footprint,
+        40.0 * hertz_contact_time,
+        &|| false,
+    )?;
+    let Followed {
+        contact_time,
+        peak_force: peak,
+        steps,
+        dissipated,
+        damped,
+        ..
+    } = followed;
     let wall = start.elapsed().as_secs_f64();
     let crater_depth = smp
         .x0
@@ -193,6 +187,131 @@ pub fn single(
         particle_steps_per_second: (smp.len() * steps) as f64 / wall,
         wall_time_s: wall,
     })
+}
+
+/// Hertz's rigid sphere of `mass` (kg) and `radius` (m) hitting an elastic half-space of
+/// effective modulus `e_star` (Pa) at normal speed `vn` (m/s): (contact time s, peak
+/// force N), physics.md §4.1.
+pub fn hertz(e_star: f64, mass: f64, radius: f64, vn: f64) -> (f64, f64) {
+    let dmax = (15.0 * mass * vn * vn / (16.0 * e_star * radius.sqrt())).powf(0.4);
+    (
+        2.943 * dmax / vn.max(1e-12),
+        4.0 / 3.0 * e_star * radius.sqrt() * dmax.powf(1.5),
+    )
+}
+
+/// What following one sphere from its first touch to its rebound gave.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Followed {
+    /// Time in contact, s.
+    pub contact_time: f64,
+    /// Largest contact force (step average), N.
+    pub peak_force: f64,
+    /// Steps taken.
+    pub steps: usize,
+    /// Particles removed by damage.
+    pub removed: usize,
+    /// Energy taken by the numerical dissipation, J.
+    pub dissipated: f64,
+    /// Energy absorbed by the damping layer, J.
+    pub damped: f64,
+}
+
+/// Steps `smp` and `sphere` until the sphere has touched and moves away from the surface
+/// with no particle in contact, or has slid off the sample: out of contact with its centre
+/// past `footprint` (m) from the axis in x or y (a grazing sphere skims the surface and
+/// leaves through the side; its velocity then is its rebound). Errors: [`SolidError::NoRebound`] past `time_limit` (s),
+/// [`SolidError::Cancelled`] when `cancel` says so (asked every step), and whatever
+/// the step reports.
+pub fn follow(
+    run: &Impact,
+    smp: &mut Sample,
+    sphere: &mut Sphere,
+    footprint: f64,
+    time_limit: f64,
+    cancel: &dyn Fn() -> bool,
+) -> Result<Followed, SolidError> {
+    let mut out = Followed {
+        contact_time: 0.0,
+        peak_force: 0.0,
+        steps: 0,
+        removed: 0,
+        dissipated: 0.0,
+        damped: 0.0,
+    };
+    let (mut time, mut touched) = (0.0, false);
+    loop {
+        if cancel() {
+            return Err(SolidError::Cancelled);
+        }
+        let rep = run.step(smp, sphere)?;
+        time += rep.dt;
+        out.steps += 1;
+        out.removed += rep.removed;
+        out.dissipated += rep.dissipated;
+        out.damped += rep.damped;
+        out.peak_force = out.peak_force.max(norm(rep.force));
+        if rep.contacts > 0 {
+            touched = true;
+            out.contact_time += rep.dt;
+        } else if touched
+            && (sphere.velocity[2] > 0.0
+                || sphere.centre[0].abs().max(sphere.centre[1].abs()) > footprint)
+        {
+            return Ok(out);
+        }
+        if time > time_limit {
+            return Err(SolidError::NoRebound {
+                time,
+                limit: if touched {
+                    "forty Hertz contact times"
+                } else {
+                    "forty Hertz contact times, and it never touched"
+                },
+            });
+        }
+    }
+}
+
+/// A sphere of `radius` (m) and `mass` (kg) moving with `velocity` (m/s, downwards),
+/// placed where its straight path through the vertical line over `point` (x, y, m)
+/// first touches a particle of `smp` (contact radius `particle_radius` × spacing),
+/// just short of touching: the launch of every impact of a campaign, on whatever the
+/// surface has become.
+pub fn launch(
+    smp: &Sample,
+    particle_radius: f64,
+    point: [f64; 2],
+    radius: f64,
+    mass: f64,
+    velocity: V3,
+) -> Sphere {
+    let speed = norm(velocity);
+    let d = scale(velocity, 1.0 / speed.max(f64::MIN_POSITIVE));
+    let reach = radius + particle_radius * smp.dx;
+    let top = smp.x.iter().map(|x| x[2]).fold(f64::NEG_INFINITY, f64::max);
+    // The line through the point over `point` where the sphere would touch the highest
+    // particle were it right under it; coming from t = −∞ (high above), the first
+    // particle entered (the earlier root of |c0 + d t − x|² = reach², over all t) is
+    // the touch, wherever the surface has sunk or piled up.
+    let c0 = [point[0], point[1], top + reach];
+    let t = smp
+        .x
+        .iter()
+        .filter_map(|x| {
+            let w = sub(c0, *x);
+            let b = dot(d, w);
+            let disc = b * b - (dot(w, w) - reach * reach);
+            (disc >= 0.0).then(|| -b - disc.sqrt())
+        })
+        .fold(f64::INFINITY, f64::min);
+    let t = if t.is_finite() { t } else { 0.0 };
+    Sphere {
+        centre: add(c0, scale(d, t - 1e-6 * smp.dx)),
+        velocity,
+        radius,
+        mass,
+    }
 }
 
 #[cfg(test)]

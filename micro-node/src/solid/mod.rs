@@ -9,6 +9,7 @@
 //! * [`solver`]: the total-Lagrangian FVPM solid and the rigid sphere's Hertz contact;
 //! * [`impact`]: one impact on a fresh sample, against Hertz.
 
+pub mod campaign;
 pub mod heating;
 pub mod impact;
 pub mod johnson_cook;

@@ -66,6 +66,9 @@ pub enum SolidError {
     /// Bad parameters.
     #[error("{0}")]
     Parameters(String),
+    /// The computation was asked to stop.
+    #[error("cancelled")]
+    Cancelled,
     /// The sphere was still on the surface when the impact's time ran out.
     #[error("the sphere had not left the surface after {time:.3e} s ({limit})")]
     NoRebound {
@@ -138,6 +141,9 @@ pub struct Numerics {
     pub compressive_only: bool,
     /// Thickness of the damping layer along the sides and base, particle spacings.
     pub damping_layer: f64,
+    /// Sample half-width and depth inside the damping layer, sphere radii (a campaign
+    /// widens it by its impact zone).
+    pub sample_size: f64,
     /// Smallest step allowed before the run stops, s.
     pub min_step: f64,
 }
@@ -151,6 +157,7 @@ impl Default for Numerics {
             renormalised: false,
             compressive_only: false,
             damping_layer: 3.0,
+            sample_size: 2.0,
             min_step: 1e-15,
         }
     }
@@ -240,6 +247,28 @@ pub struct Sample {
     vol0: Vec<f64>,
     /// Plastic work dissipated so far (the deviatoric elastic energy the radial returns
     /// removed), J.
+    pub plastic_work: f64,
+}
+
+/// Everything of a [`Sample`] but its geometry (which is recomputed from `x0` and `h`),
+/// fields as in [`Sample`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[allow(missing_docs)]
+pub struct SampleState {
+    pub dx: f64,
+    pub x0: Vec<V3>,
+    pub x: Vec<V3>,
+    pub u: Vec<V3>,
+    pub mass: Vec<f64>,
+    pub h: Vec<f64>,
+    pub f: Vec<M3>,
+    pub s: Vec<M3>,
+    pub eps_p: Vec<f64>,
+    pub damage: Vec<f64>,
+    pub temperature: Vec<f64>,
+    pub zeta: Vec<f64>,
+    pub fixed: Vec<bool>,
+    pub eroded_mass: f64,
     pub plastic_work: f64,
 }
 
@@ -333,6 +362,77 @@ impl Sample {
         };
         let volumes = s.rebuild()?;
         s.mass = volumes.iter().map(|v| model.eos.rho0 * v).collect();
+        Ok(s)
+    }
+
+    /// The sample's state, for a checkpoint (the geometry is rebuilt on restore).
+    pub fn state(&self) -> SampleState {
+        SampleState {
+            dx: self.dx,
+            x0: self.x0.clone(),
+            x: self.x.clone(),
+            u: self.u.clone(),
+            mass: self.mass.clone(),
+            h: self.h.clone(),
+            f: self.f.clone(),
+            s: self.s.clone(),
+            eps_p: self.eps_p.clone(),
+            damage: self.damage.clone(),
+            temperature: self.temperature.clone(),
+            zeta: self.zeta.clone(),
+            fixed: self.fixed.clone(),
+            eroded_mass: self.eroded_mass,
+            plastic_work: self.plastic_work,
+        }
+    }
+
+    /// The sample a checkpoint's state describes: its reference geometry recomputed
+    /// (deterministically: the same as before the checkpoint, bit for bit). A state
+    /// whose arrays disagree in length is refused.
+    pub fn restore(st: SampleState) -> Result<Self, SolidError> {
+        let n = st.x0.len();
+        let lens = [
+            st.x.len(),
+            st.u.len(),
+            st.mass.len(),
+            st.h.len(),
+            st.f.len(),
+            st.s.len(),
+            st.eps_p.len(),
+            st.damage.len(),
+            st.temperature.len(),
+            st.zeta.len(),
+            st.fixed.len(),
+        ];
+        if n < 2 || lens.iter().any(|&l| l != n) || !(st.dx > 0.0 && st.dx.is_finite()) {
+            return Err(SolidError::Parameters(format!(
+                "checkpoint: inconsistent sample ({n} reference positions, arrays of {lens:?}, spacing {} m)",
+                st.dx
+            )));
+        }
+        let mut s = Self {
+            dx: st.dx,
+            x0: st.x0,
+            x: st.x,
+            u: st.u,
+            mass: st.mass,
+            h: st.h,
+            f: st.f,
+            s: st.s,
+            eps_p: st.eps_p,
+            damage: st.damage,
+            temperature: st.temperature,
+            zeta: st.zeta,
+            fixed: st.fixed,
+            eroded_mass: st.eroded_mass,
+            nb: Neighbours::default(),
+            gamma: Vec::new(),
+            corrected: Vec::new(),
+            mirror: Vec::new(),
+            vol0: Vec::new(),
+            plastic_work: st.plastic_work,
+        };
+        s.rebuild()?;
         Ok(s)
     }
 
@@ -756,6 +856,65 @@ impl Impact<'_> {
             dissipated: 0.5 * dt * (k1.dissipation_power + k2.dissipation_power),
             damped: 0.5 * dt * (k1.damping_power + k2.damping_power),
         })
+    }
+
+    /// Lets the waves of the last impact die out before the next one: `time` (s) of
+    /// steps with no sphere and an extra uniform damping `zeta` (1/s) on every particle,
+    /// then every velocity set to zero and the temperature relaxed to the reference
+    /// (§II.C.1 of the paper). Residual stresses and plastic strain stay. Returns the
+    /// steps taken.
+    pub fn relax(
+        &self,
+        smp: &mut Sample,
+        time: f64,
+        zeta: f64,
+        cancel: &dyn Fn() -> bool,
+    ) -> Result<usize, SolidError> {
+        let mut far = Sphere {
+            centre: [0.0, 0.0, 1e30],
+            velocity: [0.0; 3],
+            radius: 0.0,
+            mass: 1.0,
+        };
+        let layer = smp.zeta.clone();
+        for z in &mut smp.zeta {
+            *z += zeta;
+        }
+        let (mut t, mut steps) = (0.0, 0);
+        let result = loop {
+            if t >= time {
+                break Ok(());
+            }
+            if cancel() {
+                break Err(SolidError::Cancelled);
+            }
+            match self.step(smp, &mut far) {
+                Ok(rep) => {
+                    t += rep.dt;
+                    steps += 1;
+                }
+                Err(e) => break Err(e),
+            }
+        };
+        // The removal of failed particles during the settling keeps the arrays aligned
+        // with the layer's damping only if nothing was removed: rebuild it from the
+        // survivors' own values in that case.
+        if smp.zeta.len() == layer.len() {
+            smp.zeta = layer;
+        } else {
+            for z in &mut smp.zeta {
+                *z = (*z - zeta).max(0.0);
+            }
+        }
+        result?;
+        for u in &mut smp.u {
+            *u = [0.0; 3];
+        }
+        let t0 = self.model.eos.t0;
+        for t in &mut smp.temperature {
+            *t = t0;
+        }
+        Ok(steps)
     }
 
     /// Radial return, heating and damage after a step of `dt` (s).

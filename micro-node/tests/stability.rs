@@ -1,0 +1,91 @@
+//! The FVPM fidelity at the corners of the impact space (speeds 0.1–300 m/s, angles 1–90°,
+//! diameters 10 µm–2 mm): every answer is finite and physical, or a typed failure naming
+//! its cause; no NaN reaches a response.
+#![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
+
+use micro_node::compute::{CampaignOptions, Control, compute, fvpm_campaign};
+use protocol::*;
+
+fn request(speed: f64, angle: f64, diameter: f64) -> ClosureRequest {
+    ClosureRequest {
+        request_id: 1,
+        node_id: "local".into(),
+        run_id: "stability".into(),
+        condition: ImpactCondition {
+            speed,
+            angle,
+            diameter,
+        },
+        target: MaterialCard::builtin("copper-c1020").unwrap(),
+        sediment: SedimentCard::builtin("silica").unwrap(),
+        fidelity: Fidelity::Fvpm {
+            resolution: 4,
+            max_impacts: 1,
+            tolerance: 0.05,
+            seed: 3,
+        },
+    }
+}
+
+#[test]
+fn the_corners_of_the_impact_space_give_finite_answers_or_named_failures() {
+    let mut answered = 0;
+    for speed in [0.1, 300.0] {
+        for angle in [1.0, 90.0] {
+            for diameter in [1e-5, 2e-3] {
+                let req = request(speed, angle, diameter);
+                let at = format!("{speed} m/s {angle}° {diameter} m");
+                match fvpm_campaign(
+                    &req,
+                    &CampaignOptions::default(),
+                    None,
+                    &Control::default(),
+                    &|_| {},
+                ) {
+                    Ok(r) => {
+                        answered += 1;
+                        for x in &r.records {
+                            assert!(
+                                x.restitution_normal.is_finite()
+                                    && x.restitution_normal >= 0.0
+                                    && (0.0..=1.1).contains(&x.restitution_tangential)
+                                    && x.crater_depth.is_finite()
+                                    && x.crater_depth >= 0.0
+                                    && x.crater_depth < 0.5 * diameter
+                                    && x.peak_force.is_finite()
+                                    && x.contact_time > 0.0,
+                                "{at}: {x:?}"
+                            );
+                        }
+                        // Normal incidence rebounds like a metal: below 1, above 0.
+                        if angle == 90.0 {
+                            assert!(r.restitution_normal < 1.0, "{at}: {r:?}");
+                        }
+                    }
+                    Err(f) => {
+                        assert!(
+                            matches!(f, ClosureFailure::SolverFailed { .. }),
+                            "{at}: {f}"
+                        );
+                    }
+                }
+                // Over the bus: valid values, or a typed failure with NaN (null) values.
+                let resp = compute(&req, "local", &Control::default());
+                match resp.outcome() {
+                    Ok(v) => v.validate().unwrap(),
+                    Err(f) => {
+                        let text = f.to_string();
+                        assert!(
+                            text.contains("incubation not over")
+                                || text.contains("unphysical")
+                                || text.contains("had not left"),
+                            "{at}: {text}"
+                        );
+                        assert!(resp.erosion_rate.is_nan());
+                    }
+                }
+            }
+        }
+    }
+    assert!(answered >= 6, "{answered} of 8 corners answered");
+}
