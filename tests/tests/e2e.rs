@@ -733,6 +733,62 @@ fn adaptive_run_is_reproduced_from_its_recording(kind: TransportKind) {
     }
 }
 
+/// An FVPM closure over the bus: a hand-launched node with a checkpoint directory runs
+/// the campaign (coarse: 4 particles per diameter, 2 impacts), writes its checkpoint
+/// there, and answers what `micro-node run` says of the same campaign — here the typed
+/// failure of an incubation that is not over, never a number.
+fn fvpm_campaign_over_the_bus(kind: TransportKind) {
+    let n = ns("fvpm");
+    let dir = tempdir("fvpm");
+    let ck = dir.join("checkpoints");
+    let _node = micro(
+        kind,
+        &n,
+        "f1",
+        &["--checkpoint-dir", &ck.display().to_string()],
+    );
+    let cond = ["--speed", "100", "--angle", "90", "--diameter", "1e-4"];
+    let knobs = [
+        "--fidelity",
+        "fvpm",
+        "--resolution",
+        "4",
+        "--impacts",
+        "2",
+        "--json",
+    ];
+    let mut a = s(&["closure", "query", "--no-spawn"]);
+    a.extend(bus(kind, &n));
+    a.extend(s(&cond));
+    a.extend(s(&knobs));
+    let out = run("macro-node", &a, LIMIT);
+    let v: Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stderr)));
+    let reason = v["failure"]["solver_failed"]["reason"]
+        .as_str()
+        .unwrap_or_else(|| panic!("{v}"));
+    assert!(reason.contains("incubation not over"), "{reason}");
+    assert!(v["erosion_rate"].is_null());
+    let mut local = s(&["run"]);
+    local.extend(s(&cond));
+    local.extend(s(&knobs));
+    let here = run("micro-node", &local, LIMIT);
+    let h: Value = serde_json::from_slice(&here.stdout).unwrap();
+    assert_eq!(
+        h["warning"].as_str().unwrap(),
+        format!("solver failed: {reason}"),
+        "the bus answers what the local run says"
+    );
+    let files: Vec<_> = std::fs::read_dir(&ck)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        files.len() == 1 && files[0].starts_with("campaign-") && files[0].ends_with(".ckpt"),
+        "{files:?}"
+    );
+}
+
 macro_rules! over_both_transports {
     ($($name:ident),*) => {
         mod iceoryx2 {
@@ -753,5 +809,6 @@ over_both_transports!(
     killed_recorder_is_recovered,
     replay_into_second_recorder_gives_same_sequence,
     refine_reaches_the_tolerance_for_a_ledger,
-    adaptive_run_is_reproduced_from_its_recording
+    adaptive_run_is_reproduced_from_its_recording,
+    fvpm_campaign_over_the_bus
 );
