@@ -98,6 +98,8 @@ pub struct CampaignOptions {
     pub zone_radius: f64,
     /// Settling between impacts, transit times.
     pub settle: f64,
+    /// Particles this many times coarser outside the fine box (1 = uniform sample).
+    pub coarsening: usize,
 }
 
 impl Default for CampaignOptions {
@@ -117,6 +119,7 @@ impl Default for CampaignOptions {
             elastic: false,
             zone_radius: s.zone_radius,
             settle: s.settle,
+            coarsening: 2,
         }
     }
 }
@@ -177,7 +180,10 @@ pub fn fvpm_campaign(
     Campaign::new(
         spec,
         model,
-        Numerics::default(),
+        Numerics {
+            coarsening: opts.coarsening,
+            ..Numerics::default()
+        },
         ContactLaw::rigid(&req.target, &req.sediment),
         &req.sediment,
     )

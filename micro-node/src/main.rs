@@ -54,6 +54,10 @@ struct ImpactArgs {
     /// Penalty stiffness over the Hertz stiffness of a sphere–particle pair.
     #[arg(long = "penalty-stiffness", default_value_t = 10.0)]
     penalty_stiffness: f64,
+    /// Contact radius of a solid particle over the particle spacing (0.5: the particles'
+    /// spheres touch; larger spreads the contact over more particles).
+    #[arg(long = "contact-radius", default_value_t = 0.5)]
+    contact_radius: f64,
     /// Lax–Friedrichs dissipation coefficient (0 = central fluxes, unstable).
     #[arg(long, default_value_t = 0.2)]
     dissipation: f64,
@@ -66,6 +70,12 @@ struct ImpactArgs {
     /// Damping layer thickness, particle spacings.
     #[arg(long = "damping-layer", default_value_t = 3.0)]
     damping_layer: f64,
+    /// Particles this many times coarser outside the fine box (1 = uniform sample).
+    #[arg(long, default_value_t = 1)]
+    coarsening: usize,
+    /// Fine box half-width (beyond the impact zone) and depth, sphere radii.
+    #[arg(long = "fine-size", default_value_t = 1.0)]
+    fine_size: f64,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
@@ -93,6 +103,7 @@ fn impact(a: ImpactArgs) -> Result<i32> {
         ("--dissipation", a.dissipation, 0.0, 10.0),
         ("--kernel-ratio", a.kernel_ratio, 1.0, 2.0),
         ("--sample-size", a.sample_size, 0.5, 20.0),
+        ("--contact-radius", a.contact_radius, 0.1, 3.0),
         ("--damping-layer", a.damping_layer, 0.0, 20.0),
     ] {
         if !(v.is_finite() && (lo..=hi).contains(&v)) {
@@ -104,10 +115,13 @@ fn impact(a: ImpactArgs) -> Result<i32> {
         kernel_ratio: a.kernel_ratio,
         sample_size: a.sample_size,
         damping_layer: a.damping_layer,
+        coarsening: a.coarsening,
+        fine_size: a.fine_size,
         ..Default::default()
     };
     let contact = micro_node::solid::solver::ContactLaw {
         stiffness: a.penalty_stiffness,
+        particle_radius: a.contact_radius,
         ..micro_node::solid::solver::ContactLaw::rigid(&target, &sediment)
     };
     let r = micro_node::solid::impact::single(
@@ -193,6 +207,10 @@ struct RunArgs {
     /// zeroed at once).
     #[arg(long, default_value_t = micro_node::compute::CampaignOptions::default().settle)]
     settle: f64,
+    /// FVPM: particles this many times coarser outside a fine box one sphere radius
+    /// beyond the impact zone and one radius deep (1 = uniform sample).
+    #[arg(long, default_value_t = micro_node::compute::CampaignOptions::default().coarsening)]
+    coarsening: usize,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
@@ -248,6 +266,7 @@ fn run_fvpm(a: &RunArgs, req: &ClosureRequest) -> Result<i32> {
         elastic: a.elastic,
         zone_radius: a.zone_radius,
         settle: a.settle,
+        coarsening: a.coarsening,
     };
     let ctl = Control::default();
     // One progress line per impact on stderr (the bus gets the fraction in heartbeats).

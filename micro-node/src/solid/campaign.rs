@@ -38,7 +38,9 @@ use protocol::{ImpactCondition, SedimentCard};
 use serde::{Deserialize, Serialize};
 
 use super::impact::{follow, hertz, launch};
-use super::solver::{ContactLaw, Impact, Numerics, Sample, SampleState, SolidError, SolidModel};
+use super::solver::{
+    ContactLaw, Impact, Numerics, Sample, SampleState, SolidError, SolidModel, impact_sample,
+};
 
 /// What a campaign is asked to do.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -353,18 +355,9 @@ impl Campaign {
         spec.check().map_err(CampaignError::Parameters)?;
         let d = spec.condition.diameter;
         let r = 0.5 * d;
-        let dx = d / spec.resolution;
-        let layer = numerics.damping_layer;
-        let size = numerics.sample_size;
-        if !(size.is_finite() && (0.5..=20.0).contains(&size)) {
-            return Err(CampaignError::Parameters(SolidError::Parameters(format!(
-                "sample size {size}: 0.5 to 20 sphere radii"
-            ))));
-        }
-        let side = (2.0 * ((size + spec.zone_radius) * r / dx).ceil() + 2.0 * layer) as usize;
-        let depth = ((size * r / dx).ceil() + layer) as usize;
-        let sample = Sample::block(&model, &numerics, dx, [side, side, depth])
-            .map_err(CampaignError::Parameters)?;
+        let (sample, footprint) =
+            impact_sample(&model, &numerics, r, spec.resolution, spec.zone_radius)
+                .map_err(CampaignError::Parameters)?;
         let sphere_mass = sediment.density * std::f64::consts::FRAC_PI_6 * d * d * d;
         let vn = spec.condition.speed * spec.condition.angle.to_radians().sin();
         // What decides the impacts (not when to stop: a checkpoint may be resumed with
@@ -381,7 +374,17 @@ impl Campaign {
         );
         Ok(Self {
             particles: sample.len(),
-            particle_mass: sample.mass.iter().sum::<f64>() / sample.len() as f64,
+            // One surface particle's mass under the zone: the detection limit's unit.
+            particle_mass: {
+                let top: Vec<f64> = sample
+                    .x0
+                    .iter()
+                    .zip(&sample.mass)
+                    .filter(|(x, _)| x[2] > -sample.dx && x[0].hypot(x[1]) <= footprint)
+                    .map(|(_, m)| *m)
+                    .collect();
+                top.iter().sum::<f64>() / top.len().max(1) as f64
+            },
             hertz: hertz(contact.e_star, sphere_mass, r, vn),
             spec,
             model,
@@ -392,7 +395,7 @@ impl Campaign {
             records: Vec::new(),
             resumed: 0,
             key,
-            footprint: (0.5 * side as f64 - layer) * dx,
+            footprint,
         })
     }
 

@@ -13,7 +13,9 @@ use fvpm::vec3::{V3, add, dot, norm, scale, sub};
 use protocol::{ImpactCondition, SedimentCard};
 use serde::Serialize;
 
-use super::solver::{ContactLaw, Impact, Numerics, Sample, SolidError, SolidModel, Sphere};
+use super::solver::{
+    ContactLaw, Impact, Numerics, Sample, SolidError, SolidModel, Sphere, impact_sample,
+};
 
 /// What one impact gave.
 #[derive(Debug, Clone, Serialize)]
@@ -100,18 +102,9 @@ pub fn single(
     }
     let d = condition.diameter;
     let r = 0.5 * d;
-    let dx = d / resolution;
-    let layer = numerics.damping_layer;
-    let size = numerics.sample_size;
-    if !(size.is_finite() && (0.5..=20.0).contains(&size)) {
-        return Err(SolidError::Parameters(format!(
-            "sample size {size}: 0.5 to 20 sphere radii"
-        )));
-    }
-    let side = (2.0 * (size * r / dx).ceil() + 2.0 * layer) as usize;
-    let depth = ((size * r / dx).ceil() + layer) as usize;
     let start = Instant::now();
-    let mut smp = Sample::block(model, &numerics, dx, [side, side, depth])?;
+    let (mut smp, footprint) = impact_sample(model, &numerics, r, resolution, 0.0)?;
+    let dx = smp.dx;
     let mass = sediment.density * std::f64::consts::FRAC_PI_6 * d * d * d;
     let (sa, ca) = condition.angle.to_radians().sin_cos();
     let (vn, vt) = (condition.speed * sa, condition.speed * ca);
@@ -132,7 +125,6 @@ pub fn single(
         contact,
     };
     let e0 = 0.5 * mass * condition.speed * condition.speed;
-    let footprint = (0.5 * side as f64 - layer) * dx;
     let followed = follow(
         &run,
         &mut smp,
@@ -361,6 +353,59 @@ mod tests {
         );
         assert!((r.energy.total() - 1.0).abs() < 0.02, "{:?}", r.energy);
         assert_eq!((r.eroded_mass, r.energy.plastic), (0.0, 0.0));
+    }
+
+    #[test]
+    fn a_coarsened_sample_gives_the_uniform_ones_impact_with_a_third_of_the_particles() {
+        // Particles twice as coarse outside a fine box one sphere radius wide and deep
+        // (README: the savings): the elastic impact's contact time, peak force and
+        // restitution within 2 %, the plastic one's (100 m/s) restitution within 10 % and
+        // its crater within 5 %, with fewer than a third of the particles.
+        let (t, s) = (
+            MaterialCard::builtin("copper-c1020").unwrap(),
+            SedimentCard::builtin("silica").unwrap(),
+        );
+        let run = |v: f64, model: SolidModel, coarsening: usize| {
+            single(
+                &ImpactCondition {
+                    speed: v,
+                    angle: 90.0,
+                    diameter: 1e-4,
+                },
+                &s,
+                8.0,
+                &model,
+                Numerics {
+                    coarsening,
+                    ..Numerics::default()
+                },
+                ContactLaw::rigid(&t, &s),
+            )
+            .unwrap()
+        };
+        let near = |a: f64, b: f64, tol: f64| (a / b - 1.0).abs() < tol;
+        let (u, c) = (
+            run(150.0, SolidModel::elastic(&t), 1),
+            run(150.0, SolidModel::elastic(&t), 2),
+        );
+        assert!(
+            3 * c.particles < u.particles,
+            "{} {}",
+            c.particles,
+            u.particles
+        );
+        assert!(near(c.contact_time, u.contact_time, 0.02), "{c:?} {u:?}");
+        assert!(near(c.peak_force, u.peak_force, 0.02), "{c:?} {u:?}");
+        assert!(near(c.restitution_normal, u.restitution_normal, 0.02));
+        let (u, c) = (
+            run(100.0, SolidModel::of(&t), 1),
+            run(100.0, SolidModel::of(&t), 2),
+        );
+        assert!(
+            near(c.restitution_normal, u.restitution_normal, 0.1),
+            "{c:?} {u:?}"
+        );
+        assert!(near(c.crater_depth, u.crater_depth, 0.05), "{c:?} {u:?}");
     }
 
     #[test]

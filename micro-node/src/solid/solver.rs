@@ -144,6 +144,13 @@ pub struct Numerics {
     /// Sample half-width and depth inside the damping layer, sphere radii (a campaign
     /// widens it by its impact zone).
     pub sample_size: f64,
+    /// Coarsening of the sample away from the impact: 1 = uniform; n > 1 = particles n
+    /// times coarser outside a fine box `fine_size` sphere radii beyond the impact zone
+    /// on each side and as deep.
+    pub coarsening: usize,
+    /// Half-width (beyond the impact zone) and depth of the fine box of a coarsened
+    /// sample, sphere radii.
+    pub fine_size: f64,
     /// Smallest step allowed before the run stops, s.
     pub min_step: f64,
 }
@@ -158,6 +165,8 @@ impl Default for Numerics {
             compressive_only: false,
             damping_layer: 3.0,
             sample_size: 2.0,
+            coarsening: 1,
+            fine_size: 1.0,
             min_step: 1e-15,
         }
     }
@@ -288,6 +297,59 @@ fn transpose(a: &M3) -> M3 {
 
 const IDENTITY: M3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
+/// The sample of an impact (or campaign) of a sphere of radius `r` (m) at `resolution`
+/// particles per diameter over an impact zone of `zone` radii: [`Numerics::sample_size`]
+/// radii beyond the zone on each side and as deep, plus the damping layer, graded by
+/// [`Numerics::coarsening`]. Returns it with its footprint: how far from the axis (m)
+/// the surface is fine and undamped (a sphere that slides past it has left the sample).
+pub fn impact_sample(
+    model: &SolidModel,
+    numerics: &Numerics,
+    r: f64,
+    resolution: f64,
+    zone: f64,
+) -> Result<(Sample, f64), SolidError> {
+    let size = numerics.sample_size;
+    if !(size.is_finite() && (0.5..=20.0).contains(&size)) {
+        return Err(SolidError::Parameters(format!(
+            "sample size {size}: 0.5 to 20 sphere radii"
+        )));
+    }
+    let layer = numerics.damping_layer;
+    if !(layer.is_finite() && (0.0..=20.0).contains(&layer) && layer.fract() == 0.0) {
+        return Err(SolidError::Parameters(format!(
+            "damping layer {layer}: a whole number of spacings, 0 to 20"
+        )));
+    }
+    let c = numerics.coarsening;
+    if !(1..=4).contains(&c) {
+        return Err(SolidError::Parameters(format!("coarsening {c}: 1 to 4")));
+    }
+    let fine = numerics.fine_size;
+    if !(fine.is_finite() && (0.25..=size).contains(&fine)) {
+        return Err(SolidError::Parameters(format!(
+            "fine size {fine}: 0.25 to the sample size ({size}) sphere radii"
+        )));
+    }
+    let dx = 2.0 * r / resolution;
+    let big = c as f64 * dx;
+    let layer = layer as usize;
+    let cells = |len: f64| (len / big).ceil() as usize;
+    let outer = [
+        2 * (cells((size + zone) * r) + layer),
+        2 * (cells((size + zone) * r) + layer),
+        cells(size * r) + layer,
+    ];
+    let (inner, footprint) = if c == 1 {
+        ([0; 3], (outer[0] / 2 - layer) as f64 * big)
+    } else {
+        let half = cells((fine + zone) * r);
+        ([2 * half, 2 * half, cells(fine * r)], half as f64 * big)
+    };
+    let smp = Sample::graded(model, numerics, dx, c, outer, inner)?;
+    Ok((smp, footprint))
+}
+
 impl Sample {
     /// A block `nx` × `ny` × `nz` particles of spacing `dx` (m), centred on x = y = 0 with
     /// its free surface at z = 0 (the particles' centres at z = −dx/2, −3dx/2, …), the
@@ -298,27 +360,73 @@ impl Sample {
         dx: f64,
         [nx, ny, nz]: [usize; 3],
     ) -> Result<Self, SolidError> {
-        if !(dx > 0.0 && dx.is_finite()) || nx < 2 || ny < 2 || nz < 2 {
+        Self::graded(model, numerics, dx, 1, [nx, ny, nz], [0, 0, 0])
+    }
+
+    /// A graded block: `nx` × `ny` × `nz` coarse cells of side `refine` × `dx` (m), each a
+    /// coarse particle, except those of a box `fx` × `fy` × `fz` cells centred on x = y = 0
+    /// under the free surface (z = 0), each split into `refine`³ particles of spacing
+    /// `dx` — fine where the sphere hits and the material yields, coarse where only the
+    /// waves pass. The kernel radius is `kernel_ratio` × the particle's own spacing; the
+    /// exact geometry handles the unequal neighbours at the interface. The damping layer
+    /// is `damping_layer` coarse spacings thick; the bottom layer is fixed. `dx` (the
+    /// fine spacing) sets the contact radius and the crater depth's surface layer.
+    pub fn graded(
+        model: &SolidModel,
+        numerics: &Numerics,
+        dx: f64,
+        refine: usize,
+        [nx, ny, nz]: [usize; 3],
+        [fx, fy, fz]: [usize; 3],
+    ) -> Result<Self, SolidError> {
+        if !(dx > 0.0 && dx.is_finite()) || nx < 2 || ny < 2 || nz < 2 || refine == 0 {
             return Err(SolidError::Parameters(format!(
                 "sample: spacing {dx} m and at least 2 particles per side (got {nx}×{ny}×{nz})"
             )));
         }
+        if fx > nx || fy > ny || fz > nz || (nx - fx) % 2 != 0 || (ny - fy) % 2 != 0 {
+            return Err(SolidError::Parameters(format!(
+                "sample: fine box {fx}×{fy}×{fz} must fit centred in {nx}×{ny}×{nz} cells"
+            )));
+        }
+        let big = refine as f64 * dx;
         let mut x0 = Vec::with_capacity(nx * ny * nz);
+        let mut spacing = Vec::with_capacity(nx * ny * nz);
+        let (ix, iy) = ((nx - fx) / 2, (ny - fy) / 2);
         for k in 0..nz {
             for j in 0..ny {
                 for i in 0..nx {
-                    x0.push([
-                        (i as f64 + 0.5 - 0.5 * nx as f64) * dx,
-                        (j as f64 + 0.5 - 0.5 * ny as f64) * dx,
-                        -(k as f64 + 0.5) * dx,
-                    ]);
+                    let corner = [
+                        (i as f64 - 0.5 * nx as f64) * big,
+                        (j as f64 - 0.5 * ny as f64) * big,
+                        -(k as f64) * big,
+                    ];
+                    let fine = (ix..ix + fx).contains(&i) && (iy..iy + fy).contains(&j) && k < fz;
+                    let (m, d) = if fine { (refine, dx) } else { (1, big) };
+                    for c in 0..m {
+                        for b in 0..m {
+                            for a in 0..m {
+                                x0.push([
+                                    corner[0] + (a as f64 + 0.5) * d,
+                                    corner[1] + (b as f64 + 0.5) * d,
+                                    corner[2] - (c as f64 + 0.5) * d,
+                                ]);
+                                spacing.push(d);
+                            }
+                        }
+                    }
                 }
             }
         }
+        let (nx, ny, nz) = (
+            nx as f64 * big / dx,
+            ny as f64 * big / dx,
+            nz as f64 * big / dx,
+        );
         let n = x0.len();
-        let h = vec![numerics.kernel_ratio * dx; n];
-        let (half_x, half_y, depth) = (0.5 * nx as f64 * dx, 0.5 * ny as f64 * dx, nz as f64 * dx);
-        let layer = numerics.damping_layer * dx;
+        let h = spacing.iter().map(|d| numerics.kernel_ratio * d).collect();
+        let (half_x, half_y, depth) = (0.5 * nx * dx, 0.5 * ny * dx, nz * dx);
+        let layer = numerics.damping_layer * big;
         let c = model.eos.a;
         let zeta = x0
             .iter()
@@ -337,7 +445,11 @@ impl Sample {
                 }
             })
             .collect();
-        let fixed = x0.iter().map(|p| -p[2] > depth - dx).collect();
+        let fixed = x0
+            .iter()
+            .zip(&spacing)
+            .map(|(p, d)| -p[2] > depth - d)
+            .collect();
         let mut s = Self {
             dx,
             x: x0.clone(),
