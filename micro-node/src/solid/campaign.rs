@@ -20,8 +20,8 @@
 //!   reached 1). The steady-state erosion rate is the mean eroded mass per impact after
 //!   the incubation over the sphere's mass — the slope of cumulative eroded over
 //!   cumulative erodent mass — with the standard error of that mean; the incubation ends
-//!   at the change point of the per-impact eroded mass (the split into a before and an
-//!   after of constant means that fits best, [`rate`]). Least squares on the cumulative
+//!   at the change point of the per-impact removals (the split into a before and an
+//!   after of constant rates that fits best, [`rate`]). Least squares on the cumulative
 //!   curve would give the same slope but understate its error (its residuals are
 //!   correlated); the increments are independent.
 //! * The campaign stops when the rate's relative standard error is under the tolerance
@@ -160,10 +160,10 @@ pub struct Rate {
 /// The rate from per-impact eroded masses `eroded` (kg) of spheres of `sphere_mass`
 /// (kg); `particle_mass` (kg) sets the detection limit while nothing is eroded.
 ///
-/// The incubation ends at the change point b that minimises the squared deviations of
-/// the increments from their mean before b and after b (b ≤ n − 2, so that at least two
-/// impacts give the spread after it; the mean before no larger than after), kept when
-/// it fits significantly better than no change (BIC: n ln(SSE_0/SSE_b) > 2 ln n); the rate is the mean after b over the sphere
+/// The incubation ends at the change point b where a rate before and a rate after b
+/// fit the removed-particle counts best (Poisson likelihood; b ≤ n − 2, so that at
+/// least two impacts give the spread after it; the rate before no larger than after),
+/// kept when it fits significantly better than one rate (BIC: 2Δℓ > 2 ln n); the rate is the mean after b over the sphere
 /// mass, its standard error the increments' standard deviation over √(n − b).
 pub fn rate(eroded: &[f64], sphere_mass: f64, particle_mass: f64) -> Rate {
     let n = eroded.len();
@@ -197,10 +197,18 @@ pub fn rate(eroded: &[f64], sphere_mass: f64, particle_mass: f64) -> Rate {
             (s2[b] - s2[a]) - s * s / m
         }
     };
-    // The split that fits best, kept only if it fits significantly better than no
-    // split (the Bayesian information criterion for two more parameters, the change
-    // point and the second mean: n ln(SSE_0/SSE_b) > 2 ln n).
-    let whole = sse(0, n);
+    // The split whose before and after fit the removals best, kept only where it fits
+    // significantly better than one constant rate. Removals come a particle at a time,
+    // sparse at first: the fit is the Poisson likelihood of the removed-particle counts
+    // c_i = x_i / particle_mass (ℓ = C ln(C/m) − C for C removed over m impacts), and a
+    // split must gain 2Δℓ > 2 ln n (the Bayesian information criterion for the change
+    // point and the second rate).
+    let ell = |a: usize, b: usize| {
+        let c = (s1[b] - s1[a]) / particle_mass;
+        let m = (b - a) as f64;
+        if c > 0.0 { c * (c / m).ln() - c } else { 0.0 }
+    };
+    let whole = ell(0, n);
     let mut best = (whole, 0usize);
     for b in 1..=n - 2 {
         let before = s1[b] / b as f64;
@@ -208,13 +216,12 @@ pub fn rate(eroded: &[f64], sphere_mass: f64, particle_mass: f64) -> Rate {
         if before > after {
             continue;
         }
-        let cost = sse(0, b) + sse(b, n);
-        if cost < best.0 * (1.0 - 1e-12) {
-            best = (cost, b);
+        let fit = ell(0, b) + ell(b, n);
+        if fit > best.0 + 1e-12 * best.0.abs() {
+            best = (fit, b);
         }
     }
-    let significant = best.0 <= 0.0 || n as f64 * (whole / best.0).ln() > 2.0 * (n as f64).ln();
-    if best.1 > 0 && whole > 0.0 && !significant {
+    if 2.0 * (best.0 - whole) <= 2.0 * (n as f64).ln() {
         best = (whole, 0);
     }
     let b = best.1;
@@ -845,6 +852,18 @@ mod tests {
         let sd = (20.0 * 0.25 / 19.0f64).sqrt();
         assert!((r.erosion_rate_stderr - sd / 20f64.sqrt() / 2.0).abs() < 1e-12);
         assert!(r.steady_state);
+    }
+
+    #[test]
+    fn sparse_removals_after_a_long_incubation_are_found() {
+        // The 60° campaign's pattern: nothing for 76 impacts, then 9 particles over 74.
+        let mut x = vec![0.0; 150];
+        for (k, i) in [76, 91, 99, 110, 132, 138, 143, 147].iter().enumerate() {
+            x[*i] = if k == 3 { 2.0 } else { 1.0 };
+        }
+        let r = rate(&x, 10.0, 1.0);
+        assert_eq!(r.incubation_impacts, 76, "{r:?}");
+        assert!((r.erosion_rate - 9.0 / 74.0 / 10.0).abs() < 1e-12);
     }
 
     #[test]
