@@ -1,12 +1,13 @@
 //! The micro-scale node: answers closure requests addressed to it.
 //!
-//! * [`compute::compute`]: one closure in-process (the `correlation` fidelity now; the
-//!   `fvpm` fidelity answers a typed `Unsupported` failure until the FVPM campaign lands);
+//! * [`compute::compute`]: one closure in-process: the `correlation` fidelity, or the
+//!   `fvpm` fidelity's impact campaign ([`solid::campaign`]; an incubation that is not
+//!   over, or an unphysical mean, is answered as a typed failure, never a number);
 //! * [`serve::serve`]: the serving loop (queue, worker, heartbeats, graceful stop);
 //! * [`solid`]: the solid's constitutive models (Mie-Grüneisen, Johnson-Cook strength
 //!   and damage, radial return with the Jaumann rate, heating), each pinned by a
-//!   doctest; the FVPM solid solver that will use them is being built on the `fvpm`
-//!   crate.
+//!   doctest, the total-Lagrangian FVPM solid on the `fvpm` crate, one impact against
+//!   Hertz, and the campaigns.
 //!
 //! ```
 //! use micro_node::compute::{compute, Control};

@@ -38,9 +38,7 @@ use protocol::{ImpactCondition, SedimentCard};
 use serde::{Deserialize, Serialize};
 
 use super::impact::{follow, hertz, launch};
-use super::solver::{
-    ContactLaw, Impact, Numerics, Sample, SampleState, SolidError, SolidModel, impact_sample,
-};
+use super::solver::{ContactLaw, Impact, Numerics, Sample, SolidError, SolidModel, impact_sample};
 
 /// What a campaign is asked to do.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -322,13 +320,14 @@ pub enum CampaignError {
     },
 }
 
-/// A checkpoint: the campaign's identity, its records and the sample.
+/// A checkpoint: the campaign's identity, its records and the sample (`&Sample` when
+/// written, `Sample` when read).
 #[derive(Serialize, Deserialize)]
-struct Checkpoint {
+struct Checkpoint<S> {
     format: u32,
     key: String,
     records: Vec<ImpactRecord>,
-    sample: SampleState,
+    sample: S,
 }
 
 const CHECKPOINT_FORMAT: u32 = 1;
@@ -421,7 +420,7 @@ impl Campaign {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(false),
             Err(e) => return Err(bad(e.to_string())),
         };
-        let (ck, used): (Checkpoint, usize) =
+        let (ck, used): (Checkpoint<Sample>, usize) =
             bincode::serde::decode_from_slice(&bytes, bincode::config::standard())
                 .map_err(|e| bad(format!("not a readable checkpoint ({e})")))?;
         if used != bytes.len() || ck.format != CHECKPOINT_FORMAT {
@@ -437,7 +436,7 @@ impl Campaign {
                 ck.key
             )));
         }
-        self.sample = Sample::restore(ck.sample).map_err(|e| bad(e.to_string()))?;
+        self.sample = ck.sample.restore().map_err(|e| bad(e.to_string()))?;
         self.resumed = ck.records.len() as u32;
         self.records = ck.records;
         Ok(true)
@@ -454,7 +453,7 @@ impl Campaign {
             format: CHECKPOINT_FORMAT,
             key: self.key.clone(),
             records: self.records.clone(),
-            sample: self.sample.state(),
+            sample: &self.sample,
         };
         let bytes = bincode::serde::encode_to_vec(&ck, bincode::config::standard())
             .map_err(|e| bad(e.to_string()))?;
@@ -586,13 +585,7 @@ impl Campaign {
                 .map_err(solid)?
         };
         let smp = &self.sample;
-        let crater_depth = smp
-            .x0
-            .iter()
-            .zip(&smp.x)
-            .filter(|(x0, _)| x0[2] > -smp.dx)
-            .map(|(x0, x)| x0[2] - x[2])
-            .fold(0.0f64, f64::max);
+        let crater_depth = smp.crater_depth();
         self.records.push(ImpactRecord {
             point,
             restitution_normal,
@@ -734,7 +727,9 @@ mod tests {
                 .collect()
         };
         assert_eq!(strip(whole.records()), strip(resumed.records()));
-        assert_eq!(whole.sample().state(), resumed.sample().state());
+        let bytes =
+            |s: &Sample| bincode::serde::encode_to_vec(s, bincode::config::standard()).unwrap();
+        assert_eq!(bytes(whole.sample()), bytes(resumed.sample()));
         assert_eq!(resumed.result().resumed_impacts, 2);
         // The first impact aims at the centre, the next ones elsewhere in the zone.
         assert_eq!(whole.records()[0].point, [0.0, 0.0]);

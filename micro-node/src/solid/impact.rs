@@ -142,13 +142,7 @@ pub fn single(
         ..
     } = followed;
     let wall = start.elapsed().as_secs_f64();
-    let crater_depth = smp
-        .x0
-        .iter()
-        .zip(&smp.x)
-        .filter(|(x0, _)| x0[2] > -smp.dx)
-        .map(|(x0, x)| x0[2] - x[2])
-        .fold(0.0f64, f64::max);
+    let crater_depth = smp.crater_depth();
     let v = sphere.velocity;
     let energy = EnergyBudget {
         sphere: 0.5 * mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) / e0,

@@ -7,7 +7,8 @@
 //! * [`johnson_cook`]: flow stress, eq. (10), failure strain, eq. (11), damage, eq. (12);
 //! * [`heating`]: plastic and friction heating, eqs. (13)–(15);
 //! * [`solver`]: the total-Lagrangian FVPM solid and the rigid sphere's Hertz contact;
-//! * [`impact`]: one impact on a fresh sample, against Hertz.
+//! * [`impact`]: one impact on a fresh sample, against Hertz;
+//! * [`campaign`]: many impacts on one sample, the steady-state erosion rate.
 
 pub mod campaign;
 pub mod heating;

@@ -216,7 +216,9 @@ impl ContactLaw {
     }
 }
 
-/// A block of solid particles and its state.
+/// A block of solid particles and its state. It serialises (for checkpoints) without
+/// its reference geometry, which [`Sample::restore`] recomputes.
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct Sample {
     /// Particle spacing, m.
     pub dx: f64,
@@ -246,38 +248,21 @@ pub struct Sample {
     pub fixed: Vec<bool>,
     /// Mass removed by damage so far, kg.
     pub eroded_mass: f64,
+    #[serde(skip)]
     nb: Neighbours,
+    #[serde(skip)]
     gamma: Vec<V3>,
     /// Corrected gradient vectors g_ij = M_i⁻¹ Γ_ij in the layout of the neighbour rows.
+    #[serde(skip)]
     corrected: Vec<V3>,
     /// For each (i, j) slot, the slot of (j, i).
+    #[serde(skip)]
     mirror: Vec<usize>,
     /// Reference volumes, m³.
+    #[serde(skip)]
     vol0: Vec<f64>,
     /// Plastic work dissipated so far (the deviatoric elastic energy the radial returns
     /// removed), J.
-    pub plastic_work: f64,
-}
-
-/// Everything of a [`Sample`] but its geometry (which is recomputed from `x0` and `h`),
-/// fields as in [`Sample`].
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[allow(missing_docs)]
-pub struct SampleState {
-    pub dx: f64,
-    pub x0: Vec<V3>,
-    pub x: Vec<V3>,
-    pub u: Vec<V3>,
-    pub mass: Vec<f64>,
-    pub h: Vec<f64>,
-    pub f: Vec<M3>,
-    pub s: Vec<M3>,
-    pub eps_p: Vec<f64>,
-    pub damage: Vec<f64>,
-    pub temperature: Vec<f64>,
-    pub zeta: Vec<f64>,
-    pub fixed: Vec<bool>,
-    pub eroded_mass: f64,
     pub plastic_work: f64,
 }
 
@@ -477,75 +462,43 @@ impl Sample {
         Ok(s)
     }
 
-    /// The sample's state, for a checkpoint (the geometry is rebuilt on restore).
-    pub fn state(&self) -> SampleState {
-        SampleState {
-            dx: self.dx,
-            x0: self.x0.clone(),
-            x: self.x.clone(),
-            u: self.u.clone(),
-            mass: self.mass.clone(),
-            h: self.h.clone(),
-            f: self.f.clone(),
-            s: self.s.clone(),
-            eps_p: self.eps_p.clone(),
-            damage: self.damage.clone(),
-            temperature: self.temperature.clone(),
-            zeta: self.zeta.clone(),
-            fixed: self.fixed.clone(),
-            eroded_mass: self.eroded_mass,
-            plastic_work: self.plastic_work,
-        }
-    }
-
-    /// The sample a checkpoint's state describes: its reference geometry recomputed
-    /// (deterministically: the same as before the checkpoint, bit for bit). A state
-    /// whose arrays disagree in length is refused.
-    pub fn restore(st: SampleState) -> Result<Self, SolidError> {
-        let n = st.x0.len();
+    /// A deserialised sample made whole: its reference geometry recomputed
+    /// (deterministically: the same as before it was saved, bit for bit). One whose
+    /// arrays disagree in length is refused.
+    pub fn restore(mut self) -> Result<Self, SolidError> {
+        let n = self.x0.len();
         let lens = [
-            st.x.len(),
-            st.u.len(),
-            st.mass.len(),
-            st.h.len(),
-            st.f.len(),
-            st.s.len(),
-            st.eps_p.len(),
-            st.damage.len(),
-            st.temperature.len(),
-            st.zeta.len(),
-            st.fixed.len(),
+            self.x.len(),
+            self.u.len(),
+            self.mass.len(),
+            self.h.len(),
+            self.f.len(),
+            self.s.len(),
+            self.eps_p.len(),
+            self.damage.len(),
+            self.temperature.len(),
+            self.zeta.len(),
+            self.fixed.len(),
         ];
-        if n < 2 || lens.iter().any(|&l| l != n) || !(st.dx > 0.0 && st.dx.is_finite()) {
+        if n < 2 || lens.iter().any(|&l| l != n) || !(self.dx > 0.0 && self.dx.is_finite()) {
             return Err(SolidError::Parameters(format!(
                 "checkpoint: inconsistent sample ({n} reference positions, arrays of {lens:?}, spacing {} m)",
-                st.dx
+                self.dx
             )));
         }
-        let mut s = Self {
-            dx: st.dx,
-            x0: st.x0,
-            x: st.x,
-            u: st.u,
-            mass: st.mass,
-            h: st.h,
-            f: st.f,
-            s: st.s,
-            eps_p: st.eps_p,
-            damage: st.damage,
-            temperature: st.temperature,
-            zeta: st.zeta,
-            fixed: st.fixed,
-            eroded_mass: st.eroded_mass,
-            nb: Neighbours::default(),
-            gamma: Vec::new(),
-            corrected: Vec::new(),
-            mirror: Vec::new(),
-            vol0: Vec::new(),
-            plastic_work: st.plastic_work,
-        };
-        s.rebuild()?;
-        Ok(s)
+        self.rebuild()?;
+        Ok(self)
+    }
+
+    /// The deepest sinking of the surface particles (those whose reference lies within
+    /// one spacing of the free surface) below their reference, m.
+    pub fn crater_depth(&self) -> f64 {
+        self.x0
+            .iter()
+            .zip(&self.x)
+            .filter(|(x0, _)| x0[2] > -self.dx)
+            .map(|(x0, x)| x0[2] - x[2])
+            .fold(0.0f64, f64::max)
     }
 
     /// Recomputes the reference geometry; returns the particle volumes (m³).
