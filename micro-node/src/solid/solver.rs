@@ -264,6 +264,8 @@ pub struct Sample {
     /// Plastic work dissipated so far (the deviatoric elastic energy the radial returns
     /// removed), J.
     pub plastic_work: f64,
+    #[serde(skip)]
+    scratch: Scratch,
 }
 
 fn det(m: &M3) -> f64 {
@@ -455,6 +457,7 @@ impl Sample {
             mirror: Vec::new(),
             vol0: Vec::new(),
             plastic_work: 0.0,
+            scratch: Scratch::default(),
             x0,
         };
         let volumes = s.rebuild()?;
@@ -603,7 +606,44 @@ impl Sample {
     }
 }
 
+/// What pass 1 of a stage computes per particle.
+#[derive(Clone, Copy)]
+struct Local {
+    grad: M3,
+    ds: M3,
+    piola: M3,
+    sound: f64,
+}
+
+/// The per-particle buffers of a stage.
+#[derive(Default)]
+struct Work {
+    local: Vec<Local>,
+    per: Vec<(V3, f64, f64)>,
+}
+
+/// The state a stage's rates are computed at.
+struct Stage<'a> {
+    x: &'a [V3],
+    u: &'a [V3],
+    f: &'a [M3],
+    s: &'a [M3],
+}
+
+/// Buffers a step reuses (no allocation per step once the sample's size is reached).
+#[derive(Default)]
+struct Scratch {
+    work: Work,
+    k1: Rates,
+    k2: Rates,
+    x1: Vec<V3>,
+    u1: Vec<V3>,
+    f1: Vec<M3>,
+    s1: Vec<M3>,
+}
+
 /// The rates of one stage.
+#[derive(Default)]
 struct Rates {
     du: Vec<V3>,
     df: Vec<M3>,
@@ -652,26 +692,32 @@ impl Impact<'_> {
     fn rates(
         &self,
         smp: &Sample,
-        x: &[V3],
-        u: &[V3],
-        f: &[M3],
-        s: &[M3],
+        st: Stage,
         sphere: &Sphere,
-    ) -> Result<Rates, SolidError> {
+        work: &mut Work,
+        out: &mut Rates,
+    ) -> Result<(), SolidError> {
+        let Stage { x, u, f, s } = st;
+        let Work { local, per } = work;
         let n = smp.len();
         let g_s = self.model.shear_modulus;
         let rho0 = self.model.eos.rho0;
         let limit = 1.0 + self.model.eos.compression_limit();
         let renormalised = self.numerics.renormalised;
+        // The first particle (in index order, whatever the threads) crushed or inverted.
+        if let Some(e) = (0..n).into_par_iter().find_map_first(|i| {
+            let j_det = det(&f[i]);
+            (!(j_det > 1.0 / limit && j_det.is_finite())).then_some(SolidError::Crushed {
+                i,
+                det: j_det,
+                limit: 1.0 / limit,
+            })
+        }) {
+            return Err(e);
+        }
         // Pass 1, per particle: velocity gradient, deviator rate, first Piola–Kirchhoff
         // stress, sound speed.
-        struct Local {
-            grad: M3,
-            ds: M3,
-            piola: M3,
-            sound: f64,
-        }
-        let local: Vec<Local> = (0..n)
+        (0..n)
             .into_par_iter()
             .map(|i| {
                 let mut grad = [[0.0; 3]; 3];
@@ -690,18 +736,8 @@ impl Impact<'_> {
                     }
                 }
                 let j_det = det(&f[i]);
-                if !(j_det > 1.0 / limit && j_det.is_finite()) {
-                    return Err(SolidError::Crushed {
-                        i,
-                        det: j_det,
-                        limit: 1.0 / limit,
-                    });
-                }
-                let finv = invert(&f[i], 0.0).ok_or(SolidError::Crushed {
-                    i,
-                    det: j_det,
-                    limit,
-                })?;
+                // det F > 0 was checked above: F is invertible.
+                let finv = invert(&f[i], 0.0).unwrap_or(IDENTITY);
                 let l = matmul(&grad, &finv);
                 let d: M3 =
                     std::array::from_fn(|a| std::array::from_fn(|b| 0.5 * (l[a][b] + l[b][a])));
@@ -712,18 +748,19 @@ impl Impact<'_> {
                 let sigma: M3 = std::array::from_fn(|a| {
                     std::array::from_fn(|b| s[i][a][b] - if a == b { p } else { 0.0 })
                 });
-                Ok(Local {
+                Local {
                     grad,
                     ds: jaumann_rate(&s[i], &d, &w, g_s),
                     piola: matmul(&sigma, &transpose(&finv)).map(|row| row.map(|v| v * j_det)),
                     sound: (self.model.eos.dp_drho(rho).max(0.0) + 4.0 * g_s / (3.0 * rho)).sqrt(),
-                })
+                }
             })
-            .collect::<Result<_, _>>()?;
+            .collect_into_vec(local);
+        let local = &local[..];
         // Pass 2, per particle: stress fluxes, dissipation, damping.
         let alpha = self.numerics.dissipation;
         let compressive_only = self.numerics.compressive_only;
-        let per: Vec<(V3, f64, f64)> = (0..n)
+        (0..n)
             .into_par_iter()
             .map(|i| {
                 let mut acc = [0.0; 3];
@@ -780,12 +817,17 @@ impl Impact<'_> {
                     )
                 }
             })
-            .collect();
-        let mut du: Vec<V3> = per.iter().map(|p| p.0).collect();
+            .collect_into_vec(per);
+        let du = &mut out.du;
+        du.clear();
+        du.extend(per.iter().map(|p| p.0));
         let dissipation_power: f64 = per.iter().map(|p| p.1).sum();
         let damping_power: f64 = per.iter().map(|p| p.2).sum();
-        let mut df: Vec<M3> = local.iter().map(|l| l.grad).collect();
-        let ds: Vec<M3> = local.iter().map(|l| l.ds).collect();
+        let df = &mut out.df;
+        df.clear();
+        df.extend(local.iter().map(|l| l.grad));
+        out.ds.clear();
+        out.ds.extend(local.iter().map(|l| l.ds));
         // Contact with the rigid sphere.
         let r_c = self.contact.particle_radius * smp.dx;
         let mut sphere_force = [0.0; 3];
@@ -820,14 +862,32 @@ impl Impact<'_> {
                 df[i] = [[0.0; 3]; 3];
             }
         }
-        Ok(Rates {
-            du,
-            df,
-            ds,
-            sphere_force,
-            dissipation_power,
-            damping_power,
-        })
+        out.sphere_force = sphere_force;
+        out.dissipation_power = dissipation_power;
+        out.damping_power = damping_power;
+        Ok(())
+    }
+
+    /// The rates at a given state, into fresh buffers (tests).
+    #[cfg(test)]
+    fn rates_fresh(
+        &self,
+        smp: &Sample,
+        x: &[V3],
+        u: &[V3],
+        f: &[M3],
+        s: &[M3],
+        sphere: &Sphere,
+    ) -> Result<Rates, SolidError> {
+        let mut out = Rates::default();
+        self.rates(
+            smp,
+            Stage { x, u, f, s },
+            sphere,
+            &mut Work::default(),
+            &mut out,
+        )?;
+        Ok(out)
     }
 
     /// The stable step at the current state, s.
@@ -875,20 +935,58 @@ impl Impact<'_> {
 
     /// One Heun step of the solid and the sphere.
     pub fn step(&self, smp: &mut Sample, sphere: &mut Sphere) -> Result<StepReport, SolidError> {
+        // The buffers leave the sample for the step (a failed step drops them).
+        let mut sc = std::mem::take(&mut smp.scratch);
+        let r = self.step_with(smp, sphere, &mut sc);
+        smp.scratch = sc;
+        r
+    }
+
+    fn step_with(
+        &self,
+        smp: &mut Sample,
+        sphere: &mut Sphere,
+        sc: &mut Scratch,
+    ) -> Result<StepReport, SolidError> {
         let dt = self.step_size(smp, sphere)?;
         let n = smp.len();
-        let k1 = self.rates(smp, &smp.x, &smp.u, &smp.f, &smp.s, sphere)?;
-        let x1: Vec<V3> = (0..n).map(|i| add(smp.x[i], scale(smp.u[i], dt))).collect();
-        let u1: Vec<V3> = (0..n).map(|i| add(smp.u[i], scale(k1.du[i], dt))).collect();
-        let f1: Vec<M3> = (0..n).map(|i| madd(&smp.f[i], &k1.df[i], dt)).collect();
-        let s1: Vec<M3> = (0..n).map(|i| madd(&smp.s[i], &k1.ds[i], dt)).collect();
+        let Scratch {
+            work,
+            k1,
+            k2,
+            x1,
+            u1,
+            f1,
+            s1,
+        } = sc;
+        let st = Stage {
+            x: &smp.x,
+            u: &smp.u,
+            f: &smp.f,
+            s: &smp.s,
+        };
+        self.rates(smp, st, sphere, work, k1)?;
+        x1.clear();
+        x1.extend((0..n).map(|i| add(smp.x[i], scale(smp.u[i], dt))));
+        u1.clear();
+        u1.extend((0..n).map(|i| add(smp.u[i], scale(k1.du[i], dt))));
+        f1.clear();
+        f1.extend((0..n).map(|i| madd(&smp.f[i], &k1.df[i], dt)));
+        s1.clear();
+        s1.extend((0..n).map(|i| madd(&smp.s[i], &k1.ds[i], dt)));
         let a1 = scale(k1.sphere_force, 1.0 / sphere.mass);
         let sp1 = Sphere {
             centre: add(sphere.centre, scale(sphere.velocity, dt)),
             velocity: add(sphere.velocity, scale(a1, dt)),
             ..*sphere
         };
-        let k2 = self.rates(smp, &x1, &u1, &f1, &s1, &sp1)?;
+        let st = Stage {
+            x: x1,
+            u: u1,
+            f: f1,
+            s: s1,
+        };
+        self.rates(smp, st, &sp1, work, k2)?;
         let a2 = scale(k2.sphere_force, 1.0 / sphere.mass);
         sphere.centre = add(
             sphere.centre,
@@ -1072,7 +1170,9 @@ mod tests {
         // The plain gradient (the default) at an interior particle of the lattice, the
         // renormalised one at every particle, edges and corners included.
         let interior = (2 * 6 + 2) * 6 + 2;
-        let r = imp.rates(&smp, &smp.x, &u, &smp.f, &smp.s, &far).unwrap();
+        let r = imp
+            .rates_fresh(&smp, &smp.x, &u, &smp.f, &smp.s, &far)
+            .unwrap();
         for (a, row) in g.iter().enumerate() {
             for (b, want) in row.iter().enumerate() {
                 let got = r.df[interior][a][b];
@@ -1087,7 +1187,7 @@ mod tests {
             ..imp
         };
         let r = renormalised
-            .rates(&smp, &smp.x, &u, &smp.f, &smp.s, &far)
+            .rates_fresh(&smp, &smp.x, &u, &smp.f, &smp.s, &far)
             .unwrap();
         for (i, df) in r.df.iter().enumerate() {
             for a in 0..3 {
@@ -1102,7 +1202,9 @@ mod tests {
         // A uniform deviator: no force on interior particles.
         let s = vec![[[1e8, 2e7, 0.0], [2e7, -1e8, 0.0], [0.0, 0.0, 0.0]]; smp.len()];
         let zero = vec![[0.0; 3]; smp.len()];
-        let r = imp.rates(&smp, &smp.x, &zero, &smp.f, &s, &far).unwrap();
+        let r = imp
+            .rates_fresh(&smp, &smp.x, &zero, &smp.f, &s, &far)
+            .unwrap();
         assert!(
             norm(r.du[interior]) < 1e-6 * 1e8 * 1e-10 / smp.mass[interior],
             "{:?}",
