@@ -350,6 +350,46 @@ mod tests {
     }
 
     #[test]
+    fn a_launched_sphere_is_just_short_of_its_first_touch() {
+        // Normal and oblique paths over a lattice point and between points, on a flat
+        // surface and on one with a particle pushed down: the nearest particle is at the
+        // reach plus at most 1e-6 spacing, none closer.
+        let t = MaterialCard::builtin("copper-c1020").unwrap();
+        let model = SolidModel::elastic(&t);
+        let (mut smp, _) = impact_sample(&model, &Numerics::default(), 50e-6, 4.0, 0.0).unwrap();
+        let r = 50e-6;
+        let reach = r + 0.5 * smp.dx;
+        let check = |smp: &Sample, point: [f64; 2], v: V3| {
+            let sp = launch(smp, 0.5, point, r, 1e-9, v);
+            let gap = smp
+                .x
+                .iter()
+                .map(|x| norm(sub(sp.centre, *x)) - reach)
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                gap > 0.0 && gap <= 1.01e-6 * smp.dx,
+                "{point:?} {v:?}: {gap:e}"
+            );
+            sp
+        };
+        for v in [[0.0, 0.0, -10.0], [17.3, 0.0, -10.0], [99.0, 0.0, -1.7]] {
+            for point in [[0.0, 0.0], [3.1e-6, -7.7e-6], [20e-6, 11e-6]] {
+                check(&smp, point, v);
+            }
+        }
+        // Push the four surface particles around the axis down: a normal sphere now goes
+        // lower.
+        let flat = check(&smp, [0.0, 0.0], [0.0, 0.0, -10.0]).centre[2];
+        for x in smp.x.iter_mut() {
+            if x[0].hypot(x[1]) < 0.75 * smp.dx && x[2] > -smp.dx {
+                x[2] -= 0.3 * smp.dx;
+            }
+        }
+        let dented = check(&smp, [0.0, 0.0], [0.0, 0.0, -10.0]).centre[2];
+        assert!(dented < flat);
+    }
+
+    #[test]
     fn a_coarsened_sample_gives_the_uniform_ones_impact_with_a_third_of_the_particles() {
         // Particles twice as coarse outside a fine box one sphere radius wide and deep
         // (README: the savings): the elastic impact's contact time, peak force and
