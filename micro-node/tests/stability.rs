@@ -89,3 +89,54 @@ fn the_corners_of_the_impact_space_give_finite_answers_or_named_failures() {
     }
     assert!(answered >= 6, "{answered} of 8 corners answered");
 }
+
+#[test]
+fn a_cancelled_campaign_is_answered_interrupted_and_its_checkpoint_resumes() {
+    let dir = std::env::temp_dir().join(format!("micro-cancel-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut req = request(100.0, 90.0, 1e-4);
+    req.fidelity = Fidelity::Fvpm {
+        resolution: 4,
+        max_impacts: 3,
+        tolerance: 0.05,
+        seed: 3,
+    };
+    let ctl = Control {
+        checkpoint_dir: Some(dir.clone()),
+        ..Control::default()
+    };
+    // Stop after the first impact: the answer is `interrupted` (retryable), the
+    // checkpoint holds that impact, and the retry resumes from it.
+    let cancel_after_one = |c: &micro_node::solid::campaign::Campaign| {
+        if c.records().len() == 1 {
+            ctl.cancel.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+    };
+    let path = dir.join(micro_node::compute::checkpoint_name(&req));
+    let e = fvpm_campaign(
+        &req,
+        &CampaignOptions::default(),
+        Some(path.clone()),
+        &ctl,
+        &cancel_after_one,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, ClosureFailure::Interrupted { .. }) && e.is_transient(),
+        "{e}"
+    );
+    assert!(path.exists());
+    ctl.cancel
+        .store(false, std::sync::atomic::Ordering::Relaxed);
+    let r = fvpm_campaign(&req, &CampaignOptions::default(), Some(path), &ctl, &|_| {}).unwrap();
+    assert_eq!((r.resumed_impacts, r.impacts), (1, 3));
+    // The bus answer of the same request, from the same directory, is the finished
+    // campaign (nothing left to compute): incubation not over at 3 impacts.
+    let resp = compute(&req, "local", &ctl);
+    let f = resp.outcome().unwrap_err().to_string();
+    assert!(
+        f.contains("incubation not over") && f.contains("3 impacts"),
+        "{f}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
