@@ -64,6 +64,9 @@ struct ImpactArgs {
     /// Kernel radius over particle spacing.
     #[arg(long = "kernel-ratio", default_value_t = 1.1)]
     kernel_ratio: f64,
+    /// Courant number of the step.
+    #[arg(long, default_value_t = 0.4)]
+    cfl: f64,
     /// Sample half-width and depth, sphere radii.
     #[arg(long = "sample-size", default_value_t = 2.0)]
     sample_size: f64,
@@ -102,6 +105,7 @@ fn impact(a: ImpactArgs) -> Result<i32> {
         ("--penalty-stiffness", a.penalty_stiffness, 0.01, 1e4),
         ("--dissipation", a.dissipation, 0.0, 10.0),
         ("--kernel-ratio", a.kernel_ratio, 1.0, 2.0),
+        ("--cfl", a.cfl, 0.01, 1.0),
         ("--sample-size", a.sample_size, 0.5, 20.0),
         ("--contact-radius", a.contact_radius, 0.1, 3.0),
         ("--damping-layer", a.damping_layer, 0.0, 20.0),
@@ -113,6 +117,7 @@ fn impact(a: ImpactArgs) -> Result<i32> {
     let numerics = micro_node::solid::solver::Numerics {
         dissipation: a.dissipation,
         kernel_ratio: a.kernel_ratio,
+        cfl: a.cfl,
         sample_size: a.sample_size,
         damping_layer: a.damping_layer,
         coarsening: a.coarsening,
