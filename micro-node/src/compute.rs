@@ -104,21 +104,10 @@ pub struct CampaignOptions {
 
 impl Default for CampaignOptions {
     fn default() -> Self {
-        let s = Spec::new(
-            protocol::ImpactCondition {
-                speed: 1.0,
-                angle: 90.0,
-                diameter: 1.0,
-            },
-            8.0,
-            1,
-            1.0,
-            0,
-        );
         Self {
             elastic: false,
-            zone_radius: s.zone_radius,
-            settle: s.settle,
+            zone_radius: campaign::ZONE_RADIUS,
+            settle: campaign::SETTLE,
             coarsening: 2,
         }
     }

@@ -40,6 +40,11 @@ use serde::{Deserialize, Serialize};
 use super::impact::{follow, hertz, launch};
 use super::solver::{ContactLaw, Impact, Numerics, Sample, SolidError, SolidModel, impact_sample};
 
+/// Default impact-zone radius, sphere radii.
+pub const ZONE_RADIUS: f64 = 1.0;
+/// Default settling between impacts, transit times of the sample's depth.
+pub const SETTLE: f64 = 1.0;
+
 /// What a campaign is asked to do.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Spec {
@@ -79,8 +84,8 @@ impl Spec {
             max_impacts,
             tolerance,
             seed,
-            zone_radius: 1.0,
-            settle: 1.0,
+            zone_radius: ZONE_RADIUS,
+            settle: SETTLE,
             min_steady: 10,
         }
     }
