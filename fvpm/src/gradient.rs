@@ -91,13 +91,8 @@ mod tests {
     #[test]
     fn a_linear_field_has_its_gradient_everywhere_even_at_the_boundary() {
         // A jittered 5×5×5 block (every particle, edges and corners included).
-        let mut s = 11u64;
-        let mut r = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut lcg = crate::Lcg(11);
+        let mut r = || lcg.uniform() - 0.5;
         let mut x = Vec::new();
         for i in 0..5 {
             for j in 0..5 {

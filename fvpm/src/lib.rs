@@ -31,5 +31,21 @@ pub mod rk2;
 pub mod tophat;
 pub mod vec3;
 
+/// The tests' deterministic jitter: a 64-bit linear congruential generator.
+#[cfg(test)]
+pub(crate) struct Lcg(pub(crate) u64);
+
+#[cfg(test)]
+impl Lcg {
+    /// Uniform in [0, 1).
+    pub(crate) fn uniform(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 pub use neighbours::Neighbours;
 pub use tophat::{Geometry, GeometryError, Method, geometry};

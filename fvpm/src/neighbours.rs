@@ -157,13 +157,8 @@ mod tests {
     fn finds_exactly_the_overlapping_pairs_in_index_order() {
         // A jittered 6×6×6 lattice against the all-pairs answer.
         let mut x = Vec::new();
-        let mut s = 1u64;
-        let mut r = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut lcg = crate::Lcg(1);
+        let mut r = || lcg.uniform();
         for i in 0..6 {
             for j in 0..6 {
                 for k in 0..6 {

@@ -542,13 +542,8 @@ mod tests {
 
     /// A jittered n×n×n lattice of spacing 1 with radii 1.2–1.5 (deterministic).
     fn cloud(n: usize, jitter: f64) -> (Vec<V3>, Vec<f64>) {
-        let mut s = 7u64;
-        let mut r = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut lcg = crate::Lcg(7);
+        let mut r = || lcg.uniform();
         let mut x = Vec::new();
         let mut h = Vec::new();
         for i in 0..n {
