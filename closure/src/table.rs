@@ -338,7 +338,7 @@ mod tests {
             ClosureTable::load(&p),
             Err(TableError::ProtocolVersion { got: 7, .. })
         ));
-        v["protocol_version"] = 1.into();
+        v["protocol_version"] = protocol::PROTOCOL_VERSION.into();
         v["samples"][0]["values"]["erosion_rate"] = (-1.0).into();
         std::fs::write(&p, v.to_string()).unwrap();
         assert!(matches!(

@@ -142,7 +142,7 @@ fn impact(a: ImpactArgs) -> Result<i32> {
         println!("{}", serde_json::to_string_pretty(&r)?);
     } else {
         println!(
-            "{} m/s, {}°, {} m, {} particles per diameter ({} particles, {} steps, {:.1} s):\n  restitution normal     {:.4}\n  restitution tangential {:.4}\n  contact time           {:.4e} s (Hertz {:.4e})\n  peak force             {:.4} N (Hertz {:.4})\n  crater depth           {:.4e} m\n  energy: sphere {:.3}, solid kinetic {:.3}, elastic {:.3}, plastic {:.3}, dissipated {:.3}, damped {:.3}",
+            "{} m/s, {}°, {} m, {} particles per diameter ({} particles, {} steps, {:.1} s):\n  restitution normal     {:.4}\n  restitution tangential {:.4}\n  contact time           {:.4e} s (Hertz {:.4e})\n  peak force             {:.4} N (Hertz {:.4})\n  crater depth           {:.4e} m\n  max temperature        {:.1} K\n  energy: sphere {:.3}, solid kinetic {:.3}, elastic {:.3}, plastic {:.3}, friction {:.3}, dissipated {:.3}, damped {:.3}",
             condition.speed,
             condition.angle,
             condition.diameter,
@@ -157,10 +157,12 @@ fn impact(a: ImpactArgs) -> Result<i32> {
             r.peak_force,
             r.hertz_peak_force,
             r.crater_depth,
+            r.max_temperature,
             r.energy.sphere,
             r.energy.solid_kinetic,
             r.energy.solid_elastic,
             r.energy.plastic,
+            r.energy.friction,
             r.energy.dissipated,
             r.energy.damped
         );

@@ -126,6 +126,11 @@ pub struct SedimentCard {
     pub sphericity: f64,
     /// Coulomb friction coefficient against the target, dimensionless.
     pub friction_coefficient: f64,
+    /// Specific heat capacity, J/(kg K) (with the conductivity, how the friction heat
+    /// splits between sediment and target, eq. 15).
+    pub specific_heat: f64,
+    /// Thermal conductivity, W/(m K).
+    pub conductivity: f64,
 }
 
 /// Names of the built-in target cards.
@@ -230,7 +235,9 @@ impl SedimentCard {
     /// `silica`: quartz sand, physics.md §3.2: ρ = 2650 kg/m³ (pysand "quartz"), the
     /// quartz elastic set E = 94 GPa, ν = 0.17 (chosen over the generic 70 GPa DEM default
     /// because it matches the Hertz reference case of §4.1), sphericity 1, wall friction
-    /// 0.4 (generic DEM default).
+    /// 0.4 (generic DEM default), specific heat 740 J/(kg K) and conductivity
+    /// 7.7 W/(m K) (quartz, physics.md §3.2, from memory and unverified: they only set the
+    /// friction heat's split, 90 % into copper, and a 2× error in either moves it by 2 %).
     pub fn builtin(name: &str) -> Option<Self> {
         match name {
             "silica" => Some(Self {
@@ -240,6 +247,8 @@ impl SedimentCard {
                 poisson_ratio: 0.17,
                 sphericity: 1.0,
                 friction_coefficient: 0.4,
+                specific_heat: 740.0,
+                conductivity: 7.7,
             }),
             _ => None,
         }
@@ -250,6 +259,8 @@ impl SedimentCard {
         for (field, v) in [
             ("density", self.density),
             ("youngs_modulus", self.youngs_modulus),
+            ("specific_heat", self.specific_heat),
+            ("conductivity", self.conductivity),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(ValidationError::new(

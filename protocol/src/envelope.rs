@@ -33,8 +33,8 @@ use crate::messages::{
 
 /// First four bytes of every payload.
 pub const MAGIC: [u8; 4] = *b"ERSN";
-/// Protocol version this build speaks.
-pub const PROTOCOL_VERSION: u16 = 1;
+/// Protocol version this build speaks (2: the sediment card carries thermal data).
+pub const PROTOCOL_VERSION: u16 = 2;
 /// Header length, bytes.
 pub const HEADER_LEN: usize = 36;
 /// Default maximum payload size, bytes (1 MiB).

@@ -335,7 +335,8 @@ struct Checkpoint<S> {
     sample: S,
 }
 
-const CHECKPOINT_FORMAT: u32 = 1;
+/// 2: static–kinetic friction and friction heating (a format-1 sample ran other physics).
+const CHECKPOINT_FORMAT: u32 = 2;
 
 /// A campaign in progress.
 pub struct Campaign {

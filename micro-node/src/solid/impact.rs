@@ -37,6 +37,9 @@ pub struct SingleImpact {
     pub max_damage: f64,
     /// Largest equivalent plastic strain in the sample, dimensionless.
     pub max_plastic_strain: f64,
+    /// Largest temperature in the solid after the impact (plastic work and friction
+    /// heating), K.
+    pub max_temperature: f64,
     /// Hertz's contact time for a rigid sphere on the elastic half-space, s.
     pub hertz_contact_time: f64,
     /// Hertz's peak force, N.
@@ -69,6 +72,9 @@ pub struct EnergyBudget {
     pub damped: f64,
     /// Plastic work.
     pub plastic: f64,
+    /// Taken by the contact friction (the solid's share η of it heats the sliding
+    /// particles, the rest the sediment).
+    pub friction: f64,
 }
 
 impl EnergyBudget {
@@ -80,6 +86,7 @@ impl EnergyBudget {
             + self.dissipated
             + self.damped
             + self.plastic
+            + self.friction
     }
 }
 
@@ -139,6 +146,7 @@ pub fn single(
         steps,
         dissipated,
         damped,
+        friction,
         ..
     } = followed;
     let wall = start.elapsed().as_secs_f64();
@@ -151,6 +159,7 @@ pub fn single(
         dissipated: dissipated / e0,
         damped: damped / e0,
         plastic: smp.plastic_work / e0,
+        friction: friction / e0,
     };
     Ok(SingleImpact {
         restitution_normal: v[2] / vn,
@@ -165,6 +174,7 @@ pub fn single(
         eroded_mass: smp.eroded_mass,
         max_damage: smp.damage.iter().copied().fold(0.0, f64::max),
         max_plastic_strain: smp.eps_p.iter().copied().fold(0.0, f64::max),
+        max_temperature: smp.temperature.iter().copied().fold(0.0, f64::max),
         hertz_contact_time,
         hertz_peak_force,
         energy,
@@ -201,6 +211,8 @@ pub struct Followed {
     pub dissipated: f64,
     /// Energy absorbed by the damping layer, J.
     pub damped: f64,
+    /// Energy taken by the contact friction, J.
+    pub friction: f64,
 }
 
 /// Steps `smp` and `sphere` until the sphere has touched and moves away from the surface
@@ -224,6 +236,7 @@ pub fn follow(
         removed: 0,
         dissipated: 0.0,
         damped: 0.0,
+        friction: 0.0,
     };
     let (mut time, mut touched) = (0.0, false);
     loop {
@@ -236,6 +249,7 @@ pub fn follow(
         out.removed += rep.removed;
         out.dissipated += rep.dissipated;
         out.damped += rep.damped;
+        out.friction += rep.friction;
         out.peak_force = out.peak_force.max(norm(rep.force));
         if rep.contacts > 0 {
             touched = true;
@@ -330,8 +344,9 @@ mod tests {
     fn an_elastic_impact_at_8_particles_per_diameter_against_hertz() {
         // The current accuracy at 8 particles per diameter (README: the resolution
         // study): contact time within 15 % of Hertz, peak force within 20 %, a rebound
-        // (0.45 < e < 1), and an energy budget that closes within 2 % (the stress force
-        // is the adjoint of the gradient).
+        // (0.45 < e < 1), and an energy budget that closes within 0.5 % (the stress force
+        // is the adjoint of the gradient; the friction of the radial slip counted: 1.0007
+        // measured, 1.038 with the earlier regularised friction, whose stick overshot).
         let r = elastic(8.0);
         assert!(
             (r.contact_time / r.hertz_contact_time - 1.0).abs() < 0.15,
@@ -345,7 +360,7 @@ mod tests {
             r.restitution_normal > 0.5 && r.restitution_normal < 1.0,
             "{r:?}"
         );
-        assert!((r.energy.total() - 1.0).abs() < 0.02, "{:?}", r.energy);
+        assert!((r.energy.total() - 1.0).abs() < 0.005, "{:?}", r.energy);
         assert_eq!((r.eroded_mass, r.energy.plastic), (0.0, 0.0));
     }
 
@@ -477,10 +492,94 @@ mod tests {
             "{:?}",
             fast.energy
         );
-        // The energy budget, plastic work included, closes within 8 % (README: 0.94–0.98
-        // from 5 to 100 m/s; the rest is the small-strain estimate of the elastic energy).
+        // The energy budget, plastic work and friction included, closes within 3 %
+        // (README: the elastic–plastic table; the rest is the small-strain estimate of
+        // the elastic energy).
         for r in [&slow, &fast] {
-            assert!((r.energy.total() - 1.0).abs() < 0.08, "{:?}", r.energy);
+            assert!((r.energy.total() - 1.0).abs() < 0.03, "{:?}", r.energy);
         }
+    }
+
+    #[test]
+    fn friction_heats_the_solid_by_its_share_of_the_friction_work() {
+        // An oblique (30°, 100 m/s) sliding impact on an elastic copper that heats (no
+        // yield, so all its heat is friction's): the heat in the solid, Σ m c_p ΔT, is
+        // η (eq. 15, 0.90 for quartz on copper) of the friction work to 1e-9, the friction
+        // takes a real share of the energy, and the budget with it closes within 2 %.
+        let (t, s) = (
+            MaterialCard::builtin("copper-c1020").unwrap(),
+            SedimentCard::builtin("silica").unwrap(),
+        );
+        let model = SolidModel {
+            heating: Some(t.thermal.taylor_quinney),
+            ..SolidModel::elastic(&t)
+        };
+        let contact = ContactLaw::rigid(&t, &s);
+        assert!((contact.heat_share - 0.9035).abs() < 1e-3, "{contact:?}");
+        let cond = ImpactCondition {
+            speed: 100.0,
+            angle: 30.0,
+            diameter: 1e-4,
+        };
+        let (mut smp, footprint) =
+            impact_sample(&model, &Numerics::default(), 5e-5, 6.0, 0.0).unwrap();
+        let mass = s.density * std::f64::consts::FRAC_PI_6 * 1e-12;
+        let (sa, ca) = 30f64.to_radians().sin_cos();
+        let velocity = [cond.speed * ca, 0.0, -cond.speed * sa];
+        let mut sphere = launch(&smp, 0.5, [0.0, 0.0], 5e-5, mass, velocity);
+        let run = Impact {
+            model: &model,
+            numerics: Numerics::default(),
+            contact,
+        };
+        let out = follow(&run, &mut smp, &mut sphere, footprint, 1e-6, &|| false).unwrap();
+        let heat: f64 = smp
+            .mass
+            .iter()
+            .zip(&smp.temperature)
+            .map(|(m, t)| m * model.eos.cp * (t - model.eos.t0))
+            .sum();
+        let e0 = 0.5 * mass * cond.speed * cond.speed;
+        assert!(out.friction > 0.05 * e0, "{} of {e0}", out.friction);
+        assert!(
+            (heat / (contact.heat_share * out.friction) - 1.0).abs() < 1e-9,
+            "{heat} against {}",
+            contact.heat_share * out.friction
+        );
+        let r = single(&cond, &s, 6.0, &model, Numerics::default(), contact).unwrap();
+        assert!((r.energy.total() - 1.0).abs() < 0.02, "{:?}", r.energy);
+        assert!(r.max_temperature > model.eos.t0 + 1.0, "{r:?}");
+    }
+
+    #[test]
+    fn elastic_impacts_radiate_more_the_faster_they_come() {
+        // Hunter's wave radiation (README: the elastic restitution study): the energy the
+        // rebounding sphere leaves in the solid's waves (kinetic, elastic and absorbed by
+        // the damping layer), at 16 particles per diameter, grows from 50 to 150 m/s as
+        // v^(3/5) within 20 % (measured 1.75 against 3^0.6 = 1.93; 1.95 at 24 per
+        // diameter), and the restitution falls with it.
+        let run = |v: f64| {
+            let target = MaterialCard::builtin("copper-c1020").unwrap();
+            let sediment = SedimentCard::builtin("silica").unwrap();
+            single(
+                &ImpactCondition {
+                    speed: v,
+                    angle: 90.0,
+                    diameter: 1e-4,
+                },
+                &sediment,
+                16.0,
+                &SolidModel::elastic(&target),
+                Numerics::default(),
+                ContactLaw::rigid(&target, &sediment),
+            )
+            .unwrap()
+        };
+        let waves =
+            |r: &SingleImpact| r.energy.solid_kinetic + r.energy.solid_elastic + r.energy.damped;
+        let (slow, fast) = (run(50.0), run(150.0));
+        let ratio = waves(&fast) / waves(&slow);
+        assert!((ratio / 3f64.powf(0.6) - 1.0).abs() < 0.2, "{ratio}");
+        assert!(slow.restitution_normal > fast.restitution_normal + 0.05);
     }
 }

@@ -29,7 +29,10 @@
 //! The sphere is rigid: each solid particle within its reach feels
 //! F = (4/3) E* √R*_i δ_i^{3/2} along the line of centres (δ_i the overlap of the
 //! sphere with the particle's contact radius Δx/2, R*_i the pair's effective radius),
-//! with kinetic Coulomb friction on the sliding velocity; the sphere feels the sum.
+//! with static–kinetic Coulomb friction on the slip (the force that stops the slip within
+//! the step while it is below μ F_n, else μ F_n against it); the sphere feels the sum.
+//! The friction work leaves the mechanical energy; its share η (eq. 15) heats the
+//! sliding particles (eq. 14) when the model heats.
 
 use fvpm::gradient::{M3, invert, moments};
 use fvpm::vec3::{V3, add, dot, norm, scale, sub};
@@ -199,12 +202,17 @@ pub struct ContactLaw {
     /// Contact radius of a solid particle over the particle spacing, dimensionless (0.5:
     /// the particles' spheres touch; larger spreads the contact over more particles).
     pub particle_radius: f64,
+    /// Share η of the friction heat that goes into the solid (eq. 15), dimensionless; it
+    /// heats the particles that slide under the sphere when the model heats
+    /// ([`SolidModel::heating`]), the rest leaves with the sediment.
+    pub heat_share: f64,
 }
 
 impl ContactLaw {
     /// A rigid sediment on the target card's solid, with a penalty 10× the pair's Hertz
     /// stiffness (at 12 particles per diameter, 150 m/s: 1× lengthens the contact by
-    /// 20 % and rebounds at e = 0.81, 3× by 7 % at 0.76, 10× by 0.8 % at 0.72).
+    /// 20 % and rebounds at e = 0.81, 3× by 7 % at 0.76, 10× by 0.8 % at 0.72), and the
+    /// friction heat split between the two cards' thermal data by eq. (15).
     pub fn rigid(target: &MaterialCard, sediment: &SedimentCard) -> Self {
         let nu = target.poisson_ratio;
         Self {
@@ -212,6 +220,18 @@ impl ContactLaw {
             friction: sediment.friction_coefficient,
             stiffness: 10.0,
             particle_radius: 0.5,
+            heat_share: super::heating::friction_share(
+                (
+                    target.thermal.conductivity,
+                    target.thermal.specific_heat,
+                    target.density,
+                ),
+                (
+                    sediment.conductivity,
+                    sediment.specific_heat,
+                    sediment.density,
+                ),
+            ),
         }
     }
 }
@@ -622,12 +642,13 @@ struct Work {
     per: Vec<(V3, f64, f64)>,
 }
 
-/// The state a stage's rates are computed at.
+/// The state a stage's rates are computed at, and the step they advance it by (s).
 struct Stage<'a> {
     x: &'a [V3],
     u: &'a [V3],
     f: &'a [M3],
     s: &'a [M3],
+    dt: f64,
 }
 
 /// Buffers a step reuses (no allocation per step once the sample's size is reached).
@@ -654,6 +675,10 @@ struct Rates {
     dissipation_power: f64,
     /// Power taken by the damping layer, W.
     damping_power: f64,
+    /// Power of the contact friction, W (all of it leaves the mechanical energy).
+    friction_power: f64,
+    /// The friction power each sliding particle receives as heat, (particle, W).
+    friction_heat: Vec<(usize, f64)>,
 }
 
 /// Runs the solid and the sphere together.
@@ -681,6 +706,8 @@ pub struct StepReport {
     pub dissipated: f64,
     /// Energy taken by the damping layer over the step, J.
     pub damped: f64,
+    /// Energy taken by the contact friction over the step, J.
+    pub friction: f64,
 }
 
 impl Impact<'_> {
@@ -697,7 +724,7 @@ impl Impact<'_> {
         work: &mut Work,
         out: &mut Rates,
     ) -> Result<(), SolidError> {
-        let Stage { x, u, f, s } = st;
+        let Stage { x, u, f, s, dt } = st;
         let Work { local, per } = work;
         let n = smp.len();
         let g_s = self.model.shear_modulus;
@@ -831,6 +858,8 @@ impl Impact<'_> {
         // Contact with the rigid sphere.
         let r_c = self.contact.particle_radius * smp.dx;
         let mut sphere_force = [0.0; 3];
+        let mut friction_power = 0.0;
+        out.friction_heat.clear();
         for i in 0..n {
             let d = sub(x[i], sphere.centre);
             let dist = norm(d);
@@ -849,9 +878,19 @@ impl Impact<'_> {
                 let rel = sub(u[i], sphere.velocity);
                 let vt = sub(rel, scale(nrm, dot(rel, nrm)));
                 let vt_mag = norm(vt);
-                // Kinetic friction, regularised below 1 mm/s of slip.
-                let reg = vt_mag.max(1e-3);
-                fc = add(fc, scale(vt, -self.contact.friction * fn_ / reg));
+                // Static–kinetic Coulomb (one coefficient for both): the force that stops
+                // the slip within the step (the pair's reduced mass over dt) while that
+                // is below μ F_n — sticking —, else μ F_n against the slip.
+                let m_red = smp.mass[i] * sphere.mass / (smp.mass[i] + sphere.mass);
+                let ft = (m_red * vt_mag / dt).min(self.contact.friction * fn_);
+                if vt_mag > 0.0 {
+                    fc = add(fc, scale(vt, -ft / vt_mag));
+                }
+                let power = ft * vt_mag;
+                friction_power += power;
+                if self.model.heating.is_some() && power > 0.0 {
+                    out.friction_heat.push((i, self.contact.heat_share * power));
+                }
             }
             du[i] = add(du[i], scale(fc, 1.0 / smp.mass[i]));
             sphere_force = sub(sphere_force, fc);
@@ -865,6 +904,7 @@ impl Impact<'_> {
         out.sphere_force = sphere_force;
         out.dissipation_power = dissipation_power;
         out.damping_power = damping_power;
+        out.friction_power = friction_power;
         Ok(())
     }
 
@@ -882,7 +922,14 @@ impl Impact<'_> {
         let mut out = Rates::default();
         self.rates(
             smp,
-            Stage { x, u, f, s },
+            // No sphere touches in the tests that use this: the step is unused.
+            Stage {
+                x,
+                u,
+                f,
+                s,
+                dt: 1.0,
+            },
             sphere,
             &mut Work::default(),
             &mut out,
@@ -964,6 +1011,7 @@ impl Impact<'_> {
             u: &smp.u,
             f: &smp.f,
             s: &smp.s,
+            dt,
         };
         self.rates(smp, st, sphere, work, k1)?;
         x1.clear();
@@ -985,6 +1033,7 @@ impl Impact<'_> {
             u: u1,
             f: f1,
             s: s1,
+            dt,
         };
         self.rates(smp, st, &sp1, work, k2)?;
         let a2 = scale(k2.sphere_force, 1.0 / sphere.mass);
@@ -1005,6 +1054,10 @@ impl Impact<'_> {
             smp.f[i] = madd(&madd(&smp.f[i], &k1.df[i], 0.5 * dt), &k2.df[i], 0.5 * dt);
             smp.s[i] = madd(&madd(&smp.s[i], &k1.ds[i], 0.5 * dt), &k2.ds[i], 0.5 * dt);
         }
+        // Friction heating (eq. 14, the solid's share η), over the step.
+        for &(i, p) in k1.friction_heat.iter().chain(&k2.friction_heat) {
+            smp.temperature[i] += 0.5 * dt * p / (smp.mass[i] * self.model.eos.cp);
+        }
         self.plasticity(smp, dt);
         let removed = if self.model.damage.is_some() {
             smp.remove_failed()?
@@ -1018,6 +1071,7 @@ impl Impact<'_> {
             removed,
             dissipated: 0.5 * dt * (k1.dissipation_power + k2.dissipation_power),
             damped: 0.5 * dt * (k1.damping_power + k2.damping_power),
+            friction: 0.5 * dt * (k1.friction_power + k2.friction_power),
         })
     }
 
