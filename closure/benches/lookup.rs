@@ -24,6 +24,7 @@ fn table(conditions: impl Iterator<Item = ImpactCondition>) -> ClosureTable {
             request_id: i as u64,
             wall_time: 0.0,
             protocol_version: protocol::PROTOCOL_VERSION,
+            solver: String::new(),
         };
         t.insert(Sample {
             condition: c,

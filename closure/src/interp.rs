@@ -60,7 +60,8 @@
 //!             restitution_tangential_stderr: 0.0, erosion_rate_stderr: 0.0,
 //!             incubation_mass: 0.0, impacts_simulated: 0 };
 //!         let provenance = Provenance { fidelity: Fidelity::Correlation, node_id: "doc".into(),
-//!             request_id: i as u64, wall_time: 0.0, protocol_version: protocol::PROTOCOL_VERSION };
+//!             request_id: i as u64, wall_time: 0.0, protocol_version: protocol::PROTOCOL_VERSION,
+//!             solver: String::new() };
 //!         t.insert(Sample { condition: ImpactCondition { speed: v, angle: a, diameter: 1e-4 },
 //!             values, provenance }).unwrap();
 //!     }

@@ -14,7 +14,7 @@
 //!     restitution_normal_stderr: 0.0, restitution_tangential_stderr: 0.0, erosion_rate_stderr: 0.0,
 //!     incubation_mass: 0.0, impacts_simulated: 0 };
 //! let p = Provenance { fidelity: Fidelity::Correlation, node_id: "m1".into(), request_id: 1, wall_time: 0.0,
-//!     protocol_version: protocol::PROTOCOL_VERSION };
+//!     protocol_version: protocol::PROTOCOL_VERSION, solver: String::new() };
 //! let c = ImpactCondition { speed: 10.0, angle: 30.0, diameter: 1e-4 };
 //! assert!(t.insert(Sample { condition: c, values: v, provenance: p.clone() }).unwrap());
 //! assert!(!t.insert(Sample { condition: c, values: v, provenance: p }).unwrap()); // idempotent
@@ -43,6 +43,10 @@ pub struct Provenance {
     pub wall_time: f64,
     /// Protocol version of the response.
     pub protocol_version: u16,
+    /// How it was computed (the response's `solver` line: the knobs the request does not
+    /// carry).
+    #[serde(default)]
+    pub solver: String,
 }
 
 /// One sample.
@@ -196,6 +200,7 @@ impl ClosureTable {
                 request_id: resp.request_id,
                 wall_time: resp.wall_time,
                 protocol_version: protocol::PROTOCOL_VERSION,
+                solver: resp.solver.clone(),
             },
         })
     }
@@ -300,6 +305,7 @@ mod tests {
                 request_id: 1,
                 wall_time: 0.0,
                 protocol_version: protocol::PROTOCOL_VERSION,
+                solver: String::new(),
             },
         }
     }

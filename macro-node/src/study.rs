@@ -158,6 +158,7 @@ fn truth_sample(truth: &Truth, c: ImpactCondition, id: u64) -> Sample {
             request_id: id,
             wall_time: 0.0,
             protocol_version: protocol::PROTOCOL_VERSION,
+            solver: String::new(),
         },
     }
 }

@@ -121,6 +121,7 @@ fn write_table(p: &Path) -> ClosureTable {
                         request_id: id,
                         wall_time: 0.0,
                         protocol_version: protocol::PROTOCOL_VERSION,
+                        solver: String::new(),
                     },
                 })
                 .unwrap();

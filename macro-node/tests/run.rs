@@ -108,6 +108,7 @@ fn a_table_of_the_correlation_reproduces_the_correlation_run() {
                         request_id: id,
                         wall_time: 0.0,
                         protocol_version: protocol::PROTOCOL_VERSION,
+                        solver: String::new(),
                     },
                 })
                 .unwrap();

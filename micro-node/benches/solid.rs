@@ -61,6 +61,7 @@ fn main() {
                     velocity: [0.0, 0.0, -150.0],
                     radius: r,
                     mass: sediment.density * std::f64::consts::FRAC_PI_6 * d * d * d,
+                    omega: [0.0; 3],
                 };
                 let run = Impact {
                     model: &model,

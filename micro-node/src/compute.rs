@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use protocol::{ClosureFailure, ClosureRequest, ClosureResponse, ClosureValues, Fidelity};
 
 use crate::solid::campaign::{self, Campaign, CampaignError, CampaignResult, Spec};
-use crate::solid::solver::{ContactLaw, Numerics, SolidError, SolidModel};
+use crate::solid::solver::{Numerics, SolidError, SolidModel};
 
 /// What a computation can watch and report.
 #[derive(Debug, Default)]
@@ -22,6 +22,8 @@ pub struct Control {
     /// Where FVPM campaigns keep their checkpoints (none: no checkpoints). A campaign
     /// asked again after a crash resumes from its own file there.
     pub checkpoint_dir: Option<PathBuf>,
+    /// The knobs of the node's FVPM campaigns that requests do not carry.
+    pub campaign: CampaignOptions,
 }
 
 impl Control {
@@ -77,16 +79,21 @@ pub fn compute(req: &ClosureRequest, node_id: &str, ctl: &Control) -> ClosureRes
                 .checkpoint_dir
                 .as_ref()
                 .map(|d| d.join(checkpoint_name(req)));
-            fvpm_campaign(req, &CampaignOptions::default(), checkpoint, ctl, &|_| {})
+            fvpm_campaign(req, &ctl.campaign, checkpoint, ctl, &|_| {})
                 .and_then(|r| values(&r, true))
         }
     };
     ctl.set_progress(1.0);
     let wall = t0.elapsed().as_secs_f64();
-    match out {
+    let mut resp = match out {
         Ok(v) => ClosureResponse::success(req, node_id, v, wall),
         Err(f) => ClosureResponse::failed(req, node_id, f, wall),
-    }
+    };
+    resp.solver = match req.fidelity {
+        Fidelity::Correlation => "correlation thornton-restitution oka-erosion".into(),
+        Fidelity::Fvpm { .. } => solver_line(&ctl.campaign, req),
+    };
+    resp
 }
 
 /// The campaign's knobs that the request does not carry.
@@ -100,6 +107,8 @@ pub struct CampaignOptions {
     pub settle: f64,
     /// Particles this many times coarser outside the fine box (1 = uniform sample).
     pub coarsening: usize,
+    /// The solver's knobs (gradient, separation, dissipation, contact, heating, …).
+    pub solver: crate::knobs::SolverArgs,
 }
 
 impl Default for CampaignOptions {
@@ -109,8 +118,26 @@ impl Default for CampaignOptions {
             zone_radius: campaign::ZONE_RADIUS,
             settle: campaign::SETTLE,
             coarsening: 2,
+            solver: crate::knobs::SolverArgs::default(),
         }
     }
+}
+
+/// How an FVPM campaign with `opts` computes `req`: every knob that the request does not
+/// carry, in one line (the response's provenance).
+pub fn solver_line(opts: &CampaignOptions, req: &ClosureRequest) -> String {
+    let friction = opts
+        .solver
+        .friction
+        .unwrap_or(req.sediment.friction_coefficient);
+    format!(
+        "fvpm {}{} coarsening={} zone-radius={} settle={}",
+        opts.solver.describe(friction),
+        if opts.elastic { " elastic" } else { "" },
+        opts.coarsening,
+        opts.zone_radius,
+        opts.settle
+    )
 }
 
 /// The checkpoint file name of the campaign `req` asks for: a hash of its condition,
@@ -161,48 +188,51 @@ pub fn fvpm_campaign(
             seed,
         )
     };
-    let model = if opts.elastic {
+    let mut model = if opts.elastic {
         SolidModel::elastic(&req.target)
     } else {
         SolidModel::of(&req.target)
     };
-    Campaign::new(
-        spec,
-        model,
-        Numerics {
-            coarsening: opts.coarsening,
-            ..Numerics::default()
-        },
-        ContactLaw::rigid(&req.target, &req.sediment),
-        &req.sediment,
-    )
-    .and_then(|c| {
-        campaign::run(
-            c,
-            checkpoint.as_deref(),
-            &|c| {
-                ctl.set_progress(
-                    (c.records().len() as f64 / c.spec().max_impacts as f64).min(0.999),
-                );
-                on_impact(c);
+    opts.solver
+        .check()
+        .map_err(|e| ClosureFailure::InvalidRequest {
+            reason: e.to_string(),
+        })?;
+    let mut numerics = Numerics {
+        coarsening: opts.coarsening,
+        ..Numerics::default()
+    };
+    let contact = opts
+        .solver
+        .apply(&mut model, &mut numerics, &req.target, &req.sediment);
+    Campaign::new(spec, model, numerics, contact, &req.sediment)
+        .and_then(|c| {
+            campaign::run(
+                c,
+                checkpoint.as_deref(),
+                &|c| {
+                    ctl.set_progress(
+                        (c.records().len() as f64 / c.spec().max_impacts as f64).min(0.999),
+                    );
+                    on_impact(c);
+                },
+                &|| ctl.cancel.load(Ordering::Relaxed),
+            )
+        })
+        .map_err(|e| match e {
+            CampaignError::Solid {
+                source: SolidError::Cancelled,
+                ..
+            } => ClosureFailure::Interrupted {
+                node_id: req.node_id.clone(),
             },
-            &|| ctl.cancel.load(Ordering::Relaxed),
-        )
-    })
-    .map_err(|e| match e {
-        CampaignError::Solid {
-            source: SolidError::Cancelled,
-            ..
-        } => ClosureFailure::Interrupted {
-            node_id: req.node_id.clone(),
-        },
-        CampaignError::Parameters(e) => ClosureFailure::InvalidRequest {
-            reason: e.to_string(),
-        },
-        e => ClosureFailure::SolverFailed {
-            reason: e.to_string(),
-        },
-    })
+            CampaignError::Parameters(e) => ClosureFailure::InvalidRequest {
+                reason: e.to_string(),
+            },
+            e => ClosureFailure::SolverFailed {
+                reason: e.to_string(),
+            },
+        })
 }
 
 /// The closure values of a campaign. Refused (as a solver failure naming the cause):
@@ -211,14 +241,27 @@ pub fn fvpm_campaign(
 /// values outside the protocol's ranges (a mean normal restitution above 1 at grazing
 /// incidence, where the discrete surface kicks the sphere up).
 pub fn values(r: &CampaignResult, need_steady: bool) -> Result<ClosureValues, ClosureFailure> {
-    if need_steady && !r.rate.steady_state {
+    if need_steady && !r.rate.erosion_begun {
         return Err(ClosureFailure::SolverFailed {
             reason: format!(
                 "incubation not over: no particle failed in {} impacts ({:.3e} kg of erodent; largest damage {:.3}); the erosion rate is below {:.3e} kg/kg — raise max_impacts",
                 r.impacts,
                 r.erodent_mass,
                 r.records.last().map_or(0.0, |x| x.max_damage),
-                r.rate.erosion_rate_stderr
+                r.rate.erosion_rate
+            ),
+        });
+    }
+    if need_steady && !r.rate.steady_state {
+        return Err(ClosureFailure::SolverFailed {
+            reason: format!(
+                "not steady after {} impacts: the rate over the first half of the {} impacts after the incubation ({:.3e} kg/kg) and over the second ({:.3e} kg/kg) differ by more than their errors, or either half removed fewer than {} particles; the erosion rate is below {:.3e} kg/kg — raise max_impacts",
+                r.impacts,
+                r.impacts - r.rate.incubation_impacts,
+                r.rate.half_rates[0],
+                r.rate.half_rates[1],
+                campaign::MIN_HALF_REMOVALS,
+                r.rate.erosion_rate
             ),
         });
     }

@@ -24,5 +24,6 @@
 //! ```
 
 pub mod compute;
+pub mod knobs;
 pub mod serve;
 pub mod solid;

@@ -45,28 +45,11 @@ struct ImpactArgs {
     /// Elastic solid: no yield, no damage, no heating.
     #[arg(long)]
     elastic: bool,
-    /// No adiabatic heating (isothermal solid).
-    #[arg(long = "no-heating")]
-    no_heating: bool,
     /// No damage (no particle is removed).
     #[arg(long = "no-damage")]
     no_damage: bool,
-    /// Penalty stiffness over the Hertz stiffness of a sphere–particle pair.
-    #[arg(long = "penalty-stiffness", default_value_t = 10.0)]
-    penalty_stiffness: f64,
-    /// Contact radius of a solid particle over the particle spacing (0.5: the particles'
-    /// spheres touch; larger spreads the contact over more particles).
-    #[arg(long = "contact-radius", default_value_t = 0.5)]
-    contact_radius: f64,
-    /// Lax–Friedrichs dissipation coefficient (0 = central fluxes, unstable).
-    #[arg(long, default_value_t = 0.2)]
-    dissipation: f64,
-    /// Kernel radius over particle spacing.
-    #[arg(long = "kernel-ratio", default_value_t = 1.1)]
-    kernel_ratio: f64,
-    /// Courant number of the step.
-    #[arg(long, default_value_t = 0.4)]
-    cfl: f64,
+    #[command(flatten)]
+    solver: micro_node::knobs::SolverArgs,
     /// Sample half-width and depth, sphere radii.
     #[arg(long = "sample-size", default_value_t = 2.0)]
     sample_size: f64,
@@ -95,40 +78,28 @@ fn impact(a: ImpactArgs) -> Result<i32> {
     } else {
         micro_node::solid::solver::SolidModel::of(&target)
     };
-    if a.no_heating {
-        model.heating = None;
-    }
     if a.no_damage {
         model.damage = None;
     }
+    a.solver.check()?;
     for (flag, v, lo, hi) in [
-        ("--penalty-stiffness", a.penalty_stiffness, 0.01, 1e4),
-        ("--dissipation", a.dissipation, 0.0, 10.0),
-        ("--kernel-ratio", a.kernel_ratio, 1.0, 2.0),
-        ("--cfl", a.cfl, 0.01, 1.0),
         ("--sample-size", a.sample_size, 0.5, 20.0),
-        ("--contact-radius", a.contact_radius, 0.1, 3.0),
         ("--damping-layer", a.damping_layer, 0.0, 20.0),
     ] {
         if !(v.is_finite() && (lo..=hi).contains(&v)) {
             bail!("{flag} {v}: must be within {lo}..={hi}");
         }
     }
-    let numerics = micro_node::solid::solver::Numerics {
-        dissipation: a.dissipation,
-        kernel_ratio: a.kernel_ratio,
-        cfl: a.cfl,
+    let mut numerics = micro_node::solid::solver::Numerics {
         sample_size: a.sample_size,
         damping_layer: a.damping_layer,
         coarsening: a.coarsening,
         fine_size: a.fine_size,
         ..Default::default()
     };
-    let contact = micro_node::solid::solver::ContactLaw {
-        stiffness: a.penalty_stiffness,
-        particle_radius: a.contact_radius,
-        ..micro_node::solid::solver::ContactLaw::rigid(&target, &sediment)
-    };
+    let contact = a
+        .solver
+        .apply(&mut model, &mut numerics, &target, &sediment);
     let r = micro_node::solid::impact::single(
         &condition,
         &sediment,
@@ -187,6 +158,11 @@ struct ServeArgs {
     /// Heartbeat period, s.
     #[arg(long, default_value_t = 1.0, hide = true)]
     heartbeat: f64,
+    /// FVPM: particles this many times coarser outside the fine box (1 = uniform sample).
+    #[arg(long, default_value_t = micro_node::compute::CampaignOptions::default().coarsening)]
+    coarsening: usize,
+    #[command(flatten)]
+    solver: micro_node::knobs::SolverArgs,
     /// Hold every request this long before computing it, ms (tests only).
     #[arg(long = "test-delay-ms", default_value_t = 0, hide = true)]
     test_delay_ms: u64,
@@ -218,6 +194,8 @@ struct RunArgs {
     /// beyond the impact zone and one radius deep (1 = uniform sample).
     #[arg(long, default_value_t = micro_node::compute::CampaignOptions::default().coarsening)]
     coarsening: usize,
+    #[command(flatten)]
+    solver: micro_node::knobs::SolverArgs,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
@@ -274,6 +252,7 @@ fn run_fvpm(a: &RunArgs, req: &ClosureRequest) -> Result<i32> {
         zone_radius: a.zone_radius,
         settle: a.settle,
         coarsening: a.coarsening,
+        solver: a.solver,
     };
     let ctl = Control::default();
     // One progress line per impact on stderr (the bus gets the fraction in heartbeats).
@@ -292,8 +271,10 @@ fn run_fvpm(a: &RunArgs, req: &ClosureRequest) -> Result<i32> {
                 rate.erosion_rate_stderr,
                 if rate.steady_state {
                     ""
+                } else if rate.erosion_begun {
+                    " (not steady yet: an upper bound)"
                 } else {
-                    " (incubating)"
+                    " (incubating: an upper bound)"
                 },
                 x.wall_time_s
             );
@@ -321,6 +302,10 @@ fn run_fvpm(a: &RunArgs, req: &ClosureRequest) -> Result<i32> {
         o.insert("condition".into(), serde_json::to_value(c)?);
         o.insert("fidelity".into(), serde_json::to_value(req.fidelity)?);
         o.insert("elastic".into(), a.elastic.into());
+        o.insert(
+            "solver".into(),
+            micro_node::compute::solver_line(&opts, req).into(),
+        );
         o.insert("warning".into(), warning.into());
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
@@ -341,8 +326,10 @@ fn run_fvpm(a: &RunArgs, req: &ClosureRequest) -> Result<i32> {
             r.rate.erosion_rate_stderr,
             if r.rate.steady_state {
                 ""
+            } else if r.rate.erosion_begun {
+                " (not steady: an upper bound)"
             } else {
-                " (nothing eroded yet: a detection limit)"
+                " (nothing eroded yet: an upper bound)"
             },
             r.rate.incubation_impacts,
             r.rate.incubation_mass,
@@ -382,6 +369,9 @@ fn serve_cmd(a: ServeArgs) -> Result<i32> {
         std::fs::create_dir_all(d).with_context(|| format!("--checkpoint-dir {}", d.display()))?;
     }
     opts.checkpoint_dir = a.checkpoint_dir;
+    a.solver.check()?;
+    opts.campaign.solver = a.solver;
+    opts.campaign.coarsening = a.coarsening;
     serve(transport, &topics, &opts, stop).context("serving")?;
     Ok(0)
 }

@@ -42,6 +42,8 @@ pub struct ServeOptions {
     pub linger: Duration,
     /// Directory of the FVPM campaigns' checkpoints (none: no checkpoints).
     pub checkpoint_dir: Option<std::path::PathBuf>,
+    /// The knobs of the FVPM campaigns that requests do not carry.
+    pub campaign: crate::compute::CampaignOptions,
 }
 
 impl ServeOptions {
@@ -55,6 +57,7 @@ impl ServeOptions {
             test_delay_ms: 0,
             linger: Duration::from_millis(300),
             checkpoint_dir: None,
+            campaign: crate::compute::CampaignOptions::default(),
         }
     }
 }
@@ -196,6 +199,7 @@ pub fn serve(
         wake: Condvar::new(),
         ctl: Control {
             checkpoint_dir: opts.checkpoint_dir.clone(),
+            campaign: opts.campaign,
             ..Control::default()
         },
     });

@@ -114,10 +114,23 @@ fn a_campaign_still_incubating_says_so_and_resumes_from_its_checkpoint() {
         String::from_utf8_lossy(&first.stderr)
     );
     let a = json(&first);
-    // Nothing failed yet: a detection limit (one particle's mass over the erodent mass)
-    // and the erodent mass so far as the incubation, flagged.
+    // Nothing failed yet: a detection limit (one particle's mass over the erodent mass),
+    // an upper bound (three particles: never a 0 that passes for a rate) and the erodent
+    // mass so far as the incubation, flagged.
     assert_eq!(a["steady_state"].as_bool(), Some(false));
-    assert_eq!(a["erosion_rate"].as_f64(), Some(0.0));
+    assert_eq!(a["erosion_begun"].as_bool(), Some(false));
+    let bound = a["erosion_rate_upper_bound"].as_f64().unwrap();
+    assert_eq!(a["erosion_rate"].as_f64(), Some(bound));
+    assert!(
+        (bound / a["erosion_rate_stderr"].as_f64().unwrap() - 3.0).abs() < 1e-9,
+        "{bound}"
+    );
+    assert!(
+        a["solver"]
+            .as_str()
+            .unwrap()
+            .starts_with("fvpm gradient=plain")
+    );
     let sphere = 2650.0 * std::f64::consts::FRAC_PI_6 * 1e-12;
     let inc = a["incubation_mass"].as_f64().unwrap();
     assert!((inc / (2.0 * sphere) - 1.0).abs() < 1e-9, "{inc}");

@@ -33,8 +33,9 @@ use crate::messages::{
 
 /// First four bytes of every payload.
 pub const MAGIC: [u8; 4] = *b"ERSN";
-/// Protocol version this build speaks (2: the sediment card carries thermal data).
-pub const PROTOCOL_VERSION: u16 = 2;
+/// Protocol version this build speaks (3: a closure response says how it was computed,
+/// `solver`; 2: the sediment card carries thermal data).
+pub const PROTOCOL_VERSION: u16 = 3;
 /// Header length, bytes.
 pub const HEADER_LEN: usize = 36;
 /// Default maximum payload size, bytes (1 MiB).

@@ -281,6 +281,10 @@ pub struct ClosureResponse {
     pub impacts_simulated: u32,
     /// Wall-clock time spent computing, s (for humans; not part of any result).
     pub wall_time: f64,
+    /// How the closure was computed: the solver's knobs that the request does not carry
+    /// (for the `fvpm` fidelity: gradient, separation, dissipation, contact, heating, …),
+    /// in one line; empty where there are none.
+    pub solver: String,
     /// Set when the closure could not be computed.
     pub failure: Option<ClosureFailure>,
 }
@@ -305,6 +309,7 @@ impl ClosureResponse {
             incubation_mass: v.incubation_mass,
             impacts_simulated: v.impacts_simulated,
             wall_time,
+            solver: String::new(),
             failure: None,
         }
     }
@@ -360,6 +365,7 @@ impl ClosureResponse {
             incubation_mass: nan,
             impacts_simulated: 0,
             wall_time: 0.0,
+            solver: String::new(),
             failure: Some(failure),
         }
     }

@@ -29,6 +29,7 @@ fn sample(c: ImpactCondition, v: ClosureValues, fidelity: Fidelity) -> Sample {
             request_id: 0,
             wall_time: 0.0,
             protocol_version: protocol::PROTOCOL_VERSION,
+            solver: String::new(),
         },
     }
 }

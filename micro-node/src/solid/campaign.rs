@@ -129,6 +129,9 @@ pub struct ImpactRecord {
     pub restitution_tangential: f64,
     /// Mass removed by this impact (and the settling after it), kg.
     pub eroded_mass: f64,
+    /// The part of it cut loose as fragments (particles no longer connected to the base),
+    /// kg.
+    pub detached_mass: f64,
     /// Time in contact, s.
     pub contact_time: f64,
     /// Largest contact force, N.
@@ -146,19 +149,37 @@ pub struct ImpactRecord {
 /// The steady-state erosion rate of a campaign so far.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Rate {
-    /// Steady-state erosion rate, kg of target per kg of erodent.
+    /// Steady-state erosion rate, kg of target per kg of erodent; before a steady state
+    /// (`steady_state` false) the upper bound `erosion_rate_upper_bound`, never a 0 that
+    /// could pass for a measured rate.
     pub erosion_rate: f64,
     /// Its standard error, kg/kg (with nothing eroded yet: the rate one removed particle
     /// would have given, a detection limit).
     pub erosion_rate_stderr: f64,
+    /// Before a steady state: what the rate is known to be below, kg/kg — with nothing
+    /// eroded, the 95 % Poisson bound (three surface particles over the erodent so far);
+    /// eroding but not steady, the larger half-window rate plus two standard errors.
+    /// None once steady.
+    pub erosion_rate_upper_bound: Option<f64>,
     /// Impacts of the incubation.
     pub incubation_impacts: u32,
     /// Erodent mass of the incubation, kg (with nothing eroded yet: all of it so far, a
     /// lower bound).
     pub incubation_mass: f64,
-    /// Erosion has begun (or cannot happen: no damage model).
+    /// Particles have failed (or cannot: no damage model): the incubation is over.
+    pub erosion_begun: bool,
+    /// The rate is steady: after the incubation, the first and the second half of the
+    /// impacts each removed at least [`MIN_HALF_REMOVALS`] particles' mass and their
+    /// rates agree within two combined standard errors (or nothing can erode).
     pub steady_state: bool,
+    /// Rates over the first and second half of the impacts after the incubation, kg/kg
+    /// (NaN before erosion begins).
+    pub half_rates: [f64; 2],
 }
+
+/// Fewest particles' worth of eroded mass in each half of the post-incubation impacts
+/// before their rates can show a steady state.
+pub const MIN_HALF_REMOVALS: f64 = 5.0;
 
 /// The rate from per-impact eroded masses `eroded` (kg) of spheres of `sphere_mass`
 /// (kg); `particle_mass` (kg) sets the detection limit while nothing is eroded.
@@ -167,21 +188,22 @@ pub struct Rate {
 /// fit the removed-particle counts best (Poisson likelihood; b ≤ n − 2, so that at
 /// least two impacts give the spread after it; the rate before no larger than after),
 /// kept when it fits significantly better than one rate (BIC: 2Δℓ > 2 ln n); the rate is the mean after b over the sphere
-/// mass, its standard error the increments' standard deviation over √(n − b).
+/// mass, its standard error the increments' standard deviation over √(n − b). The rate
+/// is steady when the two halves after b agree (see [`Rate::steady_state`]).
 pub fn rate(eroded: &[f64], sphere_mass: f64, particle_mass: f64) -> Rate {
     let n = eroded.len();
     let total: f64 = eroded.iter().sum();
     if total <= 0.0 || n < 2 {
+        let bound = 3.0 * particle_mass.max(total) / (n.max(1) as f64 * sphere_mass);
         return Rate {
-            erosion_rate: if n > 0 {
-                total / (n as f64 * sphere_mass)
-            } else {
-                0.0
-            },
+            erosion_rate: bound,
             erosion_rate_stderr: particle_mass / (n.max(1) as f64 * sphere_mass),
+            erosion_rate_upper_bound: Some(bound),
             incubation_impacts: n as u32,
             incubation_mass: n as f64 * sphere_mass,
+            erosion_begun: false,
             steady_state: false,
+            half_rates: [f64::NAN; 2],
         };
     }
     // Prefix sums of x and x² give every split's squared deviations in O(1).
@@ -228,15 +250,36 @@ pub fn rate(eroded: &[f64], sphere_mass: f64, particle_mass: f64) -> Rate {
         best = (whole, 0);
     }
     let b = best.1;
-    let m = (n - b) as f64;
-    let mean = (s1[n] - s1[b]) / m;
-    let var = (sse(b, n) / (m - 1.0)).max(0.0);
+    // Mean and standard error of the mean of the increments over a..c.
+    let stats = |a: usize, c: usize| {
+        let m = (c - a) as f64;
+        let mean = (s1[c] - s1[a]) / m;
+        let var = if m > 1.0 {
+            (sse(a, c) / (m - 1.0)).max(0.0)
+        } else {
+            0.0
+        };
+        (mean, (var / m).sqrt())
+    };
+    let (mean, se) = stats(b, n);
+    let mid = b + (n - b) / 2;
+    let (r1, se1) = stats(b, mid.max(b + 1));
+    let (r2, se2) = stats(mid.max(b + 1).min(n - 1), n);
+    let enough = |a: usize, c: usize| (s1[c] - s1[a]) / particle_mass >= MIN_HALF_REMOVALS;
+    let steady = mid > b
+        && enough(b, mid)
+        && enough(mid, n)
+        && (r1 - r2).abs() <= 2.0 * (se1 * se1 + se2 * se2).sqrt();
+    let bound = (r1.max(r2).max(mean) + 2.0 * se) / sphere_mass;
     Rate {
-        erosion_rate: mean / sphere_mass,
-        erosion_rate_stderr: (var / m).sqrt() / sphere_mass,
+        erosion_rate: if steady { mean / sphere_mass } else { bound },
+        erosion_rate_stderr: se / sphere_mass,
+        erosion_rate_upper_bound: (!steady).then_some(bound),
         incubation_impacts: b as u32,
         incubation_mass: b as f64 * sphere_mass,
-        steady_state: true,
+        erosion_begun: true,
+        steady_state: steady,
+        half_rates: [r1 / sphere_mass, r2 / sphere_mass],
     }
 }
 
@@ -274,6 +317,8 @@ pub struct CampaignResult {
     pub impacts: u32,
     /// Total eroded mass, kg.
     pub eroded_mass: f64,
+    /// The part of it cut loose as fragments, kg.
+    pub detached_mass: f64,
     /// Total erodent mass, kg.
     pub erodent_mass: f64,
     /// The first impact's contact time, s.
@@ -335,8 +380,9 @@ struct Checkpoint<S> {
     sample: S,
 }
 
-/// 2: static–kinetic friction and friction heating (a format-1 sample ran other physics).
-const CHECKPOINT_FORMAT: u32 = 2;
+/// 3: the sample keeps its kernel cloud (removed particles stay as voids); 2: static–kinetic
+/// friction and friction heating (an earlier sample ran other physics).
+const CHECKPOINT_FORMAT: u32 = 3;
 
 /// A campaign in progress.
 pub struct Campaign {
@@ -490,9 +536,12 @@ impl Campaign {
             return Rate {
                 erosion_rate: 0.0,
                 erosion_rate_stderr: 0.0,
+                erosion_rate_upper_bound: None,
                 incubation_impacts: 0,
                 incubation_mass: 0.0,
+                erosion_begun: true,
                 steady_state: true,
+                half_rates: [0.0; 2],
             };
         }
         let eroded: Vec<f64> = self.records.iter().map(|r| r.eroded_mass).collect();
@@ -557,6 +606,7 @@ impl Campaign {
             contact: self.contact,
         };
         let eroded_before = self.sample.eroded_mass;
+        let detached_before = self.sample.detached_mass;
         let n0 = self.sample.len() as u64;
         let followed = follow(
             &run,
@@ -597,6 +647,7 @@ impl Campaign {
             restitution_normal,
             restitution_tangential,
             eroded_mass: smp.eroded_mass - eroded_before,
+            detached_mass: smp.detached_mass - detached_before,
             contact_time: followed.contact_time,
             peak_force: followed.peak_force,
             crater_depth,
@@ -627,6 +678,7 @@ impl Campaign {
             rate,
             impacts: recs.len() as u32,
             eroded_mass: recs.iter().map(|r| r.eroded_mass).sum(),
+            detached_mass: recs.iter().map(|r| r.detached_mass).sum(),
             erodent_mass: recs.len() as f64 * self.sphere_mass,
             contact_time: first.map_or(f64::NAN, |r| r.contact_time),
             peak_force: first.map_or(f64::NAN, |r| r.peak_force),
@@ -704,6 +756,90 @@ mod tests {
             &s,
         )
         .unwrap()
+    }
+
+    #[test]
+    fn the_settling_leaves_the_sample_nearly_at_rest_and_at_the_reference_temperature() {
+        // One 100 m/s impact at 4 particles per diameter, then the settling. The heat is
+        // reset before the settling (its thermal pressure is a wave the settling
+        // damps): afterwards the free sample is nearly still. The former order (settle
+        // hot, reset after, which launches the thermal wave into the next impact) is
+        // measured beside it.
+        use super::super::solver::Sphere;
+        let (t, sed) = cards();
+        let model = SolidModel::of(&t);
+        let numerics = Numerics::default();
+        let contact = ContactLaw::rigid(&t, &sed);
+        let run = Impact {
+            model: &model,
+            numerics,
+            contact,
+        };
+        let r = 0.5e-4;
+        let mass = sed.density * std::f64::consts::FRAC_PI_6 * 8.0 * r * r * r;
+        let hit = || {
+            let (mut smp, footprint) = impact_sample(&model, &numerics, r, 4.0, 0.0).unwrap();
+            let mut sphere = launch(&smp, 0.5, [0.0; 2], r, mass, [0.0, 0.0, -100.0]);
+            follow(&run, &mut smp, &mut sphere, footprint, 1e-5, &|| false).unwrap();
+            smp
+        };
+        let depth = |smp: &Sample| smp.x0.iter().map(|x| -x[2]).fold(0.0f64, f64::max);
+        let far = || Sphere {
+            centre: [0.0, 0.0, 1.0],
+            velocity: [0.0; 3],
+            radius: r,
+            mass,
+            omega: [0.0; 3],
+        };
+        // The largest kinetic energy of the free, undamped-beyond-its-layer sample over a
+        // transit time, J.
+        let free = |smp: &mut Sample| {
+            let (mut time, mut worst, mut sp) = (0.0, 0.0f64, far());
+            let transit = depth(smp) / model.eos.a;
+            while time < transit {
+                time += run.step(smp, &mut sp).unwrap().dt;
+                worst = worst.max(smp.kinetic_energy());
+            }
+            worst
+        };
+        let mut now = hit();
+        assert!(now.temperature.iter().any(|&x| x > model.eos.t0 + 1.0));
+        let transit = depth(&now) / model.eos.a;
+        run.relax(&mut now, transit, 1.0 / transit, &|| false)
+            .unwrap();
+        assert!(now.temperature.iter().all(|&x| x == model.eos.t0));
+        let quiet = free(&mut now);
+        // The former order, by hand: settle hot, then reset the heat.
+        let mut before = hit();
+        for z in &mut before.zeta {
+            *z += 1.0 / transit;
+        }
+        let (mut time, mut sp) = (0.0, far());
+        while time < transit {
+            time += run.step(&mut before, &mut sp).unwrap().dt;
+        }
+        for z in &mut before.zeta {
+            *z -= 1.0 / transit;
+        }
+        before.u.iter_mut().for_each(|u| *u = [0.0; 3]);
+        before
+            .temperature
+            .iter_mut()
+            .for_each(|x| *x = model.eos.t0);
+        let wave = free(&mut before);
+        let e_impact = 0.5 * mass * 100.0 * 100.0;
+        eprintln!(
+            "kinetic energy after the settling, over the impact energy: {:.2e} (heat reset first), {:.2e} (reset after)",
+            quiet / e_impact,
+            wave / e_impact
+        );
+        // Measured: 1.73e-3 and 1.71e-3 — the order of the reset barely matters at this
+        // resolution; what motion is left comes from the residual stresses the zeroed
+        // velocities leave unbalanced, a thousandth of the next impact's energy.
+        assert!(
+            quiet < 5e-3 * e_impact && wave < 5e-3 * e_impact,
+            "{quiet} vs {wave}"
+        );
     }
 
     #[test]
@@ -799,7 +935,7 @@ mod tests {
         assert!(r.eroded_mass > 0.0, "{r:?}");
         assert!(((m0 - m1) - r.eroded_mass).abs() < 1e-9 * m0);
         assert!(
-            r.rate.steady_state && r.rate.erosion_rate > 0.0,
+            r.rate.erosion_begun && r.rate.erosion_rate > 0.0,
             "{:?}",
             r.rate
         );
@@ -864,14 +1000,52 @@ mod tests {
         }
         let r = rate(&x, 10.0, 1.0);
         assert_eq!(r.incubation_impacts, 76, "{r:?}");
-        assert!((r.erosion_rate - 9.0 / 74.0 / 10.0).abs() < 1e-12);
+        // Five particles in the first half, four in the second: too few to call steady;
+        // the rate is then the upper bound.
+        assert!(r.erosion_begun && !r.steady_state, "{r:?}");
+        assert!((r.half_rates[0] - 5.0 / 37.0 / 10.0).abs() < 1e-12, "{r:?}");
+        assert!((r.half_rates[1] - 4.0 / 37.0 / 10.0).abs() < 1e-12, "{r:?}");
+        let bound = 5.0 / 37.0 / 10.0 + 2.0 * r.erosion_rate_stderr;
+        assert!((r.erosion_rate - bound).abs() < 1e-12, "{r:?}");
+        assert_eq!(r.erosion_rate_upper_bound, Some(r.erosion_rate));
+    }
+
+    #[test]
+    fn a_rate_still_climbing_is_not_steady() {
+        // After the change point the removals double from the first half to the second:
+        // the halves disagree by far more than their errors.
+        let mut x = vec![0.0; 10];
+        x.extend((0..40).map(|i| {
+            if i < 20 {
+                1.0 + 0.1 * (i % 2) as f64
+            } else {
+                2.0 + 0.1 * (i % 2) as f64
+            }
+        }));
+        let r = rate(&x, 1.0, 0.1);
+        assert!(r.erosion_begun && !r.steady_state, "{r:?}");
+        assert!(
+            r.erosion_rate_upper_bound.unwrap() > r.half_rates[1],
+            "{r:?}"
+        );
+        // The same removals at a constant rate are steady, the rate their mean.
+        let mut y = vec![0.0; 10];
+        y.extend((0..40).map(|i| 1.5 + 0.1 * (i % 2) as f64));
+        let r = rate(&y, 1.0, 0.1);
+        assert!(
+            r.steady_state && r.erosion_rate_upper_bound.is_none(),
+            "{r:?}"
+        );
+        assert!((r.erosion_rate - 1.55).abs() < 1e-12, "{r:?}");
     }
 
     #[test]
     fn nothing_eroded_is_a_detection_limit_not_a_rate() {
         let r = rate(&[0.0; 8], 2.0, 0.1);
-        assert!(!r.steady_state);
-        assert_eq!(r.erosion_rate, 0.0);
+        assert!(!r.steady_state && !r.erosion_begun);
+        // Three particles over the erodent: the 95 % Poisson bound, never a 0.
+        assert!((r.erosion_rate - 0.3 / 16.0).abs() < 1e-15);
+        assert_eq!(r.erosion_rate_upper_bound, Some(r.erosion_rate));
         assert!((r.erosion_rate_stderr - 0.1 / 16.0).abs() < 1e-15);
         assert_eq!(r.incubation_impacts, 8);
     }

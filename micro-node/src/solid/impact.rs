@@ -124,6 +124,7 @@ pub fn single(
         velocity: [vt, 0.0, -vn],
         radius: r,
         mass,
+        omega: [0.0; 3],
     };
     let (hertz_contact_time, hertz_peak_force) = hertz(contact.e_star, mass, r, vn);
     let run = Impact {
@@ -153,7 +154,7 @@ pub fn single(
     let crater_depth = smp.crater_depth();
     let v = sphere.velocity;
     let energy = EnergyBudget {
-        sphere: 0.5 * mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) / e0,
+        sphere: sphere.kinetic_energy() / e0,
         solid_kinetic: smp.kinetic_energy() / e0,
         solid_elastic: smp.elastic_energy(model) / e0,
         dissipated: dissipated / e0,
@@ -311,6 +312,7 @@ pub fn launch(
         velocity,
         radius,
         mass,
+        omega: [0.0; 3],
     }
 }
 

@@ -35,7 +35,7 @@
 //! sliding particles (eq. 14) when the model heats.
 
 use fvpm::gradient::{M3, invert, moments};
-use fvpm::vec3::{V3, add, dot, norm, scale, sub};
+use fvpm::vec3::{V3, add, cross, dot, norm, scale, sub};
 use fvpm::{Method, Neighbours, geometry};
 use protocol::{MaterialCard, SedimentCard};
 use rayon::prelude::*;
@@ -121,6 +121,75 @@ impl SolidModel {
     }
 }
 
+/// How a particle's velocity gradient G_i = Σ_j (u_j − u_i) ⊗ g_ij is formed; the stress
+/// force is its exact adjoint, Σ_j (V_i P_i g_ij − V_j P_j g_ji), so the stress power
+/// and the work of the forces balance (the energy budget closes) in every mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Gradient {
+    /// Plain FVPM, g_ij = Γ_ij/(2V_i): its adjoint is the central flux ½(P_i + P_j)Γ_ij.
+    /// Exact for linear fields only where M_i = 2V_i I (a full neighbourhood): it reads
+    /// the through-thickness derivatives of the top layer at about half of the truth.
+    Plain,
+    /// Renormalised everywhere, g_ij = M_i⁻¹ Γ_ij (M_i = Σ_j Γ_ij ⊗ (x_j − x_i)): exact for
+    /// linear fields at every particle.
+    Renormalised,
+    /// Renormalised where the moment matrix departs from a full neighbourhood's
+    /// (|M_i/(2V_i) − I| above [`SURFACE_DEPARTURE`] in some entry: the free surface, the
+    /// walls of a crater, the coarse–fine interface), plain elsewhere.
+    Surface,
+}
+
+impl Gradient {
+    /// The mode's name, as the command line spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Plain => "plain",
+            Self::Renormalised => "renormalised",
+            Self::Surface => "surface",
+        }
+    }
+}
+
+/// What removing a failed particle leaves behind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Separation {
+    /// A void: the removed kernel stays in the partition of unity, its pairs and the
+    /// pairs whose line of centres crosses it are dropped (a traction-free crack), and
+    /// the fragments no longer connected to the base are eroded with it.
+    Cut,
+    /// The geometry recomputed on the survivors as if the void were material (the
+    /// neighbours' kernels fill it and bridge a crack): the study of what cutting changes.
+    Heal,
+}
+
+impl Separation {
+    /// The mode's name, as the command line spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Cut => "cut",
+            Self::Heal => "heal",
+        }
+    }
+}
+
+/// Largest departure of M_i/(2V_i) from the identity, in any entry, at which the
+/// [`Gradient::Surface`] mode keeps the plain gradient (on the lattice at h/Δx = 1.1 the
+/// top layer departs by 0.65, the second by 0.03, a full interior neighbourhood by less
+/// than 10⁻³).
+pub const SURFACE_DEPARTURE: f64 = 0.02;
+
+/// The share of the Courant number a renormalised gradient steps at: M_i⁻¹ stiffens the
+/// particles whose neighbourhood is not full (up to 2× per missing half-space), and a
+/// free block shaken at random blows up at CFL 0.4 with it and holds at 0.25 (test).
+pub const RENORMALISED_CFL: f64 = 0.5;
+
+/// A moment matrix whose determinant is below this fraction of its largest entry cubed
+/// is too degenerate to renormalise (a particle hanging on a few neighbours after
+/// removals): that particle keeps the plain gradient.
+pub const DEGENERATE: f64 = 0.02;
+
 /// Numerical knobs. The defaults come from the elastic impact study in the README: h/Δx
 /// 1.1 (33 neighbours; 1.3 and 1.5 take 2.1× and 3.2× the wall time of an impact at 12
 /// particles per diameter and rebound lower, e = 0.70 and 0.68 against 0.72), the plain gradient with the central flux (with the
@@ -135,11 +204,23 @@ pub struct Numerics {
     pub cfl: f64,
     /// Lax–Friedrichs dissipation coefficient α, dimensionless (0 = central fluxes).
     pub dissipation: f64,
-    /// The velocity gradient: renormalised (M_i⁻¹ Σ_j (u_j − u_i) ⊗ Γ_ij, exact for linear
-    /// fields) with its adjoint stress force, or plain FVPM (Σ_j ½(u_j − u_i) ⊗ Γ_ij / V_i)
-    /// with its adjoint, the central flux Σ_j ½(P_i + P_j) Γ_ij (which also leaves a
-    /// uniform stress in equilibrium). Both conserve energy.
-    pub renormalised: bool,
+    /// The velocity gradient and its adjoint stress force ([`Gradient`]).
+    pub gradient: Gradient,
+    /// What a removal leaves behind ([`Separation`]).
+    pub separation: Separation,
+    /// Return the second Heun stage's elastic predictor to the yield surface before its
+    /// rates are taken (off, the default: the stage-2 stress may overshoot the surface
+    /// by ~3G ε̇ Δt; the step's final return is made either way). Measured at 100 m/s, 8
+    /// particles per diameter: e 0.151 → 0.153, crater +3 %, but the energy budget no
+    /// longer closes (1.003 → 1.063: the plastic work is counted at the final return
+    /// only), so it stays a study switch.
+    pub stage_return: bool,
+    /// A layer of ghost kernels one spacing above the free surface, so that the surface
+    /// particles' volumes (and masses) are the interior's, the surface at z = 0; off, the
+    /// top layer's union-of-kernels volume is 1.52 Δx³ at h/Δx = 1.1 (the surface
+    /// effectively a quarter spacing higher; its density is still ρ0). On: Hertz's peak
+    /// force 11 % low at 16 particles per diameter against 8 % off (README).
+    pub surface_ghosts: bool,
     /// Apply the dissipation only to pairs closing in (as an artificial viscosity).
     pub compressive_only: bool,
     /// Thickness of the damping layer along the sides and base, particle spacings.
@@ -164,7 +245,10 @@ impl Default for Numerics {
             kernel_ratio: 1.1,
             cfl: 0.4,
             dissipation: 0.2,
-            renormalised: false,
+            gradient: Gradient::Plain,
+            separation: Separation::Cut,
+            stage_return: false,
+            surface_ghosts: false,
             compressive_only: false,
             damping_layer: 3.0,
             sample_size: 2.0,
@@ -186,6 +270,21 @@ pub struct Sphere {
     pub radius: f64,
     /// Mass, kg.
     pub mass: f64,
+    /// Angular velocity, rad/s (stays zero unless the contact law lets the sphere spin).
+    pub omega: V3,
+}
+
+impl Sphere {
+    /// Moment of inertia of the homogeneous sphere, kg m².
+    pub fn inertia(&self) -> f64 {
+        0.4 * self.mass * self.radius * self.radius
+    }
+
+    /// Kinetic energy, translation and rotation, J.
+    pub fn kinetic_energy(&self) -> f64 {
+        0.5 * self.mass * dot(self.velocity, self.velocity)
+            + 0.5 * self.inertia() * dot(self.omega, self.omega)
+    }
 }
 
 /// The contact law between the sphere and the solid particles.
@@ -206,6 +305,10 @@ pub struct ContactLaw {
     /// heats the particles that slide under the sphere when the model heats
     /// ([`SolidModel::heating`]), the rest leaves with the sediment.
     pub heat_share: f64,
+    /// The sphere may spin: the friction's torque turns it (moment of inertia 2/5 m R²)
+    /// and the slip is taken at its surface. Off (the paper's rigid sediment, eq. 2
+    /// reduced to Newton's second law): it only translates.
+    pub rotation: bool,
 }
 
 impl ContactLaw {
@@ -232,16 +335,39 @@ impl ContactLaw {
                     sediment.density,
                 ),
             ),
+            rotation: false,
         }
     }
 }
 
 /// A block of solid particles and its state. It serialises (for checkpoints) without
 /// its reference geometry, which [`Sample::restore`] recomputes.
+///
+/// The reference geometry is that of a fixed *cloud* of kernels: every particle the
+/// sample was built with, plus a layer of ghost kernels one spacing above the free
+/// surface. Ghosts and removed particles stay in the cloud's partition of unity but carry
+/// no material: the interaction vectors between survivors are those of the cloud, and a
+/// survivor's vectors towards a ghost or a removed particle are dropped, so that every
+/// surface — the original one and the one a removal exposes — is traction-free, with
+/// the same particle volumes (one density) on both, and a removal never lets the
+/// neighbours' kernels fill the void (no healing across a crack). The cloud's geometry
+/// is computed once; a removal only filters it.
 #[derive(serde::Serialize, serde::Deserialize)]
 pub struct Sample {
     /// Particle spacing, m.
     pub dx: f64,
+    /// Reference positions of the cloud's kernels (particles, removed particles and
+    /// ghosts), m.
+    cloud_x0: Vec<V3>,
+    /// Kernel radii of the cloud, m.
+    cloud_h: Vec<f64>,
+    /// Which of the cloud's kernels are surface ghosts (the others are particles, living
+    /// or removed).
+    cloud_ghost: Vec<bool>,
+    /// For each particle, its kernel in the cloud.
+    origin: Vec<u32>,
+    /// The velocity gradient the sample's vectors were derived for.
+    pub gradient: Gradient,
     /// Reference positions, m.
     pub x0: Vec<V3>,
     /// Current positions, m.
@@ -266,24 +392,38 @@ pub struct Sample {
     pub zeta: Vec<f64>,
     /// Held fixed (the base).
     pub fixed: Vec<bool>,
-    /// Mass removed by damage so far, kg.
+    /// Mass removed so far (failed particles and the fragments cut loose), kg.
     pub eroded_mass: f64,
+    /// The part of `eroded_mass` that was cut loose: fragments no longer connected to the
+    /// base through intact material, kg.
+    pub detached_mass: f64,
+    /// Plastic work dissipated so far (the deviatoric elastic energy the radial returns
+    /// removed), J.
+    pub plastic_work: f64,
+    /// The cloud's geometry (neighbours, Γ, volumes).
+    #[serde(skip)]
+    cloud: Option<(Neighbours, Vec<V3>, Vec<f64>)>,
     #[serde(skip)]
     nb: Neighbours,
     #[serde(skip)]
     gamma: Vec<V3>,
-    /// Corrected gradient vectors g_ij = M_i⁻¹ Γ_ij in the layout of the neighbour rows.
+    /// Per neighbour slot (i, j): (V_i g_ij, V_j g_ji), the gradient vectors g (the plain
+    /// Γ_ij/(2V_i) or the renormalised M_i⁻¹ Γ_ij) weighted by the volumes, m².
     #[serde(skip)]
-    corrected: Vec<V3>,
-    /// For each (i, j) slot, the slot of (j, i).
+    pair: Vec<[V3; 2]>,
+    /// 1 / reference volume, 1/m³.
     #[serde(skip)]
-    mirror: Vec<usize>,
+    inv_vol0: Vec<f64>,
     /// Reference volumes, m³.
     #[serde(skip)]
     vol0: Vec<f64>,
-    /// Plastic work dissipated so far (the deviatoric elastic energy the radial returns
-    /// removed), J.
-    pub plastic_work: f64,
+    /// Particles whose gradient is renormalised.
+    #[serde(skip)]
+    pub renormalised_particles: usize,
+    /// Particles that would be renormalised but whose neighbourhood is too degenerate to
+    /// invert (they keep the plain gradient).
+    #[serde(skip)]
+    pub degenerate_particles: usize,
     #[serde(skip)]
     scratch: Scratch,
 }
@@ -377,7 +517,9 @@ impl Sample {
     /// waves pass. The kernel radius is `kernel_ratio` × the particle's own spacing; the
     /// exact geometry handles the unequal neighbours at the interface. The damping layer
     /// is `damping_layer` coarse spacings thick; the bottom layer is fixed. `dx` (the
-    /// fine spacing) sets the contact radius and the crater depth's surface layer.
+    /// fine spacing) sets the contact radius and the crater depth's surface layer. A
+    /// layer of ghost kernels one spacing above the surface makes the surface particles'
+    /// volumes those of the interior (the surface at z = 0, one density throughout).
     pub fn graded(
         model: &SolidModel,
         numerics: &Numerics,
@@ -399,6 +541,7 @@ impl Sample {
         let big = refine as f64 * dx;
         let mut x0 = Vec::with_capacity(nx * ny * nz);
         let mut spacing = Vec::with_capacity(nx * ny * nz);
+        let mut ghosts = Vec::new();
         let (ix, iy) = ((nx - fx) / 2, (ny - fy) / 2);
         for k in 0..nz {
             for j in 0..ny {
@@ -413,11 +556,15 @@ impl Sample {
                     for c in 0..m {
                         for b in 0..m {
                             for a in 0..m {
-                                x0.push([
+                                let p = [
                                     corner[0] + (a as f64 + 0.5) * d,
                                     corner[1] + (b as f64 + 0.5) * d,
                                     corner[2] - (c as f64 + 0.5) * d,
-                                ]);
+                                ];
+                                if numerics.surface_ghosts && k == 0 && c == 0 {
+                                    ghosts.push(([p[0], p[1], p[2] + d], d));
+                                }
+                                x0.push(p);
                                 spacing.push(d);
                             }
                         }
@@ -431,7 +578,7 @@ impl Sample {
             nz as f64 * big / dx,
         );
         let n = x0.len();
-        let h = spacing.iter().map(|d| numerics.kernel_ratio * d).collect();
+        let h: Vec<f64> = spacing.iter().map(|d| numerics.kernel_ratio * d).collect();
         let (half_x, half_y, depth) = (0.5 * nx * dx, 0.5 * ny * dx, nz * dx);
         let layer = numerics.damping_layer * big;
         let c = model.eos.a;
@@ -457,8 +604,19 @@ impl Sample {
             .zip(&spacing)
             .map(|(p, d)| -p[2] > depth - d)
             .collect();
+        let mut cloud_x0 = x0.clone();
+        cloud_x0.extend(ghosts.iter().map(|g| g.0));
+        let mut cloud_h = h.clone();
+        cloud_h.extend(ghosts.iter().map(|g| numerics.kernel_ratio * g.1));
+        let mut cloud_ghost = vec![false; n];
+        cloud_ghost.resize(n + ghosts.len(), true);
         let mut s = Self {
             dx,
+            cloud_x0,
+            cloud_h,
+            cloud_ghost,
+            origin: (0..n as u32).collect(),
+            gradient: numerics.gradient,
             x: x0.clone(),
             u: vec![[0.0; 3]; n],
             mass: vec![0.0; n],
@@ -471,17 +629,21 @@ impl Sample {
             zeta,
             fixed,
             eroded_mass: 0.0,
+            detached_mass: 0.0,
+            plastic_work: 0.0,
+            cloud: None,
             nb: Neighbours::default(),
             gamma: Vec::new(),
-            corrected: Vec::new(),
-            mirror: Vec::new(),
+            pair: Vec::new(),
+            inv_vol0: Vec::new(),
             vol0: Vec::new(),
-            plastic_work: 0.0,
+            renormalised_particles: 0,
+            degenerate_particles: 0,
             scratch: Scratch::default(),
             x0,
         };
-        let volumes = s.rebuild()?;
-        s.mass = volumes.iter().map(|v| model.eos.rho0 * v).collect();
+        s.rebuild()?;
+        s.mass = s.vol0.iter().map(|v| model.eos.rho0 * v).collect();
         Ok(s)
     }
 
@@ -502,10 +664,19 @@ impl Sample {
             self.temperature.len(),
             self.zeta.len(),
             self.fixed.len(),
+            self.origin.len(),
         ];
-        if n < 2 || lens.iter().any(|&l| l != n) || !(self.dx > 0.0 && self.dx.is_finite()) {
+        let cloud = self.cloud_x0.len();
+        if n < 2
+            || lens.iter().any(|&l| l != n)
+            || !(self.dx > 0.0 && self.dx.is_finite())
+            || self.cloud_h.len() != cloud
+            || self.cloud_ghost.len() != cloud
+            || self.origin.iter().any(|&o| o as usize >= cloud)
+            || self.origin.windows(2).any(|w| w[0] >= w[1])
+        {
             return Err(SolidError::Parameters(format!(
-                "checkpoint: inconsistent sample ({n} reference positions, arrays of {lens:?}, spacing {} m)",
+                "checkpoint: inconsistent sample ({n} reference positions, arrays of {lens:?}, a cloud of {cloud} kernels, spacing {} m)",
                 self.dx
             )));
         }
@@ -524,46 +695,168 @@ impl Sample {
             .fold(0.0f64, f64::max)
     }
 
-    /// Recomputes the reference geometry; returns the particle volumes (m³).
-    fn rebuild(&mut self) -> Result<Vec<f64>, SolidError> {
-        self.nb = Neighbours::find(&self.x0, &self.h);
-        let g = geometry(&self.x0, &self.h, &self.nb, Method::Exact)?;
-        self.gamma = g.gamma;
-        let minv: Vec<M3> = moments(&self.x0, &self.nb, &self.gamma)
-            .iter()
-            .enumerate()
-            .map(|(i, m)| invert(m, 1e-12).ok_or(fvpm::gradient::Singular { i }))
-            .collect::<Result<_, _>>()?;
-        self.corrected = Vec::with_capacity(self.gamma.len());
-        self.mirror = Vec::with_capacity(self.gamma.len());
-        for (i, mi) in minv.iter().enumerate() {
-            for k in self.nb.offset[i]..self.nb.offset[i + 1] {
-                let gk = self.gamma[k];
-                self.corrected.push(std::array::from_fn(|b| {
-                    mi[b][0] * gk[0] + mi[b][1] * gk[1] + mi[b][2] * gk[2]
-                }));
-                let j = self.nb.index[k] as usize;
-                self.mirror.push(
-                    self.nb
-                        .position(j, i as u32)
-                        .expect("neighbour rows are symmetric"),
-                );
-            }
-        }
-        self.vol0 = g.volume.clone();
-        Ok(g.volume)
+    /// Computes the cloud's geometry, then the particles' own.
+    fn rebuild(&mut self) -> Result<(), SolidError> {
+        let nb = Neighbours::find(&self.cloud_x0, &self.cloud_h);
+        let g = geometry(&self.cloud_x0, &self.cloud_h, &nb, Method::Exact)?;
+        self.cloud = Some((nb, g.gamma, g.volume));
+        self.derive();
+        Ok(())
     }
 
-    /// Removes the particles whose damage reached 1 (eq. (12)): their mass joins the
-    /// eroded mass, and the reference geometry is rebuilt on the survivors' reference
-    /// positions (the neighbours of a removed particle now own its share of space; their
-    /// masses stay). Returns how many were removed.
-    pub fn remove_failed(&mut self) -> Result<usize, SolidError> {
-        let keep: Vec<bool> = self.damage.iter().map(|&d| d < 1.0).collect();
-        let removed = keep.iter().filter(|k| !**k).count();
-        if removed == 0 {
+    /// The particles' neighbours, interaction vectors, volumes and gradient vectors,
+    /// from the cloud's: the rows of the living particles, without their pairs towards
+    /// ghosts and removed kernels, nor the pairs whose line of centres crosses one
+    /// (a crack is a surface, not a bridge of second neighbours).
+    fn derive(&mut self) {
+        let Some((cnb, cgamma, cvol)) = &self.cloud else {
+            unreachable!("the cloud's geometry is computed before it is derived from");
+        };
+        let n = self.origin.len();
+        let mut alive = vec![u32::MAX; self.cloud_x0.len()];
+        for (i, &o) in self.origin.iter().enumerate() {
+            alive[o as usize] = i as u32;
+        }
+        let cx = &self.cloud_x0;
+        let ch = &self.cloud_h;
+        // A dead kernel d hides the pair (a, b) when it lies between them, within a
+        // spacing's half (h_d / 2.2 at the default kernel ratio) of their segment.
+        let hides = |a: usize, b: usize, d: usize| {
+            let (pa, pb, pd) = (cx[a], cx[b], cx[d]);
+            let ab = sub(pb, pa);
+            let t = dot(sub(pd, pa), ab) / dot(ab, ab);
+            if !(0.0..=1.0).contains(&t) {
+                return false;
+            }
+            let off = sub(sub(pd, pa), scale(ab, t));
+            dot(off, off) < (0.45 * ch[d]).powi(2)
+        };
+        let rows: Vec<(Vec<u32>, Vec<V3>)> = self
+            .origin
+            .par_iter()
+            .map(|&o| {
+                let o = o as usize;
+                let row = cnb.row(o);
+                let dead: Vec<usize> = row
+                    .iter()
+                    .map(|&j| j as usize)
+                    .filter(|&j| alive[j] == u32::MAX)
+                    .collect();
+                let mut index = Vec::with_capacity(row.len());
+                let mut gamma = Vec::with_capacity(row.len());
+                for (k, &j) in row.iter().enumerate() {
+                    let j = j as usize;
+                    if alive[j] == u32::MAX {
+                        continue;
+                    }
+                    // The dead kernels of both rows (the decision is the pair's, the
+                    // same from either end).
+                    let blocked = dead.iter().any(|&d| hides(o, j, d))
+                        || cnb
+                            .row(j)
+                            .iter()
+                            .map(|&d| d as usize)
+                            .filter(|&d| alive[d] == u32::MAX)
+                            .any(|d| hides(o, j, d));
+                    if !blocked {
+                        index.push(alive[j]);
+                        gamma.push(cgamma[cnb.offset[o] + k]);
+                    }
+                }
+                (index, gamma)
+            })
+            .collect();
+        let mut offset = Vec::with_capacity(n + 1);
+        offset.push(0);
+        let mut index = Vec::new();
+        let mut gamma = Vec::new();
+        for (r, g) in rows {
+            index.extend(r);
+            gamma.extend(g);
+            offset.push(index.len());
+        }
+        self.vol0 = self.origin.iter().map(|&o| cvol[o as usize]).collect();
+        self.inv_vol0 = self.vol0.iter().map(|v| 1.0 / v).collect();
+        self.nb = Neighbours { offset, index };
+        self.gamma = gamma;
+        // Each particle's gradient vectors, weighted by its volume: plain ½Γ_ij, or
+        // V_i M_i⁻¹ Γ_ij where the mode asks for it and the moment matrix inverts.
+        let mode = self.gradient;
+        let m = moments(&self.x0, &self.nb, &self.gamma);
+        let per: Vec<(Option<M3>, bool)> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let wants = match mode {
+                    Gradient::Plain => false,
+                    Gradient::Renormalised => true,
+                    Gradient::Surface => {
+                        let k = 0.5 * self.inv_vol0[i];
+                        (0..3).any(|a| {
+                            (0..3).any(|b| {
+                                let id = if a == b { 1.0 } else { 0.0 };
+                                (k * m[i][a][b] - id).abs() > SURFACE_DEPARTURE
+                            })
+                        })
+                    }
+                };
+                if !wants {
+                    return (None, false);
+                }
+                match invert(&m[i], DEGENERATE) {
+                    Some(minv) => (Some(minv.map(|r| r.map(|v| v * self.vol0[i]))), false),
+                    None => (None, true),
+                }
+            })
+            .collect();
+        self.renormalised_particles = per.iter().filter(|p| p.0.is_some()).count();
+        self.degenerate_particles = per.iter().filter(|p| p.1).count();
+        let mut a = Vec::with_capacity(self.gamma.len());
+        for (i, (vm, _)) in per.iter().enumerate() {
+            for k in self.nb.offset[i]..self.nb.offset[i + 1] {
+                let gk = self.gamma[k];
+                a.push(match vm {
+                    Some(vm) => std::array::from_fn(|b| {
+                        vm[b][0] * gk[0] + vm[b][1] * gk[1] + vm[b][2] * gk[2]
+                    }),
+                    None => scale(gk, 0.5),
+                });
+            }
+        }
+        self.pair = (0..n)
+            .flat_map(|i| (self.nb.offset[i]..self.nb.offset[i + 1]).map(move |k| (i, k)))
+            .map(|(i, k)| {
+                let j = self.nb.index[k] as usize;
+                let back = self
+                    .nb
+                    .position(j, i as u32)
+                    .expect("neighbour rows are symmetric");
+                [a[k], a[back]]
+            })
+            .collect();
+    }
+
+    /// Removes the particles whose damage reached 1 (eq. (12)) and the fragments they cut
+    /// loose (particles no longer connected to the base through intact material — to a
+    /// fixed particle or, in a sample with none, to its largest piece): their mass joins
+    /// the eroded mass (the fragments' also the detached mass), their kernels stay in the
+    /// cloud as voids, and the survivors' geometry is filtered anew (with
+    /// [`Separation::Heal`], recomputed on the survivors as if the void were material —
+    /// the study of what the separation changes). Returns how many were removed.
+    pub fn remove_failed(&mut self, separation: Separation) -> Result<usize, SolidError> {
+        let mut keep: Vec<bool> = self.damage.iter().map(|&d| d < 1.0).collect();
+        if keep.iter().all(|k| *k) {
             return Ok(0);
         }
+        let loose = if separation == Separation::Cut {
+            self.cut_loose(&keep)
+        } else {
+            Vec::new()
+        };
+        for &i in &loose {
+            keep[i] = false;
+            self.detached_mass += self.mass[i];
+        }
+        let removed = keep.iter().filter(|k| !**k).count();
         self.eroded_mass += self
             .mass
             .iter()
@@ -575,6 +868,7 @@ impl Sample {
             let mut it = keep.iter();
             v.retain(|_| *it.next().expect("one flag per particle"));
         }
+        retain(&mut self.origin, &keep);
         retain(&mut self.x0, &keep);
         retain(&mut self.x, &keep);
         retain(&mut self.u, &keep);
@@ -587,8 +881,71 @@ impl Sample {
         retain(&mut self.temperature, &keep);
         retain(&mut self.zeta, &keep);
         retain(&mut self.fixed, &keep);
-        self.rebuild()?;
+        if separation == Separation::Heal {
+            // The void given to the neighbours: the cloud becomes the survivors and the
+            // surface ghosts, its geometry recomputed.
+            let mut alive = vec![false; self.cloud_x0.len()];
+            for &o in &self.origin {
+                alive[o as usize] = true;
+            }
+            let mut map = vec![u32::MAX; self.cloud_x0.len()];
+            let (mut cx, mut ch, mut cg) = (Vec::new(), Vec::new(), Vec::new());
+            for c in 0..self.cloud_x0.len() {
+                if alive[c] || self.cloud_ghost[c] {
+                    map[c] = cx.len() as u32;
+                    cx.push(self.cloud_x0[c]);
+                    ch.push(self.cloud_h[c]);
+                    cg.push(self.cloud_ghost[c]);
+                }
+            }
+            self.origin = self.origin.iter().map(|&o| map[o as usize]).collect();
+            (self.cloud_x0, self.cloud_h, self.cloud_ghost) = (cx, ch, cg);
+            self.rebuild()?;
+        } else {
+            self.derive();
+        }
         Ok(removed)
+    }
+
+    /// The particles (kept by `keep`) that no intact path of pairs connects to a fixed
+    /// particle (or, in a sample with none, to its largest piece).
+    fn cut_loose(&self, keep: &[bool]) -> Vec<usize> {
+        let n = keep.len();
+        let mut label = vec![u32::MAX; n];
+        let mut sizes = Vec::new();
+        let mut anchored = Vec::new();
+        let mut stack = Vec::new();
+        for start in 0..n {
+            if !keep[start] || label[start] != u32::MAX {
+                continue;
+            }
+            let c = sizes.len() as u32;
+            let (mut size, mut fixed) = (0usize, false);
+            label[start] = c;
+            stack.push(start);
+            while let Some(i) = stack.pop() {
+                size += 1;
+                fixed |= self.fixed[i];
+                for k in self.nb.offset[i]..self.nb.offset[i + 1] {
+                    let j = self.nb.index[k] as usize;
+                    if keep[j] && label[j] == u32::MAX {
+                        label[j] = c;
+                        stack.push(j);
+                    }
+                }
+            }
+            sizes.push(size);
+            anchored.push(fixed);
+        }
+        if !anchored.iter().any(|a| *a) {
+            // No base: the largest piece is the body.
+            if let Some((big, _)) = sizes.iter().enumerate().max_by_key(|(_, s)| **s) {
+                anchored[big] = true;
+            }
+        }
+        (0..n)
+            .filter(|&i| keep[i] && !anchored[label[i] as usize])
+            .collect()
     }
 
     /// Number of particles.
@@ -671,6 +1028,8 @@ struct Rates {
     ds: Vec<M3>,
     /// Force on the sphere, N.
     sphere_force: V3,
+    /// Torque on the sphere about its centre, N m.
+    sphere_torque: V3,
     /// Power taken by the Lax–Friedrichs dissipation, W.
     dissipation_power: f64,
     /// Power taken by the damping layer, W.
@@ -730,7 +1089,6 @@ impl Impact<'_> {
         let g_s = self.model.shear_modulus;
         let rho0 = self.model.eos.rho0;
         let limit = 1.0 + self.model.eos.compression_limit();
-        let renormalised = self.numerics.renormalised;
         // The first particle (in index order, whatever the threads) crushed or inverted.
         if let Some(e) = (0..n).into_par_iter().find_map_first(|i| {
             let j_det = det(&f[i]);
@@ -751,17 +1109,14 @@ impl Impact<'_> {
                 for k in smp.nb.offset[i]..smp.nb.offset[i + 1] {
                     let j = smp.nb.index[k] as usize;
                     let du = sub(u[j], u[i]);
-                    let gk = if renormalised {
-                        smp.corrected[k]
-                    } else {
-                        scale(smp.gamma[k], 0.5 / smp.vol0[i])
-                    };
+                    let gk = smp.pair[k][0];
                     for a in 0..3 {
                         for b in 0..3 {
                             grad[a][b] += du[a] * gk[b];
                         }
                     }
                 }
+                let grad = grad.map(|r| r.map(|v| v * smp.inv_vol0[i]));
                 let j_det = det(&f[i]);
                 // det F > 0 was checked above: F is invertible.
                 let finv = invert(&f[i], 0.0).unwrap_or(IDENTITY);
@@ -797,31 +1152,35 @@ impl Impact<'_> {
                     let j = smp.nb.index[k] as usize;
                     let lj = &local[j];
                     let gk = smp.gamma[k];
-                    // The stress force is the adjoint of the gradient: with the plain
-                    // gradient g_ij = Γ_ij/(2V_i), V_i g_ij − V_j g_ji... = ½Γ_ij each.
-                    let (gi, gj, vi, vj) = if renormalised {
-                        (
-                            smp.corrected[k],
-                            smp.corrected[smp.mirror[k]],
-                            smp.vol0[i],
-                            smp.vol0[j],
-                        )
-                    } else {
-                        (scale(gk, 0.5), scale(gk, -0.5), 1.0, 1.0)
-                    };
+                    // The stress force is the adjoint of the gradient (with the plain
+                    // gradient V_i g_ij = ½Γ_ij, V_j g_ji = −½Γ_ij: the central flux).
+                    let [gi, gj] = smp.pair[k];
                     let dx0 = sub(smp.x0[j], smp.x0[i]);
                     let mut jump = [0.0; 3];
                     for a in 0..3 {
                         let mut flux = 0.0;
                         let mut linear = 0.0;
                         for b in 0..3 {
-                            flux += vi * li.piola[a][b] * gi[b] - vj * lj.piola[a][b] * gj[b];
+                            flux += li.piola[a][b] * gi[b] - lj.piola[a][b] * gj[b];
                             linear += (li.grad[a][b] + lj.grad[a][b]) * dx0[b];
                         }
                         acc[a] += flux;
                         // The velocity jump left after the linear reconstruction from
                         // both ends (zero for linear fields: second-order dissipation).
-                        jump[a] = u[j][a] - u[i][a] - 0.5 * linear;
+                        // Limited so that it never opposes nor exceeds the raw difference:
+                        // every pair's dissipation then takes energy, whatever the
+                        // gradient (a renormalised one at a surface may extrapolate past
+                        // the neighbour's value, and an unlimited jump there feeds the
+                        // motion instead).
+                        let raw = u[j][a] - u[i][a];
+                        let rec = raw - 0.5 * linear;
+                        jump[a] = if rec * raw <= 0.0 {
+                            0.0
+                        } else if rec.abs() > raw.abs() {
+                            raw
+                        } else {
+                            rec
+                        };
                     }
                     if alpha > 0.0 && (!compressive_only || dot(jump, gk) < 0.0) {
                         let k = 0.25 * alpha * rho0 * (li.sound + lj.sound) * norm(gk);
@@ -858,6 +1217,7 @@ impl Impact<'_> {
         // Contact with the rigid sphere.
         let r_c = self.contact.particle_radius * smp.dx;
         let mut sphere_force = [0.0; 3];
+        let mut sphere_torque = [0.0; 3];
         let mut friction_power = 0.0;
         out.friction_heat.clear();
         for i in 0..n {
@@ -875,16 +1235,31 @@ impl Impact<'_> {
                 * delta.powf(1.5);
             let mut fc = scale(nrm, fn_);
             if self.contact.friction > 0.0 {
-                let rel = sub(u[i], sphere.velocity);
+                // The sphere's surface point under the particle (its spin, when it may).
+                let arm = scale(nrm, sphere.radius);
+                let surface = add(sphere.velocity, cross(sphere.omega, arm));
+                let rel = sub(u[i], surface);
                 let vt = sub(rel, scale(nrm, dot(rel, nrm)));
                 let vt_mag = norm(vt);
                 // Static–kinetic Coulomb (one coefficient for both): the force that stops
                 // the slip within the step (the pair's reduced mass over dt) while that
                 // is below μ F_n — sticking —, else μ F_n against the slip.
-                let m_red = smp.mass[i] * sphere.mass / (smp.mass[i] + sphere.mass);
+                let m_sphere = if self.contact.rotation {
+                    // The sphere's effective mass for a tangential push at its surface:
+                    // translation and spin together, 1/m + R²/I = 3.5/m.
+                    sphere.mass / 3.5
+                } else {
+                    sphere.mass
+                };
+                let m_red = smp.mass[i] * m_sphere / (smp.mass[i] + m_sphere);
                 let ft = (m_red * vt_mag / dt).min(self.contact.friction * fn_);
                 if vt_mag > 0.0 {
-                    fc = add(fc, scale(vt, -ft / vt_mag));
+                    let tangential = scale(vt, -ft / vt_mag);
+                    fc = add(fc, tangential);
+                    if self.contact.rotation {
+                        // The sphere feels −tangential at its surface point.
+                        sphere_torque = sub(sphere_torque, cross(arm, tangential));
+                    }
                 }
                 let power = ft * vt_mag;
                 friction_power += power;
@@ -902,6 +1277,7 @@ impl Impact<'_> {
             }
         }
         out.sphere_force = sphere_force;
+        out.sphere_torque = sphere_torque;
         out.dissipation_power = dissipation_power;
         out.damping_power = damping_power;
         out.friction_power = friction_power;
@@ -949,13 +1325,12 @@ impl Impact<'_> {
             c.push((self.model.eos.dp_drho(rho).max(0.0) + 4.0 * g_s / (3.0 * rho)).sqrt());
             speed.push(norm(smp.u[i]).max(norm(sphere.velocity)));
         }
-        let mut dt = fvpm::rk2::stable_step(
-            &smp.h,
-            &c,
-            &speed,
-            self.numerics.cfl,
-            self.numerics.min_step,
-        )?;
+        let cfl = if smp.gradient == Gradient::Plain {
+            self.numerics.cfl
+        } else {
+            RENORMALISED_CFL * self.numerics.cfl
+        };
+        let mut dt = fvpm::rk2::stable_step(&smp.h, &c, &speed, cfl, self.numerics.min_step)?;
         // The penalty springs: a tenth of a particle's contact period at the overlap it
         // would reach over the step.
         let r_c = self.contact.particle_radius * smp.dx;
@@ -1023,11 +1398,35 @@ impl Impact<'_> {
         s1.clear();
         s1.extend((0..n).map(|i| madd(&smp.s[i], &k1.ds[i], dt)));
         let a1 = scale(k1.sphere_force, 1.0 / sphere.mass);
+        let inertia = sphere.inertia();
+        let spin = |t: V3| {
+            if self.contact.rotation {
+                scale(t, 1.0 / inertia)
+            } else {
+                [0.0; 3]
+            }
+        };
+        let w1 = spin(k1.sphere_torque);
         let sp1 = Sphere {
             centre: add(sphere.centre, scale(sphere.velocity, dt)),
             velocity: add(sphere.velocity, scale(a1, dt)),
+            omega: add(sphere.omega, scale(w1, dt)),
             ..*sphere
         };
+        if self.numerics.stage_return {
+            // The predictor's stress back on the yield surface before the second stage's
+            // rates (the step's final return comes after the update).
+            if let Some(jc) = &self.model.strength {
+                let g_s = self.model.shear_modulus;
+                for (i, s1) in s1.iter_mut().enumerate() {
+                    let q = von_mises(s1);
+                    let sigma_y = self.flow_stress(jc, smp, i, q, dt);
+                    if q > sigma_y {
+                        *s1 = radial_return(*s1, sigma_y, g_s).0;
+                    }
+                }
+            }
+        }
         let st = Stage {
             x: x1,
             u: u1,
@@ -1042,6 +1441,8 @@ impl Impact<'_> {
             scale(add(sphere.velocity, sp1.velocity), 0.5 * dt),
         );
         sphere.velocity = add(sphere.velocity, scale(add(a1, a2), 0.5 * dt));
+        let w2 = spin(k2.sphere_torque);
+        sphere.omega = add(sphere.omega, scale(add(w1, w2), 0.5 * dt));
         let contacts = (0..n)
             .filter(|&i| {
                 norm(sub(smp.x[i], sphere.centre))
@@ -1060,7 +1461,7 @@ impl Impact<'_> {
         }
         self.plasticity(smp, dt);
         let removed = if self.model.damage.is_some() {
-            smp.remove_failed()?
+            smp.remove_failed(self.numerics.separation)?
         } else {
             0
         };
@@ -1075,10 +1476,10 @@ impl Impact<'_> {
         })
     }
 
-    /// Lets the waves of the last impact die out before the next one: `time` (s) of
-    /// steps with no sphere and an extra uniform damping `zeta` (1/s) on every particle,
-    /// then every velocity set to zero and the temperature relaxed to the reference
-    /// (§II.C.1 of the paper). Residual stresses and plastic strain stay. Returns the
+    /// Lets the waves of the last impact die out before the next one: the temperature
+    /// relaxed to the reference (§II.C.1 of the paper), then `time` (s) of steps with no
+    /// sphere and an extra uniform damping `zeta` (1/s) on every particle, then every
+    /// velocity set to zero (and the little heat the settling made reset). Residual stresses and plastic strain stay. Returns the
     /// steps taken.
     pub fn relax(
         &self,
@@ -1092,7 +1493,16 @@ impl Impact<'_> {
             velocity: [0.0; 3],
             radius: 0.0,
             mass: 1.0,
+            omega: [0.0; 3],
         };
+        // The heat is gone between impacts (conduction over the time between them is
+        // far longer than an impact): the temperature returns to the reference first, so
+        // that the thermal pressure it leaves is a wave the settling absorbs, not one the
+        // next impact meets.
+        let t0 = self.model.eos.t0;
+        for t in &mut smp.temperature {
+            *t = t0;
+        }
         let layer = smp.zeta.clone();
         for z in &mut smp.zeta {
             *z += zeta;
@@ -1134,6 +1544,18 @@ impl Impact<'_> {
         Ok(steps)
     }
 
+    /// The flow stress of particle `i` against a trial deviator of von Mises stress `q`
+    /// (Pa) over a step of `dt` (s): the static one when the trial is inside it, else the
+    /// Johnson-Cook stress at the rate the return implies, Pa.
+    fn flow_stress(&self, jc: &JohnsonCook, smp: &Sample, i: usize, q: f64, dt: f64) -> f64 {
+        let sigma_y = jc.flow_stress(smp.eps_p[i], 0.0, smp.temperature[i]);
+        if q <= sigma_y {
+            return sigma_y;
+        }
+        let rate = (q - sigma_y) / (3.0 * self.model.shear_modulus) / dt;
+        jc.flow_stress(smp.eps_p[i], rate, smp.temperature[i])
+    }
+
     /// Radial return, heating and damage after a step of `dt` (s).
     fn plasticity(&self, smp: &mut Sample, dt: f64) {
         let Some(jc) = &self.model.strength else {
@@ -1142,14 +1564,11 @@ impl Impact<'_> {
         let g_s = self.model.shear_modulus;
         let rho0 = self.model.eos.rho0;
         for i in 0..smp.len() {
-            let sigma_y = jc.flow_stress(smp.eps_p[i], 0.0, smp.temperature[i]);
             let q = von_mises(&smp.s[i]);
+            let sigma_y = self.flow_stress(jc, smp, i, q, dt);
             if q <= sigma_y {
                 continue;
             }
-            // Rate-dependent flow stress at the rate this step's return implies.
-            let rate = (q - sigma_y) / (3.0 * g_s) / dt;
-            let sigma_y = jc.flow_stress(smp.eps_p[i], rate, smp.temperature[i]);
             let (s, d_eps) = radial_return(smp.s[i], sigma_y, g_s);
             // The energy the return takes out of the deviatoric elastic energy s:s/(4G)
             // (the plastic dissipation of this step, between σ_y Δε_p and q* Δε_p).
@@ -1189,6 +1608,7 @@ mod tests {
             velocity: [0.0; 3],
             radius: 1e-5,
             mass: 1.0,
+            omega: [0.0; 3],
         }
     }
 
@@ -1206,64 +1626,87 @@ mod tests {
     #[test]
     fn a_linear_velocity_field_gives_its_gradient_and_a_uniform_stress_no_interior_force() {
         let (model, numerics, target, sed) = setup();
-        let mut smp = Sample::block(&model, &numerics, 1e-5, [6, 6, 6]).unwrap();
-        smp.fixed.iter_mut().for_each(|f| *f = false);
-        smp.zeta.iter_mut().for_each(|z| *z = 0.0);
         let g = [[0.0, 0.0, 1e5], [2e4, 0.0, 0.0], [0.0, -3e4, 1e4]];
-        let u: Vec<V3> = smp
-            .x0
-            .iter()
-            .map(|p| std::array::from_fn(|a| (0..3).map(|b| g[a][b] * p[b]).sum()))
-            .collect();
-        let imp = Impact {
-            model: &model,
-            numerics,
-            contact: ContactLaw::rigid(&target, &sed),
-        };
+        // Particles of the 6³ lattice (x fastest, then y, then z from the top): one deep
+        // inside, one in the top layer and the one under it, away from the sides.
+        let (interior, top, second) = ((2 * 6 + 2) * 6 + 2, 2 * 6 + 2, (6 + 2) * 6 + 2);
         let far = far_sphere();
-        // The plain gradient (the default) at an interior particle of the lattice, the
-        // renormalised one at every particle, edges and corners included.
-        let interior = (2 * 6 + 2) * 6 + 2;
-        let r = imp
-            .rates_fresh(&smp, &smp.x, &u, &smp.f, &smp.s, &far)
-            .unwrap();
-        for (a, row) in g.iter().enumerate() {
-            for (b, want) in row.iter().enumerate() {
-                let got = r.df[interior][a][b];
-                assert!((got - want).abs() < 0.02 * 1e5, "{a}{b}: {got} vs {want}");
-            }
-        }
-        let renormalised = Impact {
-            numerics: Numerics {
-                renormalised: true,
+        let mut ratios = Vec::new();
+        for mode in [Gradient::Plain, Gradient::Surface, Gradient::Renormalised] {
+            let numerics = Numerics {
+                gradient: mode,
                 ..numerics
-            },
-            ..imp
-        };
-        let r = renormalised
-            .rates_fresh(&smp, &smp.x, &u, &smp.f, &smp.s, &far)
-            .unwrap();
-        for (i, df) in r.df.iter().enumerate() {
-            for a in 0..3 {
-                for b in 0..3 {
+            };
+            let mut smp = Sample::block(&model, &numerics, 1e-5, [6, 6, 6]).unwrap();
+            smp.fixed.iter_mut().for_each(|f| *f = false);
+            smp.zeta.iter_mut().for_each(|z| *z = 0.0);
+            let u: Vec<V3> = smp
+                .x0
+                .iter()
+                .map(|p| std::array::from_fn(|a| (0..3).map(|b| g[a][b] * p[b]).sum()))
+                .collect();
+            let imp = Impact {
+                model: &model,
+                numerics,
+                contact: ContactLaw::rigid(&target, &sed),
+            };
+            let r = imp
+                .rates_fresh(&smp, &smp.x, &u, &smp.f, &smp.s, &far)
+                .unwrap();
+            // Every mode is the plain gradient deep inside, within 2 %.
+            for (a, row) in g.iter().enumerate() {
+                for (b, want) in row.iter().enumerate() {
+                    let got = r.df[interior][a][b];
                     assert!(
-                        (df[a][b] - g[a][b]).abs() < 1e-6 * 1e5,
-                        "{i} {a}{b}: {df:?}"
+                        (got - want).abs() < 0.02 * 1e5,
+                        "{mode:?} {a}{b}: {got} vs {want}"
                     );
                 }
             }
+            // ∂u_x/∂z of the top layer and the one under it, over the truth.
+            ratios.push((r.df[top][0][2] / g[0][2], r.df[second][0][2] / g[0][2]));
+            if mode != Gradient::Plain {
+                // Exact wherever renormalised: everywhere, or wherever the moment matrix
+                // departs from the interior's (the faces, edges and corners).
+                assert!(smp.renormalised_particles > 0 && smp.degenerate_particles == 0);
+                for (i, df) in r.df.iter().enumerate() {
+                    let tol = if mode == Gradient::Renormalised || i == top {
+                        1e-6
+                    } else {
+                        0.02
+                    };
+                    for a in 0..3 {
+                        for b in 0..3 {
+                            assert!(
+                                (df[a][b] - g[a][b]).abs() < tol * 1e5,
+                                "{mode:?} {i} {a}{b}: {df:?}"
+                            );
+                        }
+                    }
+                }
+            }
+            // A uniform deviator: no force on interior particles with the plain gradient
+            // (its adjoint is the central flux); the renormalised adjoint is not
+            // consistent for a uniform stress: next to renormalised particles it leaves a
+            // spurious force, here 0.09 σ Δx² (surface) — what makes Hertz's peak force
+            // 15 % low with it.
+            let s = vec![[[1e8, 2e7, 0.0], [2e7, -1e8, 0.0], [0.0, 0.0, 0.0]]; smp.len()];
+            let zero = vec![[0.0; 3]; smp.len()];
+            let r = imp
+                .rates_fresh(&smp, &smp.x, &zero, &smp.f, &s, &far)
+                .unwrap();
+            let spurious = norm(r.du[interior]) * smp.mass[interior] / (1e8 * 1e-10);
+            if mode == Gradient::Plain {
+                assert!(spurious < 1e-6, "{mode:?}: {spurious}");
+            } else {
+                assert!(spurious > 0.01, "{mode:?}: {spurious}");
+            }
         }
-        // A uniform deviator: no force on interior particles.
-        let s = vec![[[1e8, 2e7, 0.0], [2e7, -1e8, 0.0], [0.0, 0.0, 0.0]]; smp.len()];
-        let zero = vec![[0.0; 3]; smp.len()];
-        let r = imp
-            .rates_fresh(&smp, &smp.x, &zero, &smp.f, &s, &far)
-            .unwrap();
-        assert!(
-            norm(r.du[interior]) < 1e-6 * 1e8 * 1e-10 / smp.mass[interior],
-            "{:?}",
-            r.du[interior]
-        );
+        // The plain gradient under-reads the top layer (0.346 of the truth: the defect the
+        // surface mode mends) and is right within 3 % one layer down.
+        assert!((ratios[0].0 - 0.346).abs() < 0.005, "{ratios:?}");
+        assert!((ratios[0].1 - 1.0).abs() < 0.03, "{ratios:?}");
+        assert!((ratios[1].0 - 1.0).abs() < 1e-9, "{ratios:?}");
     }
 
     #[test]
@@ -1271,42 +1714,50 @@ mod tests {
         // 10³ particles, random velocities of ±0.5 m/s, no base, no damping layer, the
         // default dissipation: after 3000 steps the kinetic energy is what the waves and
         // the drift of the mean momentum leave, never more than the start (central
-        // fluxes alone, α = 0, blow up here within a few hundred steps).
+        // fluxes alone, α = 0, blow up here within a few hundred steps; the surface
+        // gradient at the plain gradient's CFL 0.4 blows up within 300, and holds at
+        // its own, RENORMALISED_CFL × 0.4).
         let (model, numerics, target, sed) = setup();
-        let numerics = Numerics {
-            damping_layer: 0.0,
-            ..numerics
-        };
-        let mut smp = Sample::block(&model, &numerics, 1e-5, [10, 10, 10]).unwrap();
-        smp.fixed.iter_mut().for_each(|f| *f = false);
-        let mut seed = 5u64;
-        for u in smp.u.iter_mut() {
-            for c in u.iter_mut() {
-                seed = seed
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                *c = (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+        for mode in [Gradient::Plain, Gradient::Surface] {
+            let numerics = Numerics {
+                damping_layer: 0.0,
+                gradient: mode,
+                ..numerics
+            };
+            let mut smp = Sample::block(&model, &numerics, 1e-5, [10, 10, 10]).unwrap();
+            smp.fixed.iter_mut().for_each(|f| *f = false);
+            let mut seed = 5u64;
+            for u in smp.u.iter_mut() {
+                for c in u.iter_mut() {
+                    seed = seed
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    *c = (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                }
             }
+            let mut far = far_sphere();
+            let imp = Impact {
+                model: &model,
+                numerics,
+                contact: ContactLaw::rigid(&target, &sed),
+            };
+            let e0 = smp.kinetic_energy();
+            let mut worst: f64 = 0.0;
+            for step in 0..3000 {
+                imp.step(&mut smp, &mut far)
+                    .unwrap_or_else(|e| panic!("{mode:?} step {step}: {e}"));
+                worst = worst.max(smp.kinetic_energy() / e0);
+            }
+            assert!(
+                worst <= 1.0,
+                "{mode:?}: kinetic energy grew to {worst} of the start"
+            );
+            assert!(
+                smp.kinetic_energy() / e0 < 0.05,
+                "{mode:?}: {}",
+                smp.kinetic_energy() / e0
+            );
         }
-        let mut far = far_sphere();
-        let imp = Impact {
-            model: &model,
-            numerics,
-            contact: ContactLaw::rigid(&target, &sed),
-        };
-        let e0 = smp.kinetic_energy();
-        let mut worst: f64 = 0.0;
-        for step in 0..3000 {
-            imp.step(&mut smp, &mut far)
-                .unwrap_or_else(|e| panic!("step {step}: {e}"));
-            worst = worst.max(smp.kinetic_energy() / e0);
-        }
-        assert!(worst <= 1.0, "kinetic energy grew to {worst} of the start");
-        assert!(
-            smp.kinetic_energy() / e0 < 0.05,
-            "{}",
-            smp.kinetic_energy() / e0
-        );
     }
 
     #[test]

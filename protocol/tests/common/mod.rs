@@ -36,7 +36,9 @@ pub fn response() -> ClosureResponse {
         incubation_mass: 0.0,
         impacts_simulated: 0,
     };
-    ClosureResponse::success(&request(), "m1", v, 0.25)
+    let mut r = ClosureResponse::success(&request(), "m1", v, 0.25);
+    r.solver = "fvpm gradient=plain".into();
+    r
 }
 
 pub fn failure() -> ClosureResponse {
