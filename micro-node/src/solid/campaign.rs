@@ -947,6 +947,63 @@ mod tests {
     }
 
     #[test]
+    fn an_eroding_campaign_resumes_bit_for_bit_whatever_the_threads() {
+        // Removals from the first impact on (the weak target): the voids and the
+        // filtered geometry must survive a checkpoint, and one thread must give what two
+        // give.
+        let weak = |t: &MaterialCard| {
+            let mut m = SolidModel::of(t);
+            if let Some(d) = &mut m.damage {
+                d.d = [0.05, 0.0, 0.0, 0.0, 0.0];
+            }
+            m
+        };
+        let pool = |n| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .unwrap()
+        };
+        let whole = pool(1).install(|| {
+            let mut c = coarse(4, weak);
+            for _ in 0..4 {
+                c.impact(&|| false).unwrap();
+            }
+            c
+        });
+        assert!(whole.sample().eroded_mass > 0.0);
+        let dir = std::env::temp_dir().join(format!("micro-ckpt-w-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("w.ckpt");
+        let resumed = pool(2).install(|| {
+            let mut first = coarse(4, weak);
+            for _ in 0..2 {
+                first.impact(&|| false).unwrap();
+            }
+            first.save(&path).unwrap();
+            let mut c = coarse(4, weak);
+            assert!(c.resume(&path).unwrap());
+            for _ in 0..2 {
+                c.impact(&|| false).unwrap();
+            }
+            c
+        });
+        let strip = |r: &[ImpactRecord]| -> Vec<ImpactRecord> {
+            r.iter()
+                .map(|x| ImpactRecord {
+                    wall_time_s: 0.0,
+                    ..*x
+                })
+                .collect()
+        };
+        assert_eq!(strip(whole.records()), strip(resumed.records()));
+        let bytes =
+            |s: &Sample| bincode::serde::encode_to_vec(s, bincode::config::standard()).unwrap();
+        assert_eq!(bytes(whole.sample()), bytes(resumed.sample()));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
     fn an_elastic_campaign_erodes_nothing_and_stops_once_restitution_is_known() {
         let mut c = coarse(20, SolidModel::elastic);
         while !c.done() {

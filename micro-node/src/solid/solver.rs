@@ -843,24 +843,36 @@ impl Sample {
     /// [`Separation::Heal`], recomputed on the survivors as if the void were material —
     /// the study of what the separation changes). Returns how many were removed.
     pub fn remove_failed(&mut self, separation: Separation) -> Result<usize, SolidError> {
-        let mut keep: Vec<bool> = self.damage.iter().map(|&d| d < 1.0).collect();
+        let keep: Vec<bool> = self.damage.iter().map(|&d| d < 1.0).collect();
         if keep.iter().all(|k| *k) {
             return Ok(0);
         }
-        let loose = if separation == Separation::Cut {
-            self.cut_loose(&keep)
-        } else {
-            Vec::new()
-        };
-        for &i in &loose {
-            keep[i] = false;
-            self.detached_mass += self.mass[i];
+        let mut removed = self.drop_particles(&keep);
+        if separation == Separation::Heal {
+            self.heal()?;
+            return Ok(removed);
         }
-        let removed = keep.iter().filter(|k| !**k).count();
+        self.derive();
+        // The fragments the voids cut loose, on the pairs the voids left.
+        let loose = self.cut_loose();
+        if !loose.is_empty() {
+            let mut keep = vec![true; self.len()];
+            for &i in &loose {
+                keep[i] = false;
+                self.detached_mass += self.mass[i];
+            }
+            removed += self.drop_particles(&keep);
+            self.derive();
+        }
+        Ok(removed)
+    }
+
+    /// Drops the particles `keep` does not keep (their mass eroded); returns how many.
+    fn drop_particles(&mut self, keep: &[bool]) -> usize {
         self.eroded_mass += self
             .mass
             .iter()
-            .zip(&keep)
+            .zip(keep)
             .filter(|(_, k)| !**k)
             .map(|(m, _)| m)
             .sum::<f64>();
@@ -868,55 +880,55 @@ impl Sample {
             let mut it = keep.iter();
             v.retain(|_| *it.next().expect("one flag per particle"));
         }
-        retain(&mut self.origin, &keep);
-        retain(&mut self.x0, &keep);
-        retain(&mut self.x, &keep);
-        retain(&mut self.u, &keep);
-        retain(&mut self.mass, &keep);
-        retain(&mut self.h, &keep);
-        retain(&mut self.f, &keep);
-        retain(&mut self.s, &keep);
-        retain(&mut self.eps_p, &keep);
-        retain(&mut self.damage, &keep);
-        retain(&mut self.temperature, &keep);
-        retain(&mut self.zeta, &keep);
-        retain(&mut self.fixed, &keep);
-        if separation == Separation::Heal {
-            // The void given to the neighbours: the cloud becomes the survivors and the
-            // surface ghosts, its geometry recomputed.
-            let mut alive = vec![false; self.cloud_x0.len()];
-            for &o in &self.origin {
-                alive[o as usize] = true;
-            }
-            let mut map = vec![u32::MAX; self.cloud_x0.len()];
-            let (mut cx, mut ch, mut cg) = (Vec::new(), Vec::new(), Vec::new());
-            for c in 0..self.cloud_x0.len() {
-                if alive[c] || self.cloud_ghost[c] {
-                    map[c] = cx.len() as u32;
-                    cx.push(self.cloud_x0[c]);
-                    ch.push(self.cloud_h[c]);
-                    cg.push(self.cloud_ghost[c]);
-                }
-            }
-            self.origin = self.origin.iter().map(|&o| map[o as usize]).collect();
-            (self.cloud_x0, self.cloud_h, self.cloud_ghost) = (cx, ch, cg);
-            self.rebuild()?;
-        } else {
-            self.derive();
-        }
-        Ok(removed)
+        let before = self.len();
+        retain(&mut self.origin, keep);
+        retain(&mut self.x0, keep);
+        retain(&mut self.x, keep);
+        retain(&mut self.u, keep);
+        retain(&mut self.mass, keep);
+        retain(&mut self.h, keep);
+        retain(&mut self.f, keep);
+        retain(&mut self.s, keep);
+        retain(&mut self.eps_p, keep);
+        retain(&mut self.damage, keep);
+        retain(&mut self.temperature, keep);
+        retain(&mut self.zeta, keep);
+        retain(&mut self.fixed, keep);
+        before - self.len()
     }
 
-    /// The particles (kept by `keep`) that no intact path of pairs connects to a fixed
-    /// particle (or, in a sample with none, to its largest piece).
-    fn cut_loose(&self, keep: &[bool]) -> Vec<usize> {
-        let n = keep.len();
+    /// The void given to the neighbours ([`Separation::Heal`]): the cloud becomes the
+    /// survivors and the surface ghosts, its geometry recomputed.
+    fn heal(&mut self) -> Result<(), SolidError> {
+        let mut alive = vec![false; self.cloud_x0.len()];
+        for &o in &self.origin {
+            alive[o as usize] = true;
+        }
+        let mut map = vec![u32::MAX; self.cloud_x0.len()];
+        let (mut cx, mut ch, mut cg) = (Vec::new(), Vec::new(), Vec::new());
+        for c in 0..self.cloud_x0.len() {
+            if alive[c] || self.cloud_ghost[c] {
+                map[c] = cx.len() as u32;
+                cx.push(self.cloud_x0[c]);
+                ch.push(self.cloud_h[c]);
+                cg.push(self.cloud_ghost[c]);
+            }
+        }
+        self.origin = self.origin.iter().map(|&o| map[o as usize]).collect();
+        (self.cloud_x0, self.cloud_h, self.cloud_ghost) = (cx, ch, cg);
+        self.rebuild()
+    }
+
+    /// The particles that no path of pairs connects to a fixed particle (or, in a sample
+    /// with none, to its largest piece).
+    fn cut_loose(&self) -> Vec<usize> {
+        let n = self.len();
         let mut label = vec![u32::MAX; n];
         let mut sizes = Vec::new();
         let mut anchored = Vec::new();
         let mut stack = Vec::new();
         for start in 0..n {
-            if !keep[start] || label[start] != u32::MAX {
+            if label[start] != u32::MAX {
                 continue;
             }
             let c = sizes.len() as u32;
@@ -928,7 +940,7 @@ impl Sample {
                 fixed |= self.fixed[i];
                 for k in self.nb.offset[i]..self.nb.offset[i + 1] {
                     let j = self.nb.index[k] as usize;
-                    if keep[j] && label[j] == u32::MAX {
+                    if label[j] == u32::MAX {
                         label[j] = c;
                         stack.push(j);
                     }
@@ -943,9 +955,7 @@ impl Sample {
                 anchored[big] = true;
             }
         }
-        (0..n)
-            .filter(|&i| keep[i] && !anchored[label[i] as usize])
-            .collect()
+        (0..n).filter(|&i| !anchored[label[i] as usize]).collect()
     }
 
     /// Number of particles.
@@ -1757,6 +1767,63 @@ mod tests {
                 "{mode:?}: {}",
                 smp.kinetic_energy() / e0
             );
+        }
+    }
+
+    #[test]
+    fn a_failed_layer_cuts_the_layer_above_loose_and_leaves_no_bridge() {
+        // A 6³ block whose second layer fails at once: with the cut, the void separates
+        // the top layer from the rest (its pairs to the third layer, two spacings away,
+        // pass through the void and are dropped), so the top layer is eroded as a
+        // fragment, and the survivors keep their volumes. Healed, the third layer's
+        // kernels bridge the void to the top layer, which stays.
+        let (_, numerics, target, sed) = setup();
+        let model = SolidModel::of(&target);
+        for separation in [Separation::Cut, Separation::Heal] {
+            let numerics = Numerics {
+                separation,
+                ..numerics
+            };
+            let mut smp = Sample::block(&model, &numerics, 1e-5, [6, 6, 6]).unwrap();
+            let layer = |smp: &Sample, k: f64| -> Vec<usize> {
+                (0..smp.len())
+                    .filter(|&i| (smp.x0[i][2] + (k + 0.5) * 1e-5).abs() < 1e-9)
+                    .collect()
+            };
+            let (top, second) = (layer(&smp, 0.0), layer(&smp, 1.0));
+            let top_mass: f64 = top.iter().map(|&i| smp.mass[i]).sum();
+            let second_mass: f64 = second.iter().map(|&i| smp.mass[i]).sum();
+            let deep = layer(&smp, 3.0)[14];
+            let (x_deep, v_deep) = (smp.x0[deep], smp.vol0[deep]);
+            for &i in &second {
+                smp.damage[i] = 1.0;
+            }
+            let n = smp.len();
+            let imp = Impact {
+                model: &model,
+                numerics,
+                contact: ContactLaw::rigid(&target, &sed),
+            };
+            let rep = imp.step(&mut smp, &mut far_sphere()).unwrap();
+            match separation {
+                Separation::Cut => {
+                    assert_eq!(rep.removed, 72);
+                    assert!((smp.detached_mass - top_mass).abs() < 1e-12 * top_mass);
+                    assert!((smp.eroded_mass - top_mass - second_mass).abs() < 1e-12 * top_mass);
+                    // The survivors' geometry is the cloud's, filtered: same volumes.
+                    let k = smp.x0.iter().position(|x| *x == x_deep).unwrap();
+                    assert_eq!(smp.vol0[k], v_deep);
+                    assert!(smp.x0.iter().all(|x| x[2] < -2.0e-5));
+                }
+                Separation::Heal => {
+                    assert_eq!(rep.removed, 36);
+                    assert_eq!(smp.detached_mass, 0.0);
+                }
+            }
+            assert_eq!(smp.len(), n - rep.removed);
+            for _ in 0..5 {
+                imp.step(&mut smp, &mut far_sphere()).unwrap();
+            }
         }
     }
 
