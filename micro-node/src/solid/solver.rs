@@ -408,7 +408,8 @@ pub struct Sample {
     #[serde(skip)]
     gamma: Vec<V3>,
     /// Per neighbour slot (i, j): (V_i g_ij, V_j g_ji), the gradient vectors g (the plain
-    /// Γ_ij/(2V_i) or the renormalised M_i⁻¹ Γ_ij) weighted by the volumes, m².
+    /// Γ_ij/(2V_i) or the renormalised M_i⁻¹ Γ_ij) weighted by the volumes, m² (empty
+    /// with the plain gradient everywhere: the rates read ±½Γ_ij).
     #[serde(skip)]
     pair: Vec<[V3; 2]>,
     /// 1 / reference volume, 1/m³.
@@ -782,6 +783,12 @@ impl Sample {
         // Each particle's gradient vectors, weighted by its volume: plain ½Γ_ij, or
         // V_i M_i⁻¹ Γ_ij where the mode asks for it and the moment matrix inverts.
         let mode = self.gradient;
+        if mode == Gradient::Plain {
+            // The rates read ½Γ_ij from Γ itself.
+            (self.renormalised_particles, self.degenerate_particles) = (0, 0);
+            self.pair = Vec::new();
+            return;
+        }
         let m = moments(&self.x0, &self.nb, &self.gamma);
         let per: Vec<(Option<M3>, bool)> = (0..n)
             .into_par_iter()
@@ -810,6 +817,7 @@ impl Sample {
             .collect();
         self.renormalised_particles = per.iter().filter(|p| p.0.is_some()).count();
         self.degenerate_particles = per.iter().filter(|p| p.1).count();
+
         let mut a = Vec::with_capacity(self.gamma.len());
         for (i, (vm, _)) in per.iter().enumerate() {
             for k in self.nb.offset[i]..self.nb.offset[i + 1] {
@@ -1110,6 +1118,8 @@ impl Impact<'_> {
         }) {
             return Err(e);
         }
+        // The plain gradient's vectors are ½Γ_ij and −½Γ_ij: read from Γ, not stored.
+        let plain = smp.gradient == Gradient::Plain;
         // Pass 1, per particle: velocity gradient, deviator rate, first Piola–Kirchhoff
         // stress, sound speed.
         (0..n)
@@ -1119,7 +1129,11 @@ impl Impact<'_> {
                 for k in smp.nb.offset[i]..smp.nb.offset[i + 1] {
                     let j = smp.nb.index[k] as usize;
                     let du = sub(u[j], u[i]);
-                    let gk = smp.pair[k][0];
+                    let gk = if plain {
+                        scale(smp.gamma[k], 0.5)
+                    } else {
+                        smp.pair[k][0]
+                    };
                     for a in 0..3 {
                         for b in 0..3 {
                             grad[a][b] += du[a] * gk[b];
@@ -1164,7 +1178,11 @@ impl Impact<'_> {
                     let gk = smp.gamma[k];
                     // The stress force is the adjoint of the gradient (with the plain
                     // gradient V_i g_ij = ½Γ_ij, V_j g_ji = −½Γ_ij: the central flux).
-                    let [gi, gj] = smp.pair[k];
+                    let [gi, gj] = if plain {
+                        [scale(gk, 0.5), scale(gk, -0.5)]
+                    } else {
+                        smp.pair[k]
+                    };
                     let dx0 = sub(smp.x0[j], smp.x0[i]);
                     let mut jump = [0.0; 3];
                     for a in 0..3 {
@@ -1184,13 +1202,9 @@ impl Impact<'_> {
                         // motion instead).
                         let raw = u[j][a] - u[i][a];
                         let rec = raw - 0.5 * linear;
-                        jump[a] = if rec * raw <= 0.0 {
-                            0.0
-                        } else if rec.abs() > raw.abs() {
-                            raw
-                        } else {
-                            rec
-                        };
+                        // (Branch-free: the same values as "0 if rec·raw ≤ 0, raw if
+                        // |rec| > |raw|, else rec".)
+                        jump[a] = rec.max(raw.min(0.0)).min(raw.max(0.0));
                     }
                     if alpha > 0.0 && (!compressive_only || dot(jump, gk) < 0.0) {
                         let k = 0.25 * alpha * rho0 * (li.sound + lj.sound) * norm(gk);
