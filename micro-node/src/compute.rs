@@ -78,7 +78,7 @@ pub fn compute(req: &ClosureRequest, node_id: &str, ctl: &Control) -> ClosureRes
             let checkpoint = ctl
                 .checkpoint_dir
                 .as_ref()
-                .map(|d| d.join(checkpoint_name(req)));
+                .map(|d| d.join(checkpoint_name(req, &ctl.campaign)));
             fvpm_campaign(req, &ctl.campaign, checkpoint, ctl, &|_| {})
                 .and_then(|r| values(&r, true))
         }
@@ -140,12 +140,17 @@ pub fn solver_line(opts: &CampaignOptions, req: &ClosureRequest) -> String {
     )
 }
 
-/// The checkpoint file name of the campaign `req` asks for: a hash of its condition,
-/// cards and fidelity (the campaign checks the file's full identity on resume).
-pub fn checkpoint_name(req: &ClosureRequest) -> String {
+/// The checkpoint file name of the campaign `req` asks for with the knobs `opts`: a hash
+/// of its condition, cards, fidelity and solver line (so that a node restarted with other
+/// knobs starts its own file; the campaign checks the file's full identity on resume).
+pub fn checkpoint_name(req: &ClosureRequest, opts: &CampaignOptions) -> String {
     let id = format!(
-        "{:?} {:?} {:?} {:?}",
-        req.condition, req.target, req.sediment, req.fidelity
+        "{:?} {:?} {:?} {:?} {}",
+        req.condition,
+        req.target,
+        req.sediment,
+        req.fidelity,
+        solver_line(opts, req)
     );
     // FNV-1a, 64 bits: stable across builds and platforms.
     let h = id.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {

@@ -112,7 +112,10 @@ fn a_cancelled_campaign_is_answered_interrupted_and_its_checkpoint_resumes() {
             ctl.cancel.store(true, std::sync::atomic::Ordering::Relaxed);
         }
     };
-    let path = dir.join(micro_node::compute::checkpoint_name(&req));
+    let path = dir.join(micro_node::compute::checkpoint_name(
+        &req,
+        &CampaignOptions::default(),
+    ));
     let e = fvpm_campaign(
         &req,
         &CampaignOptions::default(),

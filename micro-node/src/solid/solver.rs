@@ -5,12 +5,12 @@
 //! Why total-Lagrangian: the interaction vectors Γ⁰_ij, boundary vectors and volumes of
 //! the top-hat kernels ([`fvpm::geometry`], exact) are computed once on the reference
 //! positions, and every step only needs sums over them; the deformation lives in the
-//! deformation gradient F. They are recomputed (on the survivors' reference positions)
-//! only when damage removes particles.
+//! deformation gradient F. They are those of the sample's kernel cloud ([`Sample`]):
+//! a removal leaves its kernel as a void and only filters them.
 //!
 //! Per particle and Runge–Kutta stage (Heun, [`fvpm::rk2`]):
 //! * G = ∇_X u, by default the plain FVPM gradient Σ_j ½(u_j − u_i) ⊗ Γ⁰_ij / V_i
-//!   ([`Numerics::renormalised`] for the renormalised one, exact for linear fields);
+//!   ([`Gradient`] for the renormalised ones, exact for linear fields);
 //!   Ḟ = G, L = G F⁻¹, D = sym L, W = skew L;
 //! * deviator rate ṡ = 2G_s D′ + W s − s W (Hooke with the Jaumann rate), pressure
 //!   from Mie-Grüneisen at ρ = ρ0/det F, σ = s − p I, P = det F σ F⁻ᵀ;
@@ -20,11 +20,12 @@
 //!   closes; with the renormalised gradient its adjoint V_i P_i g_ij − V_j P_j g_ji,
 //!   g_ij = M_i⁻¹ Γ⁰_ij, is used). The local Lax–Friedrichs dissipation, scaled by
 //!   `dissipation` α, acts on the velocity jump left after the linear reconstruction
-//!   ū_ij (second order; on closing pairs only on request). The free surface is
-//!   traction-free; a damping layer ζ along the sides and base absorbs the waves;
+//!   ū_ij, limited to the raw difference (second order; on closing pairs only on
+//!   request). The free surface is traction-free; a damping layer ζ along the sides and
+//!   base absorbs the waves;
 //! * after the step: von Mises radial return with the Johnson-Cook flow stress, plastic
-//!   heating, Johnson-Cook damage; particles reaching δ ≥ 1 are removed (their mass is
-//!   the eroded mass).
+//!   heating, Johnson-Cook damage; particles reaching δ ≥ 1 are removed, with the
+//!   fragments they cut loose (their mass is the eroded mass).
 //!
 //! The sphere is rigid: each solid particle within its reach feels
 //! F = (4/3) E* √R*_i δ_i^{3/2} along the line of centres (δ_i the overlap of the
@@ -32,7 +33,8 @@
 //! with static–kinetic Coulomb friction on the slip (the force that stops the slip within
 //! the step while it is below μ F_n, else μ F_n against it); the sphere feels the sum.
 //! The friction work leaves the mechanical energy; its share η (eq. 15) heats the
-//! sliding particles (eq. 14) when the model heats.
+//! sliding particles (eq. 14) when the model heats. With [`ContactLaw::rotation`] the
+//! slip is taken at the sphere's surface and the friction's torque spins it.
 
 use fvpm::gradient::{M3, invert, moments};
 use fvpm::vec3::{V3, add, cross, dot, norm, scale, sub};
