@@ -734,6 +734,31 @@ mod tests {
         )
     }
 
+    /// The same records (wall times aside) and the same sample, byte for byte.
+    fn assert_same_campaign(a: &Campaign, b: &Campaign) {
+        let strip = |r: &[ImpactRecord]| -> Vec<ImpactRecord> {
+            r.iter()
+                .map(|x| ImpactRecord {
+                    wall_time_s: 0.0,
+                    ..*x
+                })
+                .collect()
+        };
+        assert_eq!(strip(a.records()), strip(b.records()));
+        let bytes =
+            |s: &Sample| bincode::serde::encode_to_vec(s, bincode::config::standard()).unwrap();
+        assert_eq!(bytes(a.sample()), bytes(b.sample()));
+    }
+
+    /// Damage constants that fail copper at ~1 % plastic strain.
+    fn weak(t: &MaterialCard) -> SolidModel {
+        let mut m = SolidModel::of(t);
+        if let Some(d) = &mut m.damage {
+            d.d = [0.05, 0.0, 0.0, 0.0, 0.0];
+        }
+        m
+    }
+
     /// A coarse campaign (4 particles per diameter, 100 µm at 100 m/s, normal).
     fn coarse(max_impacts: u32, model: impl Fn(&MaterialCard) -> SolidModel) -> Campaign {
         let (t, s) = cards();
@@ -860,18 +885,7 @@ mod tests {
         let mut resumed = coarse(3, SolidModel::of);
         assert!(resumed.resume(&path).unwrap());
         resumed.impact(&|| false).unwrap();
-        let strip = |r: &[ImpactRecord]| -> Vec<ImpactRecord> {
-            r.iter()
-                .map(|x| ImpactRecord {
-                    wall_time_s: 0.0,
-                    ..*x
-                })
-                .collect()
-        };
-        assert_eq!(strip(whole.records()), strip(resumed.records()));
-        let bytes =
-            |s: &Sample| bincode::serde::encode_to_vec(s, bincode::config::standard()).unwrap();
-        assert_eq!(bytes(whole.sample()), bytes(resumed.sample()));
+        assert_same_campaign(&whole, &resumed);
         assert_eq!(resumed.result().resumed_impacts, 2);
         // The first impact aims at the centre, the next ones elsewhere in the zone.
         assert_eq!(whole.records()[0].point, [0.0, 0.0]);
@@ -918,13 +932,6 @@ mod tests {
         // Damage constants that fail copper at ~1 % plastic strain: particles are
         // removed from the first impacts on, so the rate is steady with no incubation
         // and the eroded mass is the removed particles' mass.
-        let weak = |t: &MaterialCard| {
-            let mut m = SolidModel::of(t);
-            if let Some(d) = &mut m.damage {
-                d.d = [0.05, 0.0, 0.0, 0.0, 0.0];
-            }
-            m
-        };
         let mut c = coarse(6, weak);
         let m0: f64 = c.sample().mass.iter().sum();
         while !c.done() {
@@ -951,13 +958,6 @@ mod tests {
         // Removals from the first impact on (the weak target): the voids and the
         // filtered geometry must survive a checkpoint, and one thread must give what two
         // give.
-        let weak = |t: &MaterialCard| {
-            let mut m = SolidModel::of(t);
-            if let Some(d) = &mut m.damage {
-                d.d = [0.05, 0.0, 0.0, 0.0, 0.0];
-            }
-            m
-        };
         let pool = |n| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(n)
@@ -988,18 +988,7 @@ mod tests {
             }
             c
         });
-        let strip = |r: &[ImpactRecord]| -> Vec<ImpactRecord> {
-            r.iter()
-                .map(|x| ImpactRecord {
-                    wall_time_s: 0.0,
-                    ..*x
-                })
-                .collect()
-        };
-        assert_eq!(strip(whole.records()), strip(resumed.records()));
-        let bytes =
-            |s: &Sample| bincode::serde::encode_to_vec(s, bincode::config::standard()).unwrap();
-        assert_eq!(bytes(whole.sample()), bytes(resumed.sample()));
+        assert_same_campaign(&whole, &resumed);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
