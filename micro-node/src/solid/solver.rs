@@ -1563,7 +1563,6 @@ impl Impact<'_> {
         for u in &mut smp.u {
             *u = [0.0; 3];
         }
-        let t0 = self.model.eos.t0;
         for t in &mut smp.temperature {
             *t = t0;
         }
