@@ -7,6 +7,8 @@
 //! * [`geometry`]: interaction vectors Γ_ij, boundary vectors Γ_i^b and volumes V_i of
 //!   the Shepard partition of unity, exact ([`Method::Exact`]) or by a surface
 //!   quadrature whose point count is the accuracy knob ([`Method::Surface`]);
+//! * [`consistent::consistent`]: the least change of the Γ_ij that makes the plain
+//!   gradient exact for linear fields everywhere, surfaces included;
 //! * [`gradient::gradient`]: the renormalised particle gradient, exact for linear fields;
 //! * [`rk2`]: Heun's second-order Runge–Kutta step and the stability-limited step size.
 //!
@@ -25,6 +27,7 @@
 //! assert!((g.gamma[0][0] + g.boundary[0][0]).abs() < 1e-12);
 //! ```
 
+pub mod consistent;
 pub mod gradient;
 pub mod neighbours;
 pub mod rk2;

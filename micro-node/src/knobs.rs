@@ -8,9 +8,10 @@ use protocol::{MaterialCard, SedimentCard};
 /// The solver flags (clap), with the defaults of the studies in the README.
 #[derive(Debug, Clone, Copy, PartialEq, clap::Args)]
 pub struct SolverArgs {
-    /// Velocity gradient: plain (FVPM, under-reads the top layer), surface (renormalised
-    /// where the neighbourhood is not full: surfaces, crater walls) or renormalised
-    /// (everywhere).
+    /// Velocity gradient: plain (FVPM, under-reads the top layer), consistent (the plain
+    /// gradient on interaction vectors corrected to be exact for linear fields at
+    /// surfaces too), surface (renormalised where the neighbourhood is not full: surfaces,
+    /// crater walls) or renormalised (everywhere).
     #[arg(long, default_value = "plain", value_parser = parse_gradient)]
     pub gradient: Gradient,
     /// What a removed particle leaves: cut (a traction-free void; fragments cut loose are
@@ -72,8 +73,9 @@ fn parse_gradient(s: &str) -> Result<Gradient, String> {
     match s {
         "plain" => Ok(Gradient::Plain),
         "surface" => Ok(Gradient::Surface),
+        "consistent" => Ok(Gradient::Consistent),
         "renormalised" | "renormalized" => Ok(Gradient::Renormalised),
-        _ => Err(format!("{s:?}: plain, surface or renormalised")),
+        _ => Err(format!("{s:?}: plain, consistent, surface or renormalised")),
     }
 }
 

@@ -140,6 +140,15 @@ pub enum Gradient {
     /// (|M_i/(2V_i) − I| above [`SURFACE_DEPARTURE`] in some entry: the free surface, the
     /// walls of a crater, the coarse–fine interface), plain elsewhere.
     Surface,
+    /// The plain gradient and central flux on consistent interaction vectors
+    /// ([`fvpm::consistent`]): the least antisymmetric change of the Γ_ij that makes the
+    /// gradient exact for linear fields at every particle whose neighbourhood spans a
+    /// volume, while a uniform stress still pushes no interior particle. A study mode:
+    /// the change grows with the sample (26× the largest |Γ_ij| at 12 per diameter), it
+    /// steps at [`CONSISTENT_CFL`], and an elastic 150 m/s impact is crushed at 12 and 16
+    /// per diameter even at a sixth of the Courant number (at 8 its peak force is 0.81 of
+    /// Hertz's).
+    Consistent,
 }
 
 impl Gradient {
@@ -149,6 +158,7 @@ impl Gradient {
             Self::Plain => "plain",
             Self::Renormalised => "renormalised",
             Self::Surface => "surface",
+            Self::Consistent => "consistent",
         }
     }
 }
@@ -186,6 +196,11 @@ pub const SURFACE_DEPARTURE: f64 = 0.02;
 /// particles whose neighbourhood is not full (up to 2× per missing half-space), and a
 /// free block shaken at random blows up at CFL 0.4 with it and holds at 0.25 (test).
 pub const RENORMALISED_CFL: f64 = 0.5;
+
+/// The share of the Courant number the consistent vectors step at: they grow up to 3×
+/// at a block's edges and corners, and a free block shaken at random blows up at CFL
+/// 0.4 × 0.5 with them and holds, decaying, at 0.4 × 1/3 (test).
+pub const CONSISTENT_CFL: f64 = 1.0 / 3.0;
 
 /// A moment matrix whose determinant is below this fraction of its largest entry cubed
 /// is too degenerate to renormalise (a particle hanging on a few neighbours after
@@ -427,6 +442,10 @@ pub struct Sample {
     /// invert (they keep the plain gradient).
     #[serde(skip)]
     pub degenerate_particles: usize,
+    /// The consistent vectors' multipliers per particle, the next solve's start
+    /// ([`Gradient::Consistent`] only).
+    #[serde(skip)]
+    consistent_start: Vec<fvpm::consistent::Multipliers>,
     #[serde(skip)]
     scratch: Scratch,
 }
@@ -642,6 +661,7 @@ impl Sample {
             vol0: Vec::new(),
             renormalised_particles: 0,
             degenerate_particles: 0,
+            consistent_start: Vec::new(),
             scratch: Scratch::default(),
             x0,
         };
@@ -792,11 +812,37 @@ impl Sample {
             return;
         }
         let m = moments(&self.x0, &self.nb, &self.gamma);
+        if mode == Gradient::Consistent {
+            // Exact where the moment matrix inverts; a particle hanging on a few
+            // neighbours only keeps its sum.
+            let exact: Vec<bool> = m
+                .par_iter()
+                .map(|m| invert(m, DEGENERATE).is_some())
+                .collect();
+            let start = (self.consistent_start.len() == n).then_some(&self.consistent_start[..]);
+            let c = fvpm::consistent::consistent(
+                &self.x0,
+                &self.vol0,
+                &self.nb,
+                &self.gamma,
+                &exact,
+                start,
+            );
+            self.degenerate_particles = exact.iter().filter(|e| !**e).count();
+            self.renormalised_particles = n - self.degenerate_particles;
+            self.consistent_start = c.multipliers;
+            self.pair = c
+                .gamma
+                .iter()
+                .map(|g| [scale(*g, 0.5), scale(*g, -0.5)])
+                .collect();
+            return;
+        }
         let per: Vec<(Option<M3>, bool)> = (0..n)
             .into_par_iter()
             .map(|i| {
                 let wants = match mode {
-                    Gradient::Plain => false,
+                    Gradient::Plain | Gradient::Consistent => false,
                     Gradient::Renormalised => true,
                     Gradient::Surface => {
                         let k = 0.5 * self.inv_vol0[i];
@@ -904,6 +950,9 @@ impl Sample {
         retain(&mut self.temperature, keep);
         retain(&mut self.zeta, keep);
         retain(&mut self.fixed, keep);
+        if self.consistent_start.len() == before {
+            retain(&mut self.consistent_start, keep);
+        }
         before - self.len()
     }
 
@@ -1122,6 +1171,7 @@ impl Impact<'_> {
         }
         // The plain gradient's vectors are ½Γ_ij and −½Γ_ij: read from Γ, not stored.
         let plain = smp.gradient == Gradient::Plain;
+        let consistent = smp.gradient == Gradient::Consistent;
         // Pass 1, per particle: velocity gradient, deviator rate, first Piola–Kirchhoff
         // stress, sound speed.
         (0..n)
@@ -1208,8 +1258,11 @@ impl Impact<'_> {
                         // |rec| > |raw|, else rec".)
                         jump[a] = rec.max(raw.min(0.0)).min(raw.max(0.0));
                     }
-                    if alpha > 0.0 && (!compressive_only || dot(jump, gk) < 0.0) {
-                        let k = 0.25 * alpha * rho0 * (li.sound + lj.sound) * norm(gk);
+                    // The dissipation acts through the pair's face: Γ̃ with the consistent
+                    // vectors (they grow up to 3× at corners and stiffen those pairs).
+                    let face = if consistent { scale(gi, 2.0) } else { gk };
+                    if alpha > 0.0 && (!compressive_only || dot(jump, face) < 0.0) {
+                        let k = 0.25 * alpha * rho0 * (li.sound + lj.sound) * norm(face);
                         for a in 0..3 {
                             llf[a] += k * jump[a];
                         }
@@ -1351,10 +1404,10 @@ impl Impact<'_> {
             c.push((self.model.eos.dp_drho(rho).max(0.0) + 4.0 * g_s / (3.0 * rho)).sqrt());
             speed.push(norm(smp.u[i]).max(norm(sphere.velocity)));
         }
-        let cfl = if smp.gradient == Gradient::Plain {
-            self.numerics.cfl
-        } else {
-            RENORMALISED_CFL * self.numerics.cfl
+        let cfl = match smp.gradient {
+            Gradient::Plain => self.numerics.cfl,
+            Gradient::Consistent => CONSISTENT_CFL * self.numerics.cfl,
+            Gradient::Surface | Gradient::Renormalised => RENORMALISED_CFL * self.numerics.cfl,
         };
         let mut dt = fvpm::rk2::stable_step(&smp.h, &c, &speed, cfl, self.numerics.min_step)?;
         // The penalty springs: a tenth of a particle's contact period at the overlap it
@@ -1657,7 +1710,12 @@ mod tests {
         let (interior, top, second) = ((2 * 6 + 2) * 6 + 2, 2 * 6 + 2, (6 + 2) * 6 + 2);
         let far = far_sphere();
         let mut ratios = Vec::new();
-        for mode in [Gradient::Plain, Gradient::Surface, Gradient::Renormalised] {
+        for mode in [
+            Gradient::Plain,
+            Gradient::Surface,
+            Gradient::Renormalised,
+            Gradient::Consistent,
+        ] {
             let numerics = Numerics {
                 gradient: mode,
                 ..numerics
@@ -1695,11 +1753,8 @@ mod tests {
                 // departs from the interior's (the faces, edges and corners).
                 assert!(smp.renormalised_particles > 0 && smp.degenerate_particles == 0);
                 for (i, df) in r.df.iter().enumerate() {
-                    let tol = if mode == Gradient::Renormalised || i == top {
-                        1e-6
-                    } else {
-                        0.02
-                    };
+                    let everywhere = matches!(mode, Gradient::Renormalised | Gradient::Consistent);
+                    let tol = if everywhere || i == top { 1e-6 } else { 0.02 };
                     for a in 0..3 {
                         for b in 0..3 {
                             assert!(
@@ -1711,7 +1766,8 @@ mod tests {
                 }
             }
             // A uniform deviator: no force on interior particles with the plain gradient
-            // (its adjoint is the central flux); the renormalised adjoint is not
+            // (its adjoint is the central flux) and the consistent one (the central flux
+            // on vectors whose interior sums are kept); the renormalised adjoint is not
             // consistent for a uniform stress: next to renormalised particles it leaves a
             // spurious force, here 0.09 σ Δx² (surface) — what makes Hertz's peak force
             // 15 % low with it.
@@ -1721,7 +1777,7 @@ mod tests {
                 .rates_fresh(&smp, &smp.x, &zero, &smp.f, &s, &far)
                 .unwrap();
             let spurious = norm(r.du[interior]) * smp.mass[interior] / (1e8 * 1e-10);
-            if mode == Gradient::Plain {
+            if matches!(mode, Gradient::Plain | Gradient::Consistent) {
                 assert!(spurious < 1e-6, "{mode:?}: {spurious}");
             } else {
                 assert!(spurious > 0.01, "{mode:?}: {spurious}");
@@ -1741,9 +1797,11 @@ mod tests {
         // the drift of the mean momentum leave, never more than the start (central
         // fluxes alone, α = 0, blow up here within a few hundred steps; the surface
         // gradient at the plain gradient's CFL 0.4 blows up within 300, and holds at
-        // its own, RENORMALISED_CFL × 0.4).
+        // its own, RENORMALISED_CFL × 0.4; the consistent vectors blow up at 0.4 × 0.5
+        // within 1000 steps, and at 0.4 × 1/4 with the dissipation on |Γ_ij| instead of
+        // |Γ̃_ij| the energy grows 40×; they hold at CONSISTENT_CFL × 0.4).
         let (model, numerics, target, sed) = setup();
-        for mode in [Gradient::Plain, Gradient::Surface] {
+        for mode in [Gradient::Plain, Gradient::Surface, Gradient::Consistent] {
             let numerics = Numerics {
                 damping_layer: 0.0,
                 gradient: mode,
