@@ -43,8 +43,16 @@ impl Grid {
 /// How a sweep ended.
 #[derive(Debug)]
 pub struct SweepOutcome {
-    /// The table (successful samples, grid order).
+    /// The table: the base table's samples, then the sweep's new ones in grid order.
     pub table: ClosureTable,
+    /// Samples the sweep added.
+    pub merged: usize,
+    /// Answers for a condition and fidelity the base table already had (kept as they
+    /// were).
+    pub duplicates: usize,
+    /// Whether the table was written (not when no answer could be merged: an existing
+    /// file is then left as it was).
+    pub written: bool,
     /// Permanent failures.
     pub failures: Vec<ClosureResponse>,
     /// Requests not answered (stopped or timed out).
@@ -74,8 +82,11 @@ impl Progress for () {
     fn update(&mut self, _: usize, _: usize, _: usize) {}
 }
 
-/// Runs `grid` to completion (or until `stop`, or `timeout`), saving the table to `out`
-/// every second and at the end, so that nothing answered is lost.
+/// Runs `grid` to completion (or until `stop`, or `timeout`), merging the answers into
+/// `base` (a table of the same pair: the output's earlier content, or an empty one) and
+/// saving it to `out` every second and at the end, so that nothing answered is lost.
+/// Nothing is written until a first answer is merged: a sweep that no node answered
+/// leaves `out` as it was. The caller checks that `out` is writable beforehand.
 #[allow(clippy::too_many_arguments)]
 pub fn run_sweep(
     d: &mut Dispatcher,
@@ -83,14 +94,17 @@ pub fn run_sweep(
     target: &MaterialCard,
     sediment: &SedimentCard,
     fidelity: Fidelity,
+    base: ClosureTable,
     out: &Path,
     stop: &Arc<AtomicBool>,
     timeout: Option<Duration>,
     progress: &mut dyn Progress,
 ) -> Result<SweepOutcome, SweepError> {
     let t0 = Instant::now();
-    // Fail on an unwritable output before any work is done.
-    ClosureTable::new(&target.name, &sediment.name).save(out)?;
+    assert!(
+        base.target == target.name && base.sediment == sediment.name,
+        "the base table is of the sweep's pair"
+    );
     let conditions = grid.conditions();
     d.set_phase(RunPhase::Sweeping);
     let order: Vec<u64> = conditions
@@ -100,6 +114,7 @@ pub fn run_sweep(
     let mut answers: std::collections::BTreeMap<u64, ClosureResponse> = Default::default();
     let mut last_save = Instant::now();
     let mut dirty = false;
+    let mut written = false;
     let total = order.len();
     progress.update(0, total, d.nodes_alive());
     while d.pending() > 0
@@ -112,7 +127,11 @@ pub fn run_sweep(
         }
         progress.update(answers.len(), total, d.nodes_alive());
         if dirty && last_save.elapsed() > Duration::from_secs(1) {
-            table_of(&order, &answers, target, sediment).0.save(out)?;
+            let m = merge(&base, &order, &answers);
+            if m.merged > 0 {
+                m.table.save(out)?;
+                written = true;
+            }
             last_save = Instant::now();
             dirty = false;
         }
@@ -123,33 +142,51 @@ pub fn run_sweep(
         RunPhase::Failed
     });
     let _ = d.poll(Duration::ZERO)?;
-    let (table, failures) = table_of(&order, &answers, target, sediment);
-    table.save(out)?;
+    let m = merge(&base, &order, &answers);
+    if m.merged > 0 {
+        m.table.save(out)?;
+        written = true;
+    }
     Ok(SweepOutcome {
-        table,
-        failures,
+        table: m.table,
+        merged: m.merged,
+        duplicates: m.duplicates,
+        written,
+        failures: m.failures,
         unanswered: d.pending(),
         wall_time: t0.elapsed().as_secs_f64(),
     })
 }
 
-fn table_of(
+struct Merge {
+    table: ClosureTable,
+    merged: usize,
+    duplicates: usize,
+    failures: Vec<ClosureResponse>,
+}
+
+/// `base` with the answers' samples added in grid order.
+fn merge(
+    base: &ClosureTable,
     order: &[u64],
     answers: &std::collections::BTreeMap<u64, ClosureResponse>,
-    target: &MaterialCard,
-    sediment: &SedimentCard,
-) -> (ClosureTable, Vec<ClosureResponse>) {
-    let mut t = ClosureTable::new(&target.name, &sediment.name);
-    let mut failures = Vec::new();
+) -> Merge {
+    let mut m = Merge {
+        table: base.clone(),
+        merged: 0,
+        duplicates: 0,
+        failures: Vec::new(),
+    };
     for id in order {
         let Some(r) = answers.get(id) else { continue };
-        match ClosureTable::sample_from(r).and_then(|s| t.insert(s)) {
-            Ok(_) => {}
+        match ClosureTable::sample_from(r).and_then(|s| m.table.insert(s)) {
+            Ok(true) => m.merged += 1,
+            Ok(false) => m.duplicates += 1,
             Err(e) => {
                 tracing::warn!("request {id:#x} not in the table: {e}");
-                failures.push(r.clone());
+                m.failures.push(r.clone());
             }
         }
     }
-    (t, failures)
+    m
 }

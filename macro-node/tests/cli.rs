@@ -62,32 +62,89 @@ fn bad_sweep_input_is_named() {
 }
 
 #[test]
-fn sweep_with_no_nodes_times_out_and_keeps_an_empty_table() {
-    let dir = std::env::temp_dir().join(format!("macro-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let t = dir.join("t.json");
+fn a_sweep_no_node_answers_writes_nothing_and_keeps_what_was_there() {
+    let d = dir("unanswered");
     let ns = format!("cli-{}", std::process::id());
-    let out = run(&[
-        "closure",
-        "sweep",
-        "--no-spawn",
-        "--ns",
-        &ns,
-        "--speeds",
-        "10",
-        "--angles",
-        "30",
-        "--diameters",
-        "1e-4",
-        "--timeout",
-        "1",
-        "-o",
-        t.to_str().unwrap(),
-    ]);
+    let no_node = |t: &Path| {
+        run(&[
+            "closure",
+            "sweep",
+            "--no-spawn",
+            "--ns",
+            &ns,
+            "--speeds",
+            "10",
+            "--angles",
+            "30",
+            "--diameters",
+            "1e-4",
+            "--timeout",
+            "1",
+            "-o",
+            t.to_str().unwrap(),
+        ])
+    };
+    // No table before: none after.
+    let t = d.join("t.json");
+    let out = no_node(&t);
     assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stdout).contains("1 unanswered"));
-    let table = closure::table::ClosureTable::load(&t).unwrap();
-    assert!(table.samples.is_empty());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("1 unanswered") && text.contains("nothing written"),
+        "{text}"
+    );
+    assert!(!t.exists());
+    // A 72-sample table: byte for byte as it was.
+    let full = d.join("full.json");
+    write_table(&full);
+    let before = std::fs::read(&full).unwrap();
+    let out = no_node(&full);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("left as it was (72 sample(s)"));
+    assert_eq!(std::fs::read(&full).unwrap(), before);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_sweep_refuses_an_output_it_would_destroy() {
+    let d = dir("refuse");
+    let sweep_to = |out: &Path, extra: &[&str]| {
+        let mut a = sweep("10", "30", "1e-4", extra, out.to_str().unwrap());
+        a.extend(["--no-spawn", "--timeout", "1"]);
+        run(&a)
+    };
+    // Another file (not a table), a table of another pair, the recording as the table.
+    let notes = d.join("notes.json");
+    std::fs::write(&notes, br#"{"mine": true}"#).unwrap();
+    let other = d.join("other.json");
+    write_table(&other);
+    let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&other).unwrap()).unwrap();
+    v["target"] = "steel-316".into();
+    std::fs::write(&other, serde_json::to_vec_pretty(&v).unwrap()).unwrap();
+    let rec = d.join("r.mcap");
+    std::fs::write(&rec, b"an earlier recording").unwrap();
+    let fresh = d.join("fresh.json");
+    let fresh_s = fresh.to_str().unwrap().to_string();
+    let rec_s = rec.to_str().unwrap().to_string();
+    for (out, extra, needle) in [
+        (&notes, vec![], "not a closure table"),
+        (&other, vec![], "merging would mix material pairs"),
+        (
+            &fresh,
+            vec!["--record", fresh_s.as_str()],
+            "the same file as -o",
+        ),
+        (&fresh, vec!["--record", rec_s.as_str()], "already exists"),
+    ] {
+        let before = std::fs::read(out).ok();
+        let o = sweep_to(out, &extra);
+        assert_eq!(o.status.code(), Some(2), "{out:?} {extra:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(needle), "{out:?} {extra:?}: {err}");
+        assert_eq!(std::fs::read(out).ok(), before, "{out:?} unchanged");
+    }
+    assert_eq!(std::fs::read(&rec).unwrap(), b"an earlier recording");
+    let _ = std::fs::remove_dir_all(&d);
 }
 
 fn dir(name: &str) -> PathBuf {
@@ -615,5 +672,112 @@ fn run_writes_the_outputs_and_refuses_bad_scenes() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(err.contains(needle), "{flag} {value}: {err}");
     }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Every file of a folder, name → bytes.
+fn snapshot(d: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn a_run_folder_holds_one_run_and_nothing_is_written_before_every_flag_is_checked() {
+    let d = dir("folder");
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/jet_analytic.toml");
+    let out = d.join("out");
+    let o_s = out.to_str().unwrap();
+    let go = |extra: &[&str]| {
+        let mut a = vec!["run", scene, "-o", o_s];
+        a.extend_from_slice(extra);
+        run(&a)
+    };
+    let o = go(&[]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // A fake recording where an adaptive run keeps its traffic.
+    std::fs::write(out.join("traffic.mcap"), b"an earlier adaptive run").unwrap();
+    let before = snapshot(&out);
+    let timeout = ["--closure", "adaptive", "--closure-timeout", "-1"];
+    let forced_timeout = [
+        "--force",
+        "--closure",
+        "adaptive",
+        "--closure-timeout",
+        "-1",
+    ];
+    let recorded = format!("mcap:{}", out.join("traffic.mcap").display());
+    let from_own = ["--force", "--closure", recorded.as_str()];
+    for (extra, needle) in [
+        (&[][..], "the folder is not empty (ledger.csv, profile.csv"),
+        (&timeout[..], "--closure-timeout -1"),
+        (&forced_timeout[..], "--closure-timeout -1"),
+        (&from_own[..], "the same file as mcap:"),
+    ] {
+        let o = go(extra);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(needle), "{extra:?}: {err}");
+        assert_eq!(
+            snapshot(&out),
+            before,
+            "{extra:?}: the earlier run is untouched"
+        );
+    }
+    // --force replaces a run's own files, never others.
+    std::fs::write(out.join("notes.txt"), b"mine").unwrap();
+    let o = go(&["--force"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("also holds notes.txt"));
+    std::fs::remove_file(out.join("notes.txt")).unwrap();
+    let o = go(&["--force", "--sediments", "60"]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let after = snapshot(&out);
+    assert!(
+        !after.contains_key("traffic.mcap"),
+        "the earlier run's recording is not left behind"
+    );
+    let v: serde_json::Value = serde_json::from_slice(&after["summary.json"]).unwrap();
+    assert_eq!(v["sediments_injected"], 60);
+    // A table named on the command line is the working directory's, not the scene's.
+    let t = d.join("t.json");
+    write_table(&t);
+    let o = Command::new(env!("CARGO_BIN_EXE_macro-node"))
+        .current_dir(&d)
+        .args([
+            "run",
+            scene,
+            "-o",
+            "from-cwd",
+            "--sediments",
+            "20",
+            "--closure",
+            "table:t.json",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -24,6 +24,7 @@
 pub mod cards;
 pub mod cli;
 pub mod envelope;
+pub mod files;
 pub mod messages;
 pub mod rng;
 pub mod topics;

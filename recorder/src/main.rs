@@ -31,9 +31,12 @@ enum Cmd {
     Record {
         #[command(flatten)]
         bus: BusArgs,
-        /// Output MCAP file.
+        /// Output MCAP file (refused when it exists, unless --force).
         #[arg(short = 'o', long = "output")]
         output: PathBuf,
+        /// Replace an existing output file.
+        #[arg(long)]
+        force: bool,
     },
     /// Topics, counts, time span and decode errors of a recording.
     Info {
@@ -92,7 +95,8 @@ enum Format {
     Csv,
 }
 
-fn record(bus: BusArgs, output: PathBuf) -> Result<i32> {
+fn record(bus: BusArgs, output: PathBuf, force: bool) -> Result<i32> {
+    protocol::files::fresh("-o", &output, force)?;
     let topics = bus.topics()?;
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -229,12 +233,7 @@ fn info(file: PathBuf, json: bool) -> Result<i32> {
 }
 
 fn recover(file: PathBuf, output: PathBuf) -> Result<i32> {
-    if output == file {
-        bail!(
-            "-o {}: choose an output other than the input",
-            output.display()
-        );
-    }
+    protocol::files::distinct("FILE", &file, "-o", &output)?;
     let rec = reader::read(&file)?;
     let f =
         std::fs::File::create(&output).with_context(|| format!("creating {}", output.display()))?;
@@ -371,6 +370,7 @@ fn replay(
 }
 
 fn export_cmd(file: PathBuf, output: PathBuf, format: Format) -> Result<i32> {
+    protocol::files::distinct("FILE", &file, "-o", &output)?;
     let rec = reader::read(&file)?;
     match format {
         Format::Json if output.extension().is_some_and(|e| e == "mcap") => {
@@ -406,7 +406,7 @@ fn main() {
         .with_writer(std::io::stderr)
         .init();
     let r = match Cli::parse().cmd {
-        Cmd::Record { bus, output } => record(bus, output),
+        Cmd::Record { bus, output, force } => record(bus, output, force),
         Cmd::Info { file, json } => info(file, json),
         Cmd::Recover { file, output } => recover(file, output),
         Cmd::Replay {

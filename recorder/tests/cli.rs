@@ -71,3 +71,45 @@ fn truncated_file_is_readable_up_to_its_last_chunk_and_recoverable() {
     assert!(rec.finished);
     assert_eq!(rec.messages.len(), 10);
 }
+
+#[test]
+fn an_output_that_is_the_input_or_an_earlier_recording_is_refused_and_kept() {
+    let dir = std::env::temp_dir().join(format!("rec-cli-same-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("A.mcap");
+    let mut r = recorder::writer::McapRecorder::create(&f, "cli", "memory").unwrap();
+    let mut stamp = protocol::envelope::Stamper::new();
+    let m = protocol::Message::ImpactBatch(protocol::ImpactBatch {
+        run_id: "r".into(),
+        impacts: vec![],
+    });
+    r.record("erosion/cli/macro/r/impacts", &stamp.encode(&m, 0.0), 0)
+        .unwrap();
+    r.finish(0).unwrap();
+    let before = std::fs::read(&f).unwrap();
+    std::os::unix::fs::symlink(&f, dir.join("link.mcap")).unwrap();
+    let fs = f.to_str().unwrap();
+    let dotted = format!("{}/./A.mcap", dir.display());
+    let link = dir.join("link.mcap").display().to_string();
+    for args in [
+        vec!["export", fs, "-o", fs, "--format", "json"],
+        vec!["export", fs, "-o", &dotted, "--format", "json"],
+        vec!["export", fs, "-o", &link, "--format", "json"],
+        vec!["recover", fs, "-o", &dotted],
+        vec!["recover", &link, "-o", fs],
+    ] {
+        let out = run(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("the same file as FILE"), "{args:?}: {err}");
+        assert_eq!(std::fs::read(&f).unwrap(), before, "{args:?}");
+    }
+    // `record` onto an existing file: refused unless --force.
+    let out = run(&["record", "--transport", "zenoh", "-o", fs]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("already exists") && err.contains("--force"), "{err}");
+    assert_eq!(std::fs::read(&f).unwrap(), before);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -307,6 +307,43 @@ fn sweep_spawns_workers_on_demand(kind: TransportKind) {
             .collect()
     };
     assert_eq!(conds(&a), conds(&b));
+    // A second sweep into the table merges: one new speed adds its 6 samples and keeps
+    // the 18 byte for byte; the recording it names again is refused, not replaced.
+    let before = std::fs::read(&mcap).unwrap();
+    let again = sweep_args(
+        kind,
+        &n,
+        ["20,40", ANGLES, DIAMETERS],
+        &table,
+        &[
+            "--max-local-micro",
+            "2",
+            "--record",
+            &mcap.display().to_string(),
+        ],
+    );
+    let o = run("macro-node", &again, LIMIT);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("already exists"));
+    assert_eq!(std::fs::read(&mcap).unwrap(), before);
+    let o = run("macro-node", &again[..again.len() - 2], LIMIT);
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        o.status.success()
+            && text.contains("6 sample(s) merged")
+            && text.contains("18 before, 24 in all; 6 duplicate(s)"),
+        "{text}"
+    );
+    let merged: Value = serde_json::from_slice(&std::fs::read(&table).unwrap()).unwrap();
+    let kept: Vec<&Value> = merged["samples"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .take(18)
+        .collect();
+    let first: Vec<&Value> = a["samples"].as_array().unwrap().iter().collect();
+    assert_eq!(kept, first, "the earlier samples are kept as they were");
+    assert_eq!(merged["samples"].as_array().unwrap().len(), 24);
 }
 
 fn killed_node_request_is_reassigned(kind: TransportKind) {

@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::Subcommand;
+use closure::table::ClosureTable;
 use indicatif::{ProgressBar, ProgressStyle};
 use macro_node::dispatch::{DispatchOptions, Dispatcher};
 use macro_node::pool::{PoolOptions, WorkerPool};
@@ -69,11 +70,62 @@ pub struct PoolArgs {
     #[command(flatten)]
     fidelity: protocol::cli::FidelityArgs,
     /// Give up after this many seconds (answers so far are kept).
-    #[arg(long, value_name = "SECS")]
+    #[arg(long, value_name = "SECS", allow_negative_numbers = true)]
     timeout: Option<f64>,
-    /// Record every message of the namespace to this MCAP file (spawns `recorder record`).
+    /// Record every message of the namespace to this MCAP file (spawns `recorder record`;
+    /// an existing file is refused unless --force).
     #[arg(long, value_name = "FILE.mcap")]
     record: Option<PathBuf>,
+    /// Replace an existing --record file.
+    #[arg(long)]
+    force: bool,
+}
+
+impl PoolArgs {
+    /// Checks `--record` against the command's other files (`files`: flag and path of
+    /// each input and output), before anything is started or written.
+    fn check_record(&self, files: &[(&str, &Path)]) -> Result<()> {
+        if let Some(r) = &self.record {
+            for (flag, f) in files {
+                protocol::files::distinct(flag, f, "--record", r)?;
+            }
+            protocol::files::fresh("--record", r, self.force)?;
+            protocol::files::writable("--record", r)?;
+        }
+        Ok(())
+    }
+}
+
+/// The table already at `path` (a sweep or refinement merges into it), or an empty one
+/// of the pair; refuses a file that is not a closure table of the pair, which a write
+/// would destroy.
+pub(crate) fn existing_table(
+    path: &Path,
+    target: &protocol::MaterialCard,
+    sediment: &protocol::SedimentCard,
+) -> Result<ClosureTable> {
+    if std::fs::symlink_metadata(path).is_err() {
+        protocol::files::writable("-o", path)?;
+        return Ok(ClosureTable::new(&target.name, &sediment.name));
+    }
+    let t = ClosureTable::load(path).with_context(|| {
+        format!(
+            "-o {}: the file exists and is not a closure table this build reads; it is left as it is (choose another output)",
+            path.display()
+        )
+    })?;
+    if t.target != target.name || t.sediment != sediment.name {
+        bail!(
+            "-o {}: a table of {} on {}, and this is {} on {}: merging would mix material pairs; choose another output",
+            path.display(),
+            t.sediment,
+            t.target,
+            sediment.name,
+            target.name
+        );
+    }
+    protocol::files::writable("-o", path)?;
+    Ok(t)
 }
 
 #[derive(clap::Args)]
@@ -171,12 +223,15 @@ impl RecorderChild {
             .transpose()
     }
 
+    /// Starts `recorder record -o out`, replacing `out`: the caller has checked it
+    /// (`protocol::files`) with every other flag before anything is written.
     pub(crate) fn start(bus: &BusArgs, out: &Path) -> Result<Self> {
         let exe = std::env::current_exe()?.with_file_name("recorder");
         let _ = std::fs::remove_file(out);
         let child = Command::new(&exe)
             .arg("record")
             .args(bus.to_args())
+            .arg("--force")
             .arg("-o")
             .arg(out)
             .stdin(Stdio::null())
@@ -304,6 +359,9 @@ fn sweep(a: SweepArgs) -> Result<i32> {
     let (target, sediment) = a.pool.materials.cards()?;
     let fid = a.pool.fidelity.fidelity()?;
     let limit = timeout(&a.pool)?;
+    a.pool.check_record(&[("-o", &a.output)])?;
+    let base = existing_table(&a.output, &target, &sediment)?;
+    let before = base.samples.len();
     let recorder = RecorderChild::start_if_asked(&a.pool)?;
     let (mut d, run_id, stop) = dispatcher(&a.pool.nodes, "sweep")?;
     let bar = ProgressBar::new(0);
@@ -313,7 +371,7 @@ fn sweep(a: SweepArgs) -> Result<i32> {
     );
     let mut prog = Bar(bar);
     let outcome = run_sweep(
-        &mut d, &grid, &target, &sediment, fid, &a.output, &stop, limit, &mut prog,
+        &mut d, &grid, &target, &sediment, fid, base, &a.output, &stop, limit, &mut prog,
     )
     .with_context(|| format!("sweep {run_id}"))?;
     prog.0.finish_and_clear();
@@ -321,10 +379,30 @@ fn sweep(a: SweepArgs) -> Result<i32> {
     let stats = d.stats().clone();
     drop(d);
     drop(recorder);
+    let kept = if outcome.written {
+        format!(
+            "{} sample(s) merged into {} ({} before, {} in all; {} duplicate(s) kept as they were)",
+            outcome.merged,
+            a.output.display(),
+            before,
+            outcome.table.samples.len(),
+            outcome.duplicates
+        )
+    } else if before > 0 {
+        format!(
+            "nothing merged: {} left as it was ({before} sample(s); {} duplicate(s))",
+            a.output.display(),
+            outcome.duplicates
+        )
+    } else {
+        format!(
+            "no sample: nothing written to {} ({} duplicate(s))",
+            a.output.display(),
+            outcome.duplicates
+        )
+    };
     println!(
-        "sweep {run_id}: {} sample(s) written to {} in {:.2} s; {} failure(s), {} unanswered; {} re-assignment(s), {} re-send(s), {} ignored response(s)",
-        outcome.table.samples.len(),
-        a.output.display(),
+        "sweep {run_id}: {kept} in {:.2} s; {} failure(s), {} unanswered; {} re-assignment(s), {} re-send(s), {} ignored response(s)",
         outcome.wall_time,
         outcome.failures.len(),
         outcome.unanswered,
@@ -443,7 +521,6 @@ fn read_ledger(path: &Path) -> Result<Vec<closure::refine::Impact>> {
 
 fn refine(a: RefineArgs) -> Result<i32> {
     use closure::refine::{Lattice, Refiner};
-    use closure::table::ClosureTable;
     use macro_node::refine::StopReason;
     let options = a
         .knobs
@@ -451,24 +528,10 @@ fn refine(a: RefineArgs) -> Result<i32> {
     let impacts = read_ledger(&a.ledger)?;
     let (target, sediment) = a.pool.materials.cards()?;
     let fid = a.pool.fidelity.fidelity()?;
-    let mut table = if a.output.exists() {
-        let t = ClosureTable::load(&a.output)?;
-        if t.target != target.name || t.sediment != sediment.name {
-            bail!(
-                "{}: a table for {} on {}, not {} on {}",
-                a.output.display(),
-                t.sediment,
-                t.target,
-                sediment.name,
-                target.name
-            );
-        }
-        t
-    } else {
-        let t = ClosureTable::new(&target.name, &sediment.name);
-        t.save(&a.output)?;
-        t
-    };
+    protocol::files::distinct("--ledger", &a.ledger, "-o", &a.output)?;
+    a.pool
+        .check_record(&[("-o", &a.output), ("--ledger", &a.ledger)])?;
+    let mut table: ClosureTable = existing_table(&a.output, &target, &sediment)?;
     let limit = timeout(&a.pool)?;
     let lattice = Lattice::covering(&impacts, a.knobs.min_sample_speed, [5, 7, 5])?;
     let refiner = Refiner::new(lattice, options);

@@ -17,11 +17,16 @@ use macro_node::scene::Scene;
 pub struct RunArgs {
     /// Scene file (TOML).
     scene: PathBuf,
-    /// Output folder (created; existing files in it are replaced).
+    /// Output folder: new or empty (one run per folder).
     #[arg(short = 'o', long = "output", value_name = "DIR")]
     output: PathBuf,
+    /// Replace the files of an earlier run in the output folder (a folder holding other
+    /// files is still refused).
+    #[arg(long)]
+    force: bool,
     /// Closure source, overriding the scene's: correlation, table:FILE, adaptive or
-    /// mcap:FILE (the closures recorded by an earlier adaptive run).
+    /// mcap:FILE (the closures recorded by an earlier adaptive run); FILE relative to the
+    /// working directory (inside a scene file, to the scene's folder).
     #[arg(long, value_name = "SOURCE")]
     closure: Option<String>,
     /// Tracking threads (results do not depend on it).
@@ -42,7 +47,7 @@ pub struct RunArgs {
     tracks: usize,
     /// Give the adaptive refinement at most this many seconds (the answers so far are
     /// used).
-    #[arg(long = "closure-timeout", value_name = "SECS")]
+    #[arg(long = "closure-timeout", value_name = "SECS", allow_negative_numbers = true)]
     closure_timeout: Option<f64>,
     /// Do not record the traffic of an adaptive run to `DIR/traffic.mcap`.
     #[arg(long = "no-record")]
@@ -187,6 +192,30 @@ fn recorded_table(path: &Path, target: &str, sediment: &str) -> Result<(ClosureT
     Ok((t, run_id))
 }
 
+/// The files a run writes in its folder (what `--force` replaces).
+const RUN_FILES: &[&str] = &[
+    "scene.toml",
+    "closure-table.json",
+    "closure-table.tmp-write",
+    "traffic.mcap",
+    "ledger.csv",
+    "profile.csv",
+    "profile.svg",
+    "wall.csv",
+    "wall.vtk",
+    "tracks.vtk",
+    "summary.json",
+];
+
+/// `--closure-timeout` as a duration.
+fn closure_limit(t: Option<f64>) -> Result<Option<std::time::Duration>> {
+    match t {
+        Some(t) if t.is_finite() && t > 0.0 => Ok(Some(std::time::Duration::from_secs_f64(t))),
+        Some(t) => bail!("--closure-timeout {t}: must be > 0 seconds"),
+        None => Ok(None),
+    }
+}
+
 fn write(path: &Path, text: &str) -> Result<()> {
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
@@ -201,7 +230,14 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         scene.sediment.count = n;
     }
     if let Some(c) = &a.closure {
-        scene.closure.source = c.clone();
+        // A path on the command line is the working directory's.
+        scene.closure.source = match c.split_once(':') {
+            Some((kind @ ("table" | "mcap"), f)) if Path::new(f).is_relative() => {
+                let cwd = std::env::current_dir().context("the working directory")?;
+                format!("{kind}:{}", cwd.join(f).display())
+            }
+            _ => c.clone(),
+        };
     }
     if a.threads == 0 {
         bail!("--threads 0: at least one thread");
@@ -225,6 +261,23 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
     {
         bail!("{}: no such recording", p.display());
     }
+    // Every flag and file is checked before anything is written.
+    closure_limit(a.closure_timeout)?;
+    let mut inputs: Vec<(&str, PathBuf)> = vec![("SCENE", a.scene.clone())];
+    if let Some(f) = &scene.fluid.file {
+        inputs.push(("fluid.file", PathBuf::from(f)));
+    }
+    match (&source, scene.closure.source.split_once(':')) {
+        (Source::Recorded(p), _) => inputs.push(("mcap:", p.clone())),
+        (_, Some(("table", f))) => inputs.push(("table:", resolve(f, &scene_dir))),
+        _ => {}
+    }
+    for own in RUN_FILES {
+        for (flag, input) in &inputs {
+            protocol::files::distinct(flag, input, "-o", &a.output.join(own))?;
+        }
+    }
+    protocol::files::run_folder(&a.output, RUN_FILES, a.force)?;
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("creating {}", a.output.display()))?;
     write(
@@ -555,11 +608,7 @@ fn refine_for(
             &a.output.join("traffic.mcap"),
         )?)
     };
-    let limit = match a.closure_timeout {
-        Some(t) if t.is_finite() && t > 0.0 => Some(std::time::Duration::from_secs_f64(t)),
-        Some(t) => bail!("--closure-timeout {t}: must be > 0 seconds"),
-        None => None,
-    };
+    let limit = closure_limit(a.closure_timeout)?;
     let mut table = ClosureTable::new(&target.name, &sediment.name);
     let (outcome, run_id) = super::closure::refine_over_pool(
         &a.nodes,
