@@ -95,6 +95,22 @@ enum Format {
     Csv,
 }
 
+/// Exit code 1 (after a warning naming the damage) for a recording with corrupt parts,
+/// which were skipped; 0 for an intact one.
+fn damaged(rec: &reader::Recording) -> i32 {
+    match rec.damage() {
+        Some(d) => {
+            eprintln!("recorder: warning: {d}");
+            1
+        }
+        None => 0,
+    }
+}
+
+/// Longest wait between two replayed messages, s: a longer recorded gap is shortened to
+/// it (and counted), so a damaged or odd time stamp never stalls a replay.
+const MAX_REPLAY_GAP: f64 = 10.0;
+
 fn record(bus: BusArgs, output: PathBuf, force: bool) -> Result<i32> {
     protocol::files::fresh("-o", &output, force)?;
     let topics = bus.topics()?;
@@ -195,6 +211,7 @@ fn info(file: PathBuf, json: bool) -> Result<i32> {
             "file": file.display().to_string(),
             "finished": rec.finished,
             "truncated": rec.truncated,
+            "corrupt": rec.corrupt.iter().map(|c| serde_json::json!({"offset": c.offset, "what": c.what})).collect::<Vec<_>>(),
             "messages": rec.messages.len(),
             "decode_errors": decode_errors,
             "start_time_ns": if rec.messages.is_empty() { None } else { Some(t0) },
@@ -204,7 +221,7 @@ fn info(file: PathBuf, json: bool) -> Result<i32> {
             "metadata": rec.metadata.iter().map(|(n, m)| serde_json::json!({"name": n, "metadata": m})).collect::<Vec<_>>(),
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
-        return Ok(0);
+        return Ok(damaged(&rec));
     }
     println!("file:          {}", file.display());
     println!(
@@ -218,6 +235,9 @@ fn info(file: PathBuf, json: bool) -> Result<i32> {
     if let Some(t) = &rec.truncated {
         println!("reading ended: {t}");
     }
+    for c in &rec.corrupt {
+        println!("corrupt:       {c} (skipped)");
+    }
     println!("messages:      {}", rec.messages.len());
     println!("decode errors: {decode_errors}");
     println!("duration:      {span:.3} s");
@@ -229,7 +249,7 @@ fn info(file: PathBuf, json: bool) -> Result<i32> {
     for (t, (n, bad, ty)) in &topics {
         println!("  {t:<56} {ty:<16} {n:>8} msgs {bad:>6} undecodable");
     }
-    Ok(0)
+    Ok(damaged(&rec))
 }
 
 fn recover(file: PathBuf, output: PathBuf) -> Result<i32> {
@@ -274,6 +294,7 @@ fn recover(file: PathBuf, output: PathBuf) -> Result<i32> {
         )?;
     }
     w.finish()?;
+    let code = damaged(&rec);
     println!(
         "recovered {} message(s) on {} channel(s) from {} into {}{}",
         rec.messages.len(),
@@ -284,7 +305,7 @@ fn recover(file: PathBuf, output: PathBuf) -> Result<i32> {
             .map(|t| format!(" (reading ended: {t})"))
             .unwrap_or_default()
     );
-    Ok(0)
+    Ok(code)
 }
 
 fn replay(
@@ -345,11 +366,19 @@ fn replay(
     std::thread::sleep(Duration::from_secs_f64(start_delay));
     let speed = if max { None } else { Some(rate.unwrap_or(1.0)) };
     let t0 = Instant::now();
-    let first = msgs.first().map(|m| m.log_time).unwrap_or(0);
+    // The schedule: recorded gaps over the speed, each at most MAX_REPLAY_GAP.
+    let mut due = 0.0f64;
+    let mut shortened = 0usize;
+    let mut prev = msgs.first().map(|m| m.log_time).unwrap_or(0);
     for m in &msgs {
         if let Some(s) = speed {
-            let due = Duration::from_secs_f64((m.log_time - first) as f64 * 1e-9 / s);
-            if let Some(wait) = due.checked_sub(t0.elapsed()) {
+            let gap = m.log_time.saturating_sub(prev) as f64 * 1e-9 / s;
+            prev = m.log_time;
+            if gap > MAX_REPLAY_GAP {
+                shortened += 1;
+            }
+            due += gap.min(MAX_REPLAY_GAP);
+            if let Some(wait) = Duration::from_secs_f64(due).checked_sub(t0.elapsed()) {
                 std::thread::sleep(wait);
             }
         }
@@ -361,17 +390,23 @@ fn replay(
     // Keep the publishers up a moment so subscribers can take the last messages.
     std::thread::sleep(Duration::from_millis(500));
     eprintln!(
-        "replayed {} message(s) on {} topic(s) in {:.3} s",
+        "replayed {} message(s) on {} topic(s) in {:.3} s{}",
         msgs.len(),
         pubs.len(),
-        t0.elapsed().as_secs_f64()
+        t0.elapsed().as_secs_f64(),
+        if shortened > 0 {
+            format!("; {shortened} gap(s) longer than {MAX_REPLAY_GAP} s shortened to it")
+        } else {
+            String::new()
+        }
     );
-    Ok(0)
+    Ok(damaged(&rec))
 }
 
 fn export_cmd(file: PathBuf, output: PathBuf, format: Format) -> Result<i32> {
     protocol::files::distinct("FILE", &file, "-o", &output)?;
     let rec = reader::read(&file)?;
+    let code = damaged(&rec);
     match format {
         Format::Json if output.extension().is_some_and(|e| e == "mcap") => {
             let (ok, bad) = export::to_foxglove_mcap(&rec, &output)?;
@@ -394,7 +429,7 @@ fn export_cmd(file: PathBuf, output: PathBuf, format: Format) -> Result<i32> {
             );
         }
     }
-    Ok(0)
+    Ok(code)
 }
 
 fn main() {

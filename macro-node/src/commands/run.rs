@@ -162,6 +162,12 @@ fn source_of(
 fn recorded_table(path: &Path, target: &str, sediment: &str) -> Result<(ClosureTable, String)> {
     let rec =
         recorder::reader::read(path).with_context(|| format!("reading {}", path.display()))?;
+    if let Some(d) = rec.damage() {
+        bail!(
+            "{}: {d}; a run from a damaged recording would not be the recorded run",
+            path.display()
+        );
+    }
     let mut responses = Vec::new();
     for m in rec
         .messages

@@ -263,18 +263,34 @@ pub fn import(a: ImportArgs) -> Result<i32> {
             rec.messages.len()
         );
     };
-    table.save(&a.output)?;
+    // Nothing merged: the file (if any) stays as it was.
+    if merged > 0 {
+        table.save(&a.output)?;
+    }
+    let damage = rec.damage();
+    if let Some(d) = &damage {
+        eprintln!("macro-node: warning: {}: {d}", a.recording.display());
+    }
     println!(
-        "{}: {merged} sample(s) merged into {} ({} in all); {duplicates} duplicate(s), {failed} failed response(s), {refused} refused, {other_pair} of another material pair, {undecodable} undecodable{}",
+        "{}: {merged} sample(s) merged into {} ({} in all); {duplicates} duplicate(s), {failed} failed response(s), {refused} refused, {other_pair} of another material pair, {undecodable} undecodable{}{}",
         a.recording.display(),
         a.output.display(),
         table.samples.len(),
         match &rec.truncated {
             Some(why) => format!("; the recording is truncated ({why})"),
             None => String::new(),
+        },
+        if damage.is_some() {
+            "; damaged chunks of the recording were skipped"
+        } else {
+            ""
         }
     );
-    Ok(if refused + undecodable > 0 { 1 } else { 0 })
+    Ok(if refused + undecodable > 0 || damage.is_some() {
+        1
+    } else {
+        0
+    })
 }
 
 pub fn study(a: StudyArgs) -> Result<i32> {
