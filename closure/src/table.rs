@@ -27,8 +27,29 @@ use serde::{Deserialize, Serialize};
 
 /// Name in the `format` field.
 pub const FORMAT_NAME: &str = "erosion-closure-table";
-/// Current format version.
-pub const FORMAT_VERSION: u32 = 1;
+/// Current format version (2: the file carries a `checksum` of its content, so damage
+/// is refused instead of read as samples).
+pub const FORMAT_VERSION: u32 = 2;
+
+/// The checksum of a table document: `crc32:` and the CRC-32 of its compact JSON without
+/// the `checksum` key (keys sorted), in hex.
+pub fn checksum(doc: &serde_json::Value) -> String {
+    let mut v = doc.clone();
+    if let Some(o) = v.as_object_mut() {
+        o.remove("checksum");
+    }
+    let bytes = serde_json::to_vec(&v).unwrap_or_default();
+    format!("crc32:{:08x}", crc32fast::hash(&bytes))
+}
+
+/// Sets a table document's `checksum` to its content's: what accepts a deliberate edit
+/// of a table file (a damaged or hand-edited file is refused until it is stamped again).
+pub fn stamp(doc: &mut serde_json::Value) {
+    let c = checksum(doc);
+    if let Some(o) = doc.as_object_mut() {
+        o.insert("checksum".into(), c.into());
+    }
+}
 
 /// Where a sample came from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -121,6 +142,18 @@ pub enum TableError {
         /// Why.
         reason: ValidationError,
     },
+    /// The content does not match the file's checksum.
+    #[error(
+        "{path}: damaged or edited: its content's checksum is {got}, the file says {stored} (a deliberate edit is accepted once stamped: closure::table::stamp)"
+    )]
+    Checksum {
+        /// File.
+        path: String,
+        /// The content's checksum.
+        got: String,
+        /// The one in the file (empty: none).
+        stored: String,
+    },
     /// A response that carries a failure, not values.
     #[error("request {request_id} failed and is not a sample: {reason}")]
     FailedResponse {
@@ -212,10 +245,13 @@ impl ClosureTable {
             path: path.display().to_string(),
             cause: e,
         };
-        let json = serde_json::to_vec_pretty(self).map_err(|e| TableError::Parse {
+        let parse = |e: serde_json::Error| TableError::Parse {
             path: path.display().to_string(),
             reason: e.to_string(),
-        })?;
+        };
+        let mut doc = serde_json::to_value(self).map_err(parse)?;
+        stamp(&mut doc);
+        let json = serde_json::to_vec_pretty(&doc).map_err(parse)?;
         let tmp = path.with_extension("tmp-write");
         std::fs::write(&tmp, json).map_err(io)?;
         std::fs::rename(&tmp, path).map_err(io)
@@ -248,6 +284,23 @@ impl ClosureTable {
                 name,
                 got: ver,
             });
+        }
+        let stored = v
+            .get("checksum")
+            .and_then(|c| c.as_str())
+            .unwrap_or("")
+            .to_string();
+        let got = checksum(&v);
+        if stored != got {
+            return Err(TableError::Checksum {
+                path: p,
+                got,
+                stored,
+            });
+        }
+        let mut v = v;
+        if let Some(o) = v.as_object_mut() {
+            o.remove("checksum");
         }
         let t: ClosureTable = serde_json::from_value(v).map_err(|e| TableError::Parse {
             path: p.clone(),
@@ -320,6 +373,47 @@ mod tests {
     }
 
     #[test]
+    fn no_flip_in_a_table_file_is_read_as_samples() {
+        let dir = std::env::temp_dir().join(format!("closure-flip-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("t.json");
+        let mut t = ClosureTable::new("copper-c1020", "silica");
+        for k in 0..20 {
+            t.insert(sample(10.0 + k as f64, 1e-6 * (1.0 + k as f64))).unwrap();
+        }
+        t.save(&p).unwrap();
+        let good = std::fs::read(&p).unwrap();
+        let mut seed = 3u64;
+        let mut next = |n: usize| {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) as usize % n
+        };
+        let (mut refused, mut same) = (0, 0);
+        for case in 0..300 {
+            let mut bad = good.clone();
+            let at = next(bad.len());
+            if case % 6 == 0 {
+                bad.truncate(at);
+            } else {
+                bad[at] ^= 1 << next(8);
+            }
+            std::fs::write(&p, &bad).unwrap();
+            match ClosureTable::load(&p) {
+                Err(_) => refused += 1,
+                // Only a flip that JSON reads back as the same document (white space).
+                Ok(back) => {
+                    assert_eq!(back, t, "case {case}: byte {at} served as data");
+                    same += 1;
+                }
+            }
+        }
+        assert!(refused > 250, "{refused} refused, {same} read back unchanged");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
     fn save_load_round_trip_and_version_checks() {
         let dir = std::env::temp_dir().join(format!("closure-table-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
@@ -337,8 +431,9 @@ mod tests {
             ClosureTable::load(&p),
             Err(TableError::FormatVersion { got: 99, .. })
         ));
-        v["format_version"] = 1.into();
+        v["format_version"] = FORMAT_VERSION.into();
         v["protocol_version"] = 7.into();
+        stamp(&mut v);
         std::fs::write(&p, v.to_string()).unwrap();
         assert!(matches!(
             ClosureTable::load(&p),
@@ -346,6 +441,13 @@ mod tests {
         ));
         v["protocol_version"] = protocol::PROTOCOL_VERSION.into();
         v["samples"][0]["values"]["erosion_rate"] = (-1.0).into();
+        // Unstamped, the edit reads as damage; stamped, the sample is refused by value.
+        std::fs::write(&p, v.to_string()).unwrap();
+        assert!(matches!(
+            ClosureTable::load(&p),
+            Err(TableError::Checksum { .. })
+        ));
+        stamp(&mut v);
         std::fs::write(&p, v.to_string()).unwrap();
         assert!(matches!(
             ClosureTable::load(&p),

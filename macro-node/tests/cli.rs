@@ -120,6 +120,7 @@ fn a_sweep_refuses_an_output_it_would_destroy() {
     write_table(&other);
     let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&other).unwrap()).unwrap();
     v["target"] = "steel-316".into();
+    closure::table::stamp(&mut v);
     std::fs::write(&other, serde_json::to_vec_pretty(&v).unwrap()).unwrap();
     let rec = d.join("r.mcap");
     std::fs::write(&rec, b"an earlier recording").unwrap();
@@ -354,6 +355,8 @@ fn bad_queries_and_bad_tables_are_named() {
     for (edit, needle) in cases {
         let mut v = good.clone();
         edit(&mut v);
+        // A deliberate edit, stamped (unstamped it is refused as damage: below).
+        closure::table::stamp(&mut v);
         std::fs::write(&bad, v.to_string()).unwrap();
         let o = run(&[
             "closure",

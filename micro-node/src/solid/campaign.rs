@@ -380,9 +380,30 @@ struct Checkpoint<S> {
     sample: S,
 }
 
-/// 3: the sample keeps its kernel cloud (removed particles stay as voids); 2: static–kinetic
-/// friction and friction heating (an earlier sample ran other physics).
-const CHECKPOINT_FORMAT: u32 = 3;
+/// 4: the file is framed by [`CHECKPOINT_MAGIC`] and a CRC-32 of its body (damage is
+/// refused, not resumed); 3: the sample keeps its kernel cloud (removed particles stay as
+/// voids); 2: static–kinetic friction and friction heating (an earlier sample ran other
+/// physics).
+const CHECKPOINT_FORMAT: u32 = 4;
+
+/// The first bytes of a checkpoint file; the body (bincode) follows, then the CRC-32 of
+/// the body, little-endian.
+const CHECKPOINT_MAGIC: &[u8; 8] = b"EROSCKPT";
+
+/// The first setting where two campaign keys differ, as `theirs` against `ours`.
+fn first_difference(theirs: &str, ours: &str) -> String {
+    let split = |s: &str| -> Vec<String> {
+        s.split([',', '{', '}', '(', ')'])
+            .map(|t| t.trim().to_string())
+            .filter(|t| !t.is_empty())
+            .collect()
+    };
+    let (a, b) = (split(theirs), split(ours));
+    match a.iter().zip(&b).find(|(x, y)| x != y) {
+        Some((x, y)) => format!("it has `{x}` where this campaign has `{y}`"),
+        None => "its settings are a prefix of this campaign's".into(),
+    }
+}
 
 /// A campaign in progress.
 pub struct Campaign {
@@ -472,8 +493,25 @@ impl Campaign {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(false),
             Err(e) => return Err(bad(e.to_string())),
         };
+        let Some(framed) = bytes
+            .strip_prefix(CHECKPOINT_MAGIC.as_slice())
+            .filter(|b| b.len() >= 4)
+        else {
+            return Err(bad(
+                "not a checkpoint of this version (no EROSCKPT header: an older build's, or another file)".into(),
+            ));
+        };
+        let (body, crc) = framed.split_at(framed.len() - 4);
+        let stored = u32::from_le_bytes(crc.try_into().expect("four bytes"));
+        let got = crc32fast::hash(body);
+        if got != stored {
+            return Err(bad(format!(
+                "damaged: the body's CRC is {got:#010x}, the file says {stored:#010x} (the file changed after it was written); remove it to start afresh"
+            )));
+        }
+        let bytes = body;
         let (ck, used): (Checkpoint<Sample>, usize) =
-            bincode::serde::decode_from_slice(&bytes, bincode::config::standard())
+            bincode::serde::decode_from_slice(bytes, bincode::config::standard())
                 .map_err(|e| bad(format!("not a readable checkpoint ({e})")))?;
         if used != bytes.len() || ck.format != CHECKPOINT_FORMAT {
             return Err(bad(format!(
@@ -485,7 +523,7 @@ impl Campaign {
         if ck.key != self.key {
             return Err(bad(format!(
                 "written for another campaign ({}); remove it or choose another path",
-                ck.key
+                first_difference(&ck.key, &self.key)
             )));
         }
         self.sample = ck.sample.restore().map_err(|e| bad(e.to_string()))?;
@@ -507,8 +545,12 @@ impl Campaign {
             records: self.records.clone(),
             sample: &self.sample,
         };
-        let bytes = bincode::serde::encode_to_vec(&ck, bincode::config::standard())
+        let body = bincode::serde::encode_to_vec(&ck, bincode::config::standard())
             .map_err(|e| bad(e.to_string()))?;
+        let mut bytes = Vec::with_capacity(body.len() + 12);
+        bytes.extend_from_slice(CHECKPOINT_MAGIC);
+        bytes.extend_from_slice(&body);
+        bytes.extend_from_slice(&crc32fast::hash(&body).to_le_bytes());
         let tmp = path.with_extension("tmp");
         std::fs::write(&tmp, bytes).map_err(|e| bad(e.to_string()))?;
         std::fs::rename(&tmp, path).map_err(|e| bad(e.to_string()))
@@ -914,9 +956,24 @@ mod tests {
         .unwrap();
         let e = other.resume(&path).unwrap_err().to_string();
         assert!(
-            e.contains("c.ckpt") && e.contains("another campaign"),
+            e.contains("c.ckpt")
+                && e.contains("another campaign")
+                && e.contains("`speed: 100.0` where this campaign has `speed: 50.0`")
+                && e.len() < 300,
             "{e}"
         );
+        // Any flipped byte or cut is refused as damage, never resumed.
+        let good = std::fs::read(&path).unwrap();
+        for at in [8, good.len() / 3, good.len() / 2, good.len() - 5, good.len() - 1] {
+            let mut bad = good.clone();
+            bad[at] ^= 0x10;
+            std::fs::write(&path, &bad).unwrap();
+            let e = coarse(3, SolidModel::of).resume(&path).unwrap_err().to_string();
+            assert!(e.contains("damaged"), "byte {at}: {e}");
+        }
+        std::fs::write(&path, &good[..good.len() - 100]).unwrap();
+        let e = coarse(3, SolidModel::of).resume(&path).unwrap_err().to_string();
+        assert!(e.contains("damaged"), "cut: {e}");
         std::fs::write(&path, b"not a checkpoint").unwrap();
         let e = coarse(3, SolidModel::of)
             .resume(&path)

@@ -59,13 +59,15 @@ pub enum SolidError {
     #[error("time step: {0}")]
     Step(#[from] fvpm::rk2::StepError),
     /// A particle was compressed beyond the equation of state's limit or inverted.
-    #[error("particle {i}: det F = {det} outside (0, {limit}) — the sample is crushed")]
+    #[error(
+        "particle {i}: det F = {det:.4} (its volume over the reference), below the equation of state's limit {limit:.4} or inverted — the sample is crushed (a smaller --cfl, or a lower speed)"
+    )]
     Crushed {
         /// The particle.
         i: usize,
         /// det F.
         det: f64,
-        /// The largest allowed compression ratio.
+        /// The smallest allowed det F (volume ratio).
         limit: f64,
     },
     /// Bad parameters.
