@@ -379,7 +379,8 @@ mod tests {
         let p = dir.join("t.json");
         let mut t = ClosureTable::new("copper-c1020", "silica");
         for k in 0..20 {
-            t.insert(sample(10.0 + k as f64, 1e-6 * (1.0 + k as f64))).unwrap();
+            t.insert(sample(10.0 + k as f64, 1e-6 * (1.0 + k as f64)))
+                .unwrap();
         }
         t.save(&p).unwrap();
         let good = std::fs::read(&p).unwrap();
@@ -409,7 +410,10 @@ mod tests {
                 }
             }
         }
-        assert!(refused > 250, "{refused} refused, {same} read back unchanged");
+        assert!(
+            refused > 250,
+            "{refused} refused, {same} read back unchanged"
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 

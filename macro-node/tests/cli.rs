@@ -784,3 +784,42 @@ fn a_run_folder_holds_one_run_and_nothing_is_written_before_every_flag_is_checke
     );
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn impossible_knobs_are_refused_by_their_own_name() {
+    for (args, needle) in [
+        (
+            vec!["closure", "study", "--truth", "correlation", "--budget", "0"],
+            "--budget 0",
+        ),
+        (
+            vec!["closure", "study", "--truth", "correlation", "--trials", "0"],
+            "--trials 0",
+        ),
+        (
+            vec![
+                "closure",
+                "refine",
+                "--ledger",
+                "no-such.csv",
+                "-o",
+                "never.json",
+                "--closure-tolerance=-1",
+            ],
+            "--closure-tolerance -1",
+        ),
+        (
+            vec![
+                "closure", "lookup", "t.json", "--speed", "1e9", "--angle", "30", "--diameter",
+                "1e-4",
+            ],
+            "at most 1000 m/s",
+        ),
+    ] {
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}

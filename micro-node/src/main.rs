@@ -73,6 +73,9 @@ fn impact(a: ImpactArgs) -> Result<i32> {
         .condition
         .condition()
         .context("invalid impact condition")?;
+    condition
+        .validate_for(&target)
+        .context("invalid impact condition")?;
     let mut model = if a.elastic {
         micro_node::solid::solver::SolidModel::elastic(&target)
     } else {
@@ -377,8 +380,10 @@ fn serve_cmd(a: ServeArgs) -> Result<i32> {
 }
 
 fn main() {
+    protocol::cli::quiet_broken_pipe();
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info,zenoh=warn,zenoh_transport=warn,zenoh::net::runtime::orchestrator=error,zenoh_transport::unicast=off".into()))
+        .with_ansi(protocol::cli::stderr_is_terminal())
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();

@@ -174,3 +174,29 @@ impl ConditionArgs {
         Ok(c)
     }
 }
+
+/// Makes a write to a closed standard output (`| head -1`) end the process quietly with
+/// status 141 (128 + SIGPIPE, what a shell shows for a command killed by a closed pipe)
+/// instead of a panic message; every other panic is reported as before. (SIGPIPE itself
+/// stays ignored: the transports' sockets must see EPIPE as an error, not die of it.)
+pub fn quiet_broken_pipe() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let msg = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if msg.contains("failed printing to stdout") && msg.contains("Broken pipe") {
+            std::process::exit(141);
+        }
+        default(info);
+    }));
+}
+
+/// Whether standard error is a terminal (log colours only there, never in a file).
+pub fn stderr_is_terminal() -> bool {
+    use std::io::IsTerminal;
+    std::io::stderr().is_terminal()
+}

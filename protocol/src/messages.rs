@@ -14,16 +14,16 @@ pub struct ValidationError {
     /// The value found.
     pub value: f64,
     /// What the value must satisfy.
-    pub reason: &'static str,
+    pub reason: String,
 }
 
 impl ValidationError {
     /// Builds an error for `field`.
-    pub fn new(field: impl Into<String>, value: f64, reason: &'static str) -> Self {
+    pub fn new(field: impl Into<String>, value: f64, reason: impl Into<String>) -> Self {
         Self {
             field: field.into(),
             value,
-            reason,
+            reason: reason.into(),
         }
     }
 }
@@ -39,14 +39,40 @@ pub struct ImpactCondition {
     pub diameter: f64,
 }
 
+/// Fastest impact any model here is built for, m/s: sediment impacts in hydraulic
+/// machines and slurry tests stay below ~200 m/s; past ~1 km/s (a quarter of copper's
+/// bulk sound speed) an impact is a hypervelocity one (shock melting, jetting) that
+/// neither Oka's correlation nor the micro-node's Johnson-Cook solid describes.
+pub const MAX_SPEED: f64 = 1000.0;
+
+/// Smallest sediment, m: below 1 µm Brownian motion and surface forces rival the drag
+/// the transport models (and clay does not erode metal by impact).
+pub const MIN_DIAMETER: f64 = 1e-6;
+
+/// Largest sediment, m: 10 mm is gravel, past the dilute suspension of small grains the
+/// transport and closure models assume.
+pub const MAX_DIAMETER: f64 = 1e-2;
+
+/// Impacts faster than this share of the target's bulk sound speed are refused for that
+/// target (with [`MAX_SPEED`] the tighter of the two applies).
+pub const MAX_SPEED_OVER_SOUND: f64 = 0.25;
+
 impl ImpactCondition {
-    /// Checks speed > 0, 0 < angle <= 90 and diameter > 0, all finite.
+    /// Checks 0 < speed <= [`MAX_SPEED`], 0 < angle <= 90 and [`MIN_DIAMETER`] <=
+    /// diameter <= [`MAX_DIAMETER`], all finite.
     pub fn validate(&self) -> Result<(), ValidationError> {
         if !(self.speed.is_finite() && self.speed > 0.0) {
             return Err(ValidationError::new(
                 "speed",
                 self.speed,
                 "must be finite and > 0 m/s",
+            ));
+        }
+        if self.speed > MAX_SPEED {
+            return Err(ValidationError::new(
+                "speed",
+                self.speed,
+                "must be at most 1000 m/s (protocol::MAX_SPEED: faster impacts are hypervelocity ones, outside every model here)",
             ));
         }
         if !(self.angle.is_finite() && self.angle > 0.0 && self.angle <= 90.0) {
@@ -62,6 +88,31 @@ impl ImpactCondition {
                 self.diameter,
                 "must be finite and > 0 m",
             ));
+        }
+        if !(MIN_DIAMETER..=MAX_DIAMETER).contains(&self.diameter) {
+            return Err(ValidationError::new(
+                "diameter",
+                self.diameter,
+                "must lie in [1e-6, 1e-2] m (protocol::MIN_DIAMETER..MAX_DIAMETER: silt to fine gravel, the sediments the transport and closure models are built for)",
+            ));
+        }
+        Ok(())
+    }
+
+    /// [`validate`](Self::validate), and the speed at most [`MAX_SPEED_OVER_SOUND`] of
+    /// the target's bulk sound speed.
+    pub fn validate_for(&self, target: &crate::MaterialCard) -> Result<(), ValidationError> {
+        self.validate()?;
+        let limit = MAX_SPEED_OVER_SOUND * target.mie_gruneisen.c0;
+        if self.speed > limit {
+            return Err(ValidationError {
+                field: "speed".into(),
+                value: self.speed,
+                reason: format!(
+                    "must be at most {limit:.0} m/s for {} (a quarter of its bulk sound speed C0 = {:.0} m/s: faster impacts are hypervelocity ones)",
+                    target.name, target.mie_gruneisen.c0
+                ),
+            });
         }
         Ok(())
     }
@@ -118,8 +169,8 @@ pub struct ClosureRequest {
 impl ClosureRequest {
     /// Validates the condition and both cards.
     pub fn validate(&self) -> Result<(), ValidationError> {
-        self.condition.validate()?;
         self.target.validate()?;
+        self.condition.validate_for(&self.target)?;
         self.sediment.validate()?;
         if let Fidelity::Fvpm {
             resolution,
@@ -604,5 +655,55 @@ impl Message {
             Message::ImpactBatch(m) => serde_json::to_value(m),
         };
         r.unwrap_or(serde_json::Value::Null)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn impossible_conditions_are_refused_with_the_limit_named() {
+        let ok = ImpactCondition {
+            speed: 100.0,
+            angle: 30.0,
+            diameter: 1e-4,
+        };
+        ok.validate().unwrap();
+        let cu = MaterialCard::builtin("copper-c1020").unwrap();
+        ok.validate_for(&cu).unwrap();
+        for (c, field, needle) in [
+            (
+                ImpactCondition { speed: 1e9, ..ok },
+                "speed",
+                "at most 1000 m/s",
+            ),
+            (
+                ImpactCondition {
+                    diameter: 1000.0,
+                    ..ok
+                },
+                "diameter",
+                "[1e-6, 1e-2] m",
+            ),
+            (
+                ImpactCondition {
+                    diameter: 1e-8,
+                    ..ok
+                },
+                "diameter",
+                "[1e-6, 1e-2] m",
+            ),
+            (ImpactCondition { angle: 91.0, ..ok }, "angle", "(0, 90]"),
+        ] {
+            let e = c.validate().unwrap_err();
+            assert_eq!(e.field, field);
+            assert!(e.to_string().contains(needle), "{e}");
+        }
+        // A quarter of copper's bulk sound speed, 3940 m/s: 985 m/s.
+        let fast = ImpactCondition { speed: 990.0, ..ok };
+        fast.validate().unwrap();
+        let e = fast.validate_for(&cu).unwrap_err().to_string();
+        assert!(e.contains("at most 985 m/s for copper-c1020"), "{e}");
     }
 }

@@ -163,7 +163,9 @@ pub fn read_bytes(buf: &[u8]) -> Result<Recording, String> {
             break;
         };
         let record = match mcap::read::parse_record(op, body) {
-            Ok(Record::Unknown { opcode, .. }) => Err(format!("unknown record opcode {opcode:#04x}")),
+            Ok(Record::Unknown { opcode, .. }) => {
+                Err(format!("unknown record opcode {opcode:#04x}"))
+            }
             Ok(r) => Ok(r),
             Err(e) => Err(e.to_string()),
         };
@@ -177,19 +179,17 @@ pub fn read_bytes(buf: &[u8]) -> Result<Recording, String> {
         };
         first = false;
         match record {
-            Record::Chunk { header, data } => {
-                match chunk_records(&header, &data) {
-                    Ok(records) => {
-                        for r in records {
-                            take(&mut rec, r);
-                        }
+            Record::Chunk { header, data } => match chunk_records(&header, &data) {
+                Ok(records) => {
+                    for r in records {
+                        take(&mut rec, r);
                     }
-                    Err(what) => rec.corrupt.push(Corruption {
-                        offset: pos as u64,
-                        what: format!("chunk {what}"),
-                    }),
                 }
-            }
+                Err(what) => rec.corrupt.push(Corruption {
+                    offset: pos as u64,
+                    what: format!("chunk {what}"),
+                }),
+            },
             Record::DataEnd(d) => {
                 if d.data_section_crc != 0 {
                     let got = crc32fast::hash(&buf[..pos]);
@@ -349,7 +349,8 @@ mod tests {
                 impacts: vec![],
             });
             let bytes = stamp.encode(&m, i as f64);
-            r.record("erosion/t/macro/r/impacts", &bytes, 1_000 + i).unwrap();
+            r.record("erosion/t/macro/r/impacts", &bytes, 1_000 + i)
+                .unwrap();
             sent.push((1_000 + i, bytes));
         }
         r.finish(0).unwrap();
@@ -389,12 +390,23 @@ mod tests {
         let r = read_bytes(&bad).unwrap();
         assert_eq!(r.corrupt.len(), 2, "{:?}", r.corrupt);
         assert_eq!(r.corrupt[0].offset, chunks[1] as u64);
-        assert!(r.corrupt[1].what.contains("data section"), "{:?}", r.corrupt);
-        assert!(r.damage().unwrap().contains(&format!("at byte {}", chunks[1])));
+        assert!(
+            r.corrupt[1].what.contains("data section"),
+            "{:?}",
+            r.corrupt
+        );
+        assert!(
+            r.damage()
+                .unwrap()
+                .contains(&format!("at byte {}", chunks[1]))
+        );
         let lost = 600 - r.messages.len();
         assert!(lost > 0 && lost < 600 / 2, "{lost}");
         for m in &r.messages {
-            assert!(sent.contains(&(m.log_time, m.data.clone())), "garbage served");
+            assert!(
+                sent.contains(&(m.log_time, m.data.clone())),
+                "garbage served"
+            );
         }
     }
 
@@ -424,7 +436,10 @@ mod tests {
                 }
             }
             let Ok(r) = read_bytes(&bad) else {
-                assert!(at < 64, "case {case}: only a damaged start is refused whole");
+                assert!(
+                    at < 64,
+                    "case {case}: only a damaged start is refused whole"
+                );
                 continue;
             };
             for m in &r.messages {

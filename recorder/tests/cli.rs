@@ -109,7 +109,10 @@ fn an_output_that_is_the_input_or_an_earlier_recording_is_refused_and_kept() {
     let out = run(&["record", "--transport", "zenoh", "-o", fs]);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("already exists") && err.contains("--force"), "{err}");
+    assert!(
+        err.contains("already exists") && err.contains("--force"),
+        "{err}"
+    );
     assert_eq!(std::fs::read(&f).unwrap(), before);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -522,9 +522,11 @@ fn read_ledger(path: &Path) -> Result<Vec<closure::refine::Impact>> {
 fn refine(a: RefineArgs) -> Result<i32> {
     use closure::refine::{Lattice, Refiner};
     use macro_node::refine::StopReason;
-    let options = a
-        .knobs
-        .options(a.closure_tolerance, default_batch(&a.pool.nodes))?;
+    let options = a.knobs.options(
+        "--closure-tolerance",
+        a.closure_tolerance,
+        default_batch(&a.pool.nodes),
+    )?;
     let impacts = read_ledger(&a.ledger)?;
     let (target, sediment) = a.pool.materials.cards()?;
     let fid = a.pool.fidelity.fidelity()?;

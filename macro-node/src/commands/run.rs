@@ -47,7 +47,11 @@ pub struct RunArgs {
     tracks: usize,
     /// Give the adaptive refinement at most this many seconds (the answers so far are
     /// used).
-    #[arg(long = "closure-timeout", value_name = "SECS", allow_negative_numbers = true)]
+    #[arg(
+        long = "closure-timeout",
+        value_name = "SECS",
+        allow_negative_numbers = true
+    )]
     closure_timeout: Option<f64>,
     /// Do not record the traffic of an adaptive run to `DIR/traffic.mcap`.
     #[arg(long = "no-record")]

@@ -124,8 +124,13 @@ pub struct RefineKnobs {
 
 impl RefineKnobs {
     /// The refinement options at `tolerance`, validated.
-    pub fn options(&self, tolerance: f64, default_batch: usize) -> Result<RefineOptions> {
-        check_tolerance(tolerance)?;
+    pub fn options(
+        &self,
+        flag: &str,
+        tolerance: f64,
+        default_batch: usize,
+    ) -> Result<RefineOptions> {
+        check_tolerance(flag, tolerance)?;
         if let Some(v) = self.min_sample_speed
             && !(v.is_finite() && v > 0.0)
         {
@@ -133,6 +138,12 @@ impl RefineKnobs {
         }
         if !(self.cost_exponent.is_finite() && self.cost_exponent >= 0.0) {
             bail!("--cost-exponent {}: must be >= 0", self.cost_exponent);
+        }
+        if self.budget == 0 {
+            bail!("--budget 0: at least one micro run");
+        }
+        if self.batch == Some(0) {
+            bail!("--batch 0: at least one sample per planning step");
         }
         Ok(RefineOptions {
             tolerance,
@@ -150,15 +161,15 @@ fn load(p: &Path) -> Result<(ClosureTable, Interpolator)> {
     Ok((t, i))
 }
 
-pub fn check_tolerance(t: f64) -> Result<()> {
+pub fn check_tolerance(flag: &str, t: f64) -> Result<()> {
     if !(t.is_finite() && t > 0.0) {
-        bail!("--tolerance {t}: must be a finite number > 0");
+        bail!("{flag} {t}: must be a finite number > 0");
     }
     Ok(())
 }
 
 pub fn lookup(a: LookupArgs) -> Result<i32> {
-    check_tolerance(a.tolerance)?;
+    check_tolerance("--tolerance", a.tolerance)?;
     let c = a
         .condition
         .condition()
@@ -297,10 +308,13 @@ pub fn study(a: StudyArgs) -> Result<i32> {
     if a.impacts == 0 {
         bail!("--impacts 0: need at least one impact");
     }
-    let refine = a.knobs.options(a.tolerance, 4)?;
+    let refine = a.knobs.options("--tolerance", a.tolerance, 4)?;
     let mut o = study::default_options(a.truth, a.tolerance);
     o.impacts = a.impacts;
-    o.trials = a.trials.max(1);
+    if a.trials == 0 {
+        bail!("--trials 0: at least one trial");
+    }
+    o.trials = a.trials;
     o.seed = a.seed;
     o.min_sample_speed = a.knobs.min_sample_speed.unwrap_or(o.min_sample_speed);
     o.skip_uniform = a.no_uniform;
@@ -386,7 +400,7 @@ fn print_study(r: &StudyReport) {
 
 /// `show`: coverage summary and the erosion-rate plot.
 pub fn show(a: ShowArgs) -> Result<i32> {
-    check_tolerance(a.tolerance)?;
+    check_tolerance("--tolerance", a.tolerance)?;
     let (table, interp) = load(&a.table)?;
     let summary = crate::commands::plot::summary(&table, &interp, a.tolerance);
     let plot = a.plot.clone().unwrap_or_else(|| {

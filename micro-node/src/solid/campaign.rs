@@ -964,15 +964,27 @@ mod tests {
         );
         // Any flipped byte or cut is refused as damage, never resumed.
         let good = std::fs::read(&path).unwrap();
-        for at in [8, good.len() / 3, good.len() / 2, good.len() - 5, good.len() - 1] {
+        for at in [
+            8,
+            good.len() / 3,
+            good.len() / 2,
+            good.len() - 5,
+            good.len() - 1,
+        ] {
             let mut bad = good.clone();
             bad[at] ^= 0x10;
             std::fs::write(&path, &bad).unwrap();
-            let e = coarse(3, SolidModel::of).resume(&path).unwrap_err().to_string();
+            let e = coarse(3, SolidModel::of)
+                .resume(&path)
+                .unwrap_err()
+                .to_string();
             assert!(e.contains("damaged"), "byte {at}: {e}");
         }
         std::fs::write(&path, &good[..good.len() - 100]).unwrap();
-        let e = coarse(3, SolidModel::of).resume(&path).unwrap_err().to_string();
+        let e = coarse(3, SolidModel::of)
+            .resume(&path)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("damaged"), "cut: {e}");
         std::fs::write(&path, b"not a checkpoint").unwrap();
         let e = coarse(3, SolidModel::of)
