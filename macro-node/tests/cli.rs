@@ -789,11 +789,25 @@ fn a_run_folder_holds_one_run_and_nothing_is_written_before_every_flag_is_checke
 fn impossible_knobs_are_refused_by_their_own_name() {
     for (args, needle) in [
         (
-            vec!["closure", "study", "--truth", "correlation", "--budget", "0"],
+            vec![
+                "closure",
+                "study",
+                "--truth",
+                "correlation",
+                "--budget",
+                "0",
+            ],
             "--budget 0",
         ),
         (
-            vec!["closure", "study", "--truth", "correlation", "--trials", "0"],
+            vec![
+                "closure",
+                "study",
+                "--truth",
+                "correlation",
+                "--trials",
+                "0",
+            ],
             "--trials 0",
         ),
         (
@@ -810,7 +824,14 @@ fn impossible_knobs_are_refused_by_their_own_name() {
         ),
         (
             vec![
-                "closure", "lookup", "t.json", "--speed", "1e9", "--angle", "30", "--diameter",
+                "closure",
+                "lookup",
+                "t.json",
+                "--speed",
+                "1e9",
+                "--angle",
+                "30",
+                "--diameter",
                 "1e-4",
             ],
             "at most 1000 m/s",
