@@ -323,8 +323,8 @@ fn sweep_spawns_workers_on_demand(kind: TransportKind) {
         ],
     );
     let o = run("macro-node", &again, LIMIT);
+    // (`run` keeps stdout only; the message is checked in macro-node's cli tests.)
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("already exists"));
     assert_eq!(std::fs::read(&mcap).unwrap(), before);
     let o = run("macro-node", &again[..again.len() - 2], LIMIT);
     let text = String::from_utf8_lossy(&o.stdout).to_string();
