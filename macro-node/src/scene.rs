@@ -245,6 +245,17 @@ pub enum SceneError {
     },
 }
 
+/// Largest `sediment.mass_concentration`, kg/kg: the dilute-suspension limit of a
+/// one-way coupled flow (10 % by mass, ~4 % by volume of quartz in water).
+pub const MAX_MASS_CONCENTRATION: f64 = 0.1;
+
+/// Most wall cells along the plate (`target.plate / target.wall_spacing`): the wall
+/// statistics and their files grow as its square.
+pub const MAX_WALL_CELLS: f64 = 2000.0;
+
+/// Largest `numerics.dt_factor` (step over the jet's transit time r0/V).
+pub const MAX_DT_FACTOR: f64 = 0.25;
+
 impl Scene {
     /// Reads and validates a scene file.
     pub fn load(path: &Path) -> Result<Self, SceneError> {
@@ -277,8 +288,20 @@ impl Scene {
         let positive = |key: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
+            } else if v == 0.0 {
+                bad(
+                    key,
+                    "0 (missing from the scene?): must be finite and > 0".into(),
+                )
             } else {
                 bad(key, format!("{v}: must be finite and > 0"))
+            }
+        };
+        let at_most = |key: &str, v: f64, limit: f64, why: &str| {
+            if v <= limit {
+                Ok(())
+            } else {
+                bad(key, format!("{v}: must be at most {limit} ({why})"))
             }
         };
         match self.fluid.model.as_str() {
@@ -348,6 +371,12 @@ impl Scene {
             "sediment.mass_concentration",
             self.sediment.mass_concentration,
         )?;
+        at_most(
+            "sediment.mass_concentration",
+            self.sediment.mass_concentration,
+            MAX_MASS_CONCENTRATION,
+            "10 % by mass, ~4 % by volume of quartz in water: past it the suspension is not dilute and the flow cannot ignore the sediments",
+        )?;
         if self.sediment.count == 0 {
             return bad("sediment.count", "0: at least one sediment".into());
         }
@@ -358,6 +387,18 @@ impl Scene {
         positive("target.wall_spacing", self.target.wall_spacing)?;
         if self.target.wall_spacing > self.target.plate {
             return bad("target.wall_spacing", "larger than the plate".into());
+        }
+        let cells = self.target.plate / self.target.wall_spacing;
+        if cells > MAX_WALL_CELLS {
+            return bad(
+                "target.wall_spacing",
+                format!(
+                    "{}: the plate would have {cells:.0} cells a side, at most {MAX_WALL_CELLS} ({}² cells already write a ~100 MB wall.csv); use at least plate / {MAX_WALL_CELLS} = {:e} m",
+                    self.target.wall_spacing,
+                    MAX_WALL_CELLS,
+                    self.target.plate / MAX_WALL_CELLS
+                ),
+            );
         }
         let s = &self.closure.source;
         if !(s == "correlation"
@@ -384,6 +425,12 @@ impl Scene {
             positive("closure.min_sample_speed", v)?;
         }
         positive("numerics.dt_factor", self.numerics.dt_factor)?;
+        at_most(
+            "numerics.dt_factor",
+            self.numerics.dt_factor,
+            MAX_DT_FACTOR,
+            "a step of at most a quarter of the jet's transit time r0/V: larger steps cross the jet in a few steps and change the impacts",
+        )?;
         positive("numerics.max_time", self.numerics.max_time)?;
         if self.numerics.max_impacts == 0 {
             return bad("numerics.max_impacts", "0: at least one".into());
@@ -446,6 +493,19 @@ mod tests {
                 "model = \"impinging-jet\"",
                 "model = \"vortex\"",
                 "fluid.model",
+            ),
+            // Impossible values name their limit.
+            ("dt_factor = 0.05", "dt_factor = 100", "at most 0.25"),
+            (
+                "mass_concentration = 0.010101",
+                "mass_concentration = 1e6",
+                "not dilute",
+            ),
+            ("wall_spacing = 1e-4", "wall_spacing = 1e-9", "at most 2000"),
+            (
+                "speed = 10.0",
+                "",
+                "fluid.speed: 0 (missing from the scene?)",
             ),
         ] {
             assert!(GOOD.contains(from), "{from}");

@@ -40,9 +40,36 @@ impl BusArgs {
         c
     }
 
-    /// The topics of the namespace (fails on an invalid namespace).
-    pub fn topics(&self) -> Result<Topics, NameError> {
-        Topics::new(&self.ns)
+    /// The topics of the namespace, after checking every bus flag: an invalid namespace,
+    /// zenoh flags given to the iceoryx2 transport (they would be ignored), or an
+    /// endpoint zenoh cannot use.
+    pub fn topics(&self) -> Result<Topics, BusError> {
+        if self.transport == TransportKind::Iceoryx2 {
+            let flags: Vec<&str> = [
+                (!self.zenoh_connect.is_empty(), "--zenoh-connect"),
+                (!self.zenoh_listen.is_empty(), "--zenoh-listen"),
+                (self.zenoh_config.is_some(), "--zenoh-config"),
+            ]
+            .into_iter()
+            .filter_map(|(given, f)| given.then_some(f))
+            .collect();
+            if !flags.is_empty() {
+                return Err(BusError::ZenohFlags(flags.join(", ")));
+            }
+        }
+        for (flag, e) in self
+            .zenoh_connect
+            .iter()
+            .map(|e| ("--zenoh-connect", e))
+            .chain(self.zenoh_listen.iter().map(|e| ("--zenoh-listen", e)))
+        {
+            check_endpoint(e).map_err(|reason| BusError::Endpoint {
+                flag,
+                endpoint: e.clone(),
+                reason,
+            })?;
+        }
+        Ok(Topics::new(&self.ns)?)
     }
 
     /// The same flags as arguments, to pass on to a child process on this host. A child
@@ -68,6 +95,65 @@ impl BusArgs {
             a.push(f.display().to_string());
         }
         a
+    }
+}
+
+/// A bus flag the transport cannot use.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BusError {
+    /// An invalid namespace.
+    #[error("--ns: {0}")]
+    Name(#[from] NameError),
+    /// zenoh flags with the iceoryx2 transport.
+    #[error(
+        "{0}: zenoh flags, but the transport is iceoryx2 (shared memory, one host): add --transport zenoh, or drop them"
+    )]
+    ZenohFlags(String),
+    /// An endpoint zenoh cannot use.
+    #[error("{flag} {endpoint:?}: {reason}")]
+    Endpoint {
+        /// The flag.
+        flag: &'static str,
+        /// The endpoint as given.
+        endpoint: String,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// Checks a zenoh endpoint `PROTO/ADDRESS` (tcp, udp, tls, quic, ws: `HOST:PORT`; a
+/// dotted-number host must be an IPv4 address).
+pub fn check_endpoint(e: &str) -> Result<(), String> {
+    let Some((proto, rest)) = e.split_once('/') else {
+        return Err("expected PROTOCOL/ADDRESS, e.g. tcp/10.0.0.5:7447".into());
+    };
+    let addr = rest.split('#').next().unwrap_or(rest);
+    match proto {
+        "tcp" | "udp" | "tls" | "quic" | "ws" => {
+            let Some((host, port)) = addr.rsplit_once(':') else {
+                return Err(format!("{addr:?}: expected HOST:PORT"));
+            };
+            if port.parse::<u16>().is_err() {
+                return Err(format!("port {port:?}: expected 0–65535"));
+            }
+            let host = host.trim_start_matches('[').trim_end_matches(']');
+            if host.is_empty() {
+                return Err("no host".into());
+            }
+            if host.chars().all(|c| c.is_ascii_digit() || c == '.')
+                && host.parse::<std::net::Ipv4Addr>().is_err()
+            {
+                return Err(format!("{host:?} is not an IPv4 address"));
+            }
+            if host.contains(':') && host.parse::<std::net::Ipv6Addr>().is_err() {
+                return Err(format!("{host:?} is not an IPv6 address"));
+            }
+            Ok(())
+        }
+        "unixsock-stream" | "unixpipe" | "serial" | "vsock" => Ok(()),
+        p => Err(format!(
+            "protocol {p:?}: expected tcp, udp, tls, quic, ws, unixsock-stream"
+        )),
     }
 }
 
@@ -199,4 +285,50 @@ pub fn quiet_broken_pipe() {
 pub fn stderr_is_terminal() -> bool {
     use std::io::IsTerminal;
     std::io::stderr().is_terminal()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        bus: BusArgs,
+    }
+
+    fn topics(args: &[&str]) -> Result<Topics, BusError> {
+        let mut a = vec!["x"];
+        a.extend_from_slice(args);
+        Cli::parse_from(a).bus.topics()
+    }
+
+    #[test]
+    fn bus_flags_the_transport_would_ignore_or_cannot_use_are_refused() {
+        assert!(topics(&[]).is_ok());
+        assert!(
+            topics(&[
+                "--transport",
+                "zenoh",
+                "--zenoh-connect",
+                "tcp/10.0.0.5:7447"
+            ])
+            .is_ok()
+        );
+        assert!(topics(&["--transport", "zenoh", "--zenoh-listen", "tcp/[::]:7448"]).is_ok());
+        let e = topics(&["--zenoh-connect", "tcp/10.0.0.5:7447"]).unwrap_err();
+        assert!(e.to_string().contains("the transport is iceoryx2"), "{e}");
+        for (ep, needle) in [
+            ("tcp/999.1.1.1:7447", "not an IPv4 address"),
+            ("tcp/10.0.0.5", "HOST:PORT"),
+            ("tcp/10.0.0.5:99999", "port"),
+            ("10.0.0.5:7447", "PROTOCOL/ADDRESS"),
+            ("mqtt/h:1", "protocol \"mqtt\""),
+        ] {
+            let e = topics(&["--transport", "zenoh", "--zenoh-connect", ep]).unwrap_err();
+            assert!(e.to_string().contains(needle), "{ep}: {e}");
+        }
+        assert!(matches!(topics(&["--ns", "a/b"]), Err(BusError::Name(_))));
+    }
 }

@@ -315,13 +315,7 @@ pub(crate) fn dispatcher(
         max_in_flight: a.max_in_flight,
         ..DispatchOptions::default()
     };
-    let d = Dispatcher::new(
-        transport,
-        a.bus.topics().context("--ns")?,
-        &run_id,
-        opts,
-        pool,
-    )?;
+    let d = Dispatcher::new(transport, a.bus.topics()?, &run_id, opts, pool)?;
     Ok((d, run_id, stop))
 }
 
@@ -422,6 +416,10 @@ fn sweep(a: SweepArgs) -> Result<i32> {
     })
 }
 
+/// How long a query waits for a first micro-node to appear (once one serves, it waits for
+/// the answer, however long the campaign; `--timeout` bounds both).
+const NODE_WAIT: Duration = Duration::from_secs(30);
+
 fn query(a: QueryArgs) -> Result<i32> {
     let (target, sediment) = a.pool.materials.cards()?;
     let c = a
@@ -435,11 +433,41 @@ fn query(a: QueryArgs) -> Result<i32> {
     d.submit(c, &target, &sediment, fid);
     let t0 = Instant::now();
     let mut answer = None;
+    let (mut told, mut seen) = (false, false);
     while answer.is_none()
         && !stop.load(std::sync::atomic::Ordering::Relaxed)
         && t0.elapsed() < limit
     {
         answer = d.poll(Duration::from_millis(200))?.into_iter().next();
+        seen |= d.nodes_alive() > 0;
+        if !seen && !told && t0.elapsed() > Duration::from_secs(2) {
+            eprintln!(
+                "macro-node: waiting for a micro-node on namespace {:?} over {} (none has announced itself{}); giving up after {} s without one",
+                a.pool.nodes.bus.ns,
+                a.pool.nodes.bus.transport,
+                if a.pool.nodes.no_spawn {
+                    ": --no-spawn, so launch `micro-node serve` on this namespace"
+                } else {
+                    ""
+                },
+                NODE_WAIT.as_secs()
+            );
+            told = true;
+        }
+        if !seen && t0.elapsed() > NODE_WAIT {
+            d.shutdown();
+            bail!(
+                "no micro-node appeared on namespace {:?} over {} within {} s{}",
+                a.pool.nodes.bus.ns,
+                a.pool.nodes.bus.transport,
+                NODE_WAIT.as_secs(),
+                if a.pool.nodes.no_spawn {
+                    " (--no-spawn: launch `micro-node serve` on this namespace first)"
+                } else {
+                    ""
+                }
+            );
+        }
     }
     d.shutdown();
     drop(d);
