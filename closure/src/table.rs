@@ -123,7 +123,7 @@ pub enum TableError {
         expected: u16,
     },
     /// A sample with invalid values.
-    #[error("sample at {condition:?} refused: {reason}")]
+    #[error("sample at {condition} refused: {reason}")]
     InvalidSample {
         /// Where.
         condition: ImpactCondition,
@@ -131,7 +131,7 @@ pub enum TableError {
         reason: ValidationError,
     },
     /// A sample of a table file with invalid values.
-    #[error("{path}: sample {index} at {condition:?} refused: {reason}")]
+    #[error("{path}: sample {index} at {condition} refused: {reason}")]
     InvalidSampleInFile {
         /// File.
         path: String,
@@ -141,6 +141,20 @@ pub enum TableError {
         condition: ImpactCondition,
         /// Why.
         reason: ValidationError,
+    },
+    /// Two samples of one condition and fidelity with different values.
+    #[error(
+        "{path}: sample {index} at {condition} has other values than sample {first} at the same condition and fidelity: which one is right cannot be told; remove one"
+    )]
+    Conflict {
+        /// File.
+        path: String,
+        /// The later sample's position, from 0.
+        index: usize,
+        /// The earlier one's.
+        first: usize,
+        /// Where.
+        condition: ImpactCondition,
     },
     /// The content does not match the file's checksum.
     #[error(
@@ -315,6 +329,19 @@ impl ClosureTable {
         }
         let mut checked = ClosureTable::new(&t.target, &t.sediment);
         for (index, s) in t.samples.into_iter().enumerate() {
+            // A second sample of one condition and fidelity: the same values are kept
+            // once; other values are a conflict the file must not hide.
+            if let Some((first, o)) = checked.samples.iter().enumerate().find(|(_, o)| {
+                o.condition == s.condition && o.provenance.fidelity == s.provenance.fidelity
+            }) && o.values != s.values
+            {
+                return Err(TableError::Conflict {
+                    path: p,
+                    index,
+                    first,
+                    condition: s.condition,
+                });
+            }
             checked.insert(s).map_err(|e| match e {
                 TableError::InvalidSample { condition, reason } => {
                     TableError::InvalidSampleInFile {
@@ -456,6 +483,22 @@ mod tests {
         assert!(matches!(
             ClosureTable::load(&p),
             Err(TableError::InvalidSampleInFile { index: 0, .. })
+        ));
+        // A conflicting duplicate is refused, naming both samples.
+        let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
+        v["samples"][0]["values"]["erosion_rate"] = (1e-6).into();
+        let mut twin = v["samples"][0].clone();
+        twin["values"]["erosion_rate"] = (2e-6).into();
+        v["samples"].as_array_mut().unwrap().push(twin);
+        stamp(&mut v);
+        std::fs::write(&p, v.to_string()).unwrap();
+        assert!(matches!(
+            ClosureTable::load(&p),
+            Err(TableError::Conflict {
+                index: 2,
+                first: 0,
+                ..
+            })
         ));
         std::fs::write(&p, b"{not json").unwrap();
         assert!(matches!(

@@ -247,7 +247,7 @@ fn merge(
                 dirty = true;
             }
             Err(e) => {
-                tracing::warn!("sample at {c:?} not merged: {e}");
+                tracing::warn!("sample at {c} not merged: {e}");
                 out.failures += 1;
                 failed.push(c);
             }

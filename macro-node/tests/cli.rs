@@ -844,3 +844,24 @@ fn impossible_knobs_are_refused_by_their_own_name() {
         assert!(!err.contains("panicked"), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn show_prints_its_summary_where_the_plot_cannot_be_written() {
+    let d = dir("show-ro");
+    let p = d.join("t.json");
+    write_table(&p);
+    let o = run(&[
+        "closure",
+        "show",
+        p.to_str().unwrap(),
+        "--json",
+        "--plot",
+        "/nonexistent-folder/t.svg",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["samples"], 72);
+    assert!(v["plot"].is_null());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("writing the plot"));
+    let _ = std::fs::remove_dir_all(&d);
+}

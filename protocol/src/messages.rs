@@ -57,6 +57,17 @@ pub const MAX_DIAMETER: f64 = 1e-2;
 /// target (with [`MAX_SPEED`] the tighter of the two applies).
 pub const MAX_SPEED_OVER_SOUND: f64 = 0.25;
 
+impl std::fmt::Display for ImpactCondition {
+    /// `100 m/s at 30° with 0.0001 m` (what users read; `{:?}` is for logs).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} m/s at {}° with {} m",
+            self.speed, self.angle, self.diameter
+        )
+    }
+}
+
 impl ImpactCondition {
     /// Checks 0 < speed <= [`MAX_SPEED`], 0 < angle <= 90 and [`MIN_DIAMETER`] <=
     /// diameter <= [`MAX_DIAMETER`], all finite.

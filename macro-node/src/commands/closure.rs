@@ -406,7 +406,7 @@ fn sweep(a: SweepArgs) -> Result<i32> {
     );
     for f in &outcome.failures {
         if let Some(e) = &f.failure {
-            eprintln!("  {:?}: {e}", f.condition);
+            eprintln!("  {}: {e}", f.condition);
         }
     }
     Ok(if outcome.failures.is_empty() && outcome.unanswered == 0 {
@@ -484,7 +484,7 @@ fn query(a: QueryArgs) -> Result<i32> {
         eprintln!("macro-node: {f}");
     } else {
         println!(
-            "{:?} from {}: restitution normal {:.4}, tangential {:.4}, erosion rate {:.4e} kg/kg",
+            "{} from {}: restitution normal {:.4}, tangential {:.4}, erosion rate {:.4e} kg/kg",
             r.condition, r.node_id, r.restitution_normal, r.restitution_tangential, r.erosion_rate
         );
     }

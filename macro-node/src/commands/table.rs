@@ -412,14 +412,31 @@ pub fn show(a: ShowArgs) -> Result<i32> {
         a.table.with_file_name(format!("{stem}.erosion-angle.svg"))
     });
     let svg = crate::commands::plot::erosion_angle_svg(&table, &interp);
-    std::fs::write(&plot, svg).with_context(|| format!("writing {}", plot.display()))?;
+    // The summary is printed even where the plot cannot be written (a read-only folder):
+    // the command then names the failure and exits 1.
+    let written = std::fs::write(&plot, svg)
+        .map_err(|e| {
+            eprintln!(
+                "macro-node: writing the plot {}: {e} (see --plot)",
+                plot.display()
+            )
+        })
+        .is_ok();
     if a.json {
         let mut v = serde_json::to_value(&summary)?;
-        v["plot"] = plot.display().to_string().into();
+        v["plot"] = if written {
+            plot.display().to_string().into()
+        } else {
+            serde_json::Value::Null
+        };
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         crate::commands::plot::print_summary(&a.table, &summary);
-        println!("plot: {}", plot.display());
+        if written {
+            println!("plot: {}", plot.display());
+        } else {
+            println!("plot: not written");
+        }
     }
-    Ok(0)
+    Ok(if written { 0 } else { 1 })
 }
