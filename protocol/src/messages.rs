@@ -53,6 +53,13 @@ pub const MIN_DIAMETER: f64 = 1e-6;
 /// transport and closure models assume.
 pub const MAX_DIAMETER: f64 = 1e-2;
 
+/// Coarsest FVPM sample, solid particles per sediment diameter.
+pub const MIN_RESOLUTION: u32 = 2;
+
+/// Finest FVPM sample, solid particles per sediment diameter (64: ~10⁸ particles, past
+/// this machine's memory).
+pub const MAX_RESOLUTION: u32 = 64;
+
 /// Impacts faster than this share of the target's bulk sound speed are refused for that
 /// target (with [`MAX_SPEED`] the tighter of the two applies).
 pub const MAX_SPEED_OVER_SOUND: f64 = 0.25;
@@ -189,11 +196,11 @@ impl ClosureRequest {
             ..
         } = self.fidelity
         {
-            if resolution == 0 {
+            if !(MIN_RESOLUTION..=MAX_RESOLUTION).contains(&resolution) {
                 return Err(ValidationError::new(
                     "fidelity.resolution",
-                    0.0,
-                    "must be > 0",
+                    resolution as f64,
+                    "must lie in 2..=64 particles per sediment diameter (protocol::MIN_RESOLUTION..MAX_RESOLUTION)",
                 ));
             }
             if !(tolerance.is_finite() && tolerance > 0.0) {
