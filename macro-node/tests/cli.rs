@@ -518,6 +518,12 @@ fn bad_ledgers_are_named_by_line() {
             "ledger.csv:2",
         ),
         ("speed,angle,diameter,mass\n5,30,1e-4,0\n", "mass 0"),
+        // A run's own ledger.csv is read by its unit-suffixed columns (here up to the
+        // zero mass of its one row).
+        (
+            "sediment,impact,time_s,wall,x_m,y_m,speed_m_per_s,angle_deg,diameter_m,mass_kg,erosion_rate_kg_per_kg\n1,1,0,0,0,0,5,30,1e-4,0,0\n",
+            "mass 0",
+        ),
     ] {
         std::fs::write(&ledger, text).unwrap();
         let o = run(&[

@@ -151,7 +151,8 @@ pub struct RefineArgs {
     #[command(flatten)]
     pool: PoolArgs,
     /// Ledger of wall impacts: CSV with a header `speed,angle,diameter,mass` (m/s,
-    /// degrees from the surface, m, kg).
+    /// degrees from the surface, m, kg), any column order; a run's `ledger.csv`
+    /// (`speed_m_per_s,angle_deg,diameter_m,mass_kg`) is read as it is.
     #[arg(long, value_name = "FILE.csv")]
     ledger: PathBuf,
     /// Closure table to refine (created when missing; exactly this path).
@@ -503,15 +504,25 @@ fn read_ledger(path: &Path) -> Result<Vec<closure::refine::Impact>> {
         bail!("{}: empty ledger", path.display());
     };
     let cols: Vec<&str> = header.split(',').map(str::trim).collect();
-    let col = |name: &str| {
-        cols.iter().position(|c| *c == name).with_context(|| {
-            format!(
-                "{}: header {header:?} has no column {name:?}",
-                path.display()
-            )
-        })
+    // A ledger written for refinement, or the `ledger.csv` of a run (unit-suffixed
+    // columns).
+    let col = |name: &str, unit: &str| {
+        let suffixed = format!("{name}_{unit}");
+        cols.iter()
+            .position(|c| *c == name || *c == suffixed)
+            .with_context(|| {
+                format!(
+                    "{}: header {header:?} has no column {name:?} (nor {suffixed:?})",
+                    path.display()
+                )
+            })
     };
-    let (iv, ia, id, im) = (col("speed")?, col("angle")?, col("diameter")?, col("mass")?);
+    let (iv, ia, id, im) = (
+        col("speed", "m_per_s")?,
+        col("angle", "deg")?,
+        col("diameter", "m")?,
+        col("mass", "kg")?,
+    );
     let mut out = Vec::new();
     for (n, line) in lines {
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
