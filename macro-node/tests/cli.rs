@@ -871,3 +871,20 @@ fn show_prints_its_summary_where_the_plot_cannot_be_written() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("writing the plot"));
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn a_study_without_uniform_grids_says_it_did_not_search_them() {
+    let o = run(&[
+        "closure",
+        "study",
+        "--truth",
+        "correlation",
+        "--no-uniform",
+        "--trials",
+        "1",
+    ]);
+    assert_eq!(o.status.code(), Some(0));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("not searched (--no-uniform)"), "{text}");
+    assert!(!text.contains("none up to 33 per axis"), "{text}");
+}

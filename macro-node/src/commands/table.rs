@@ -328,7 +328,7 @@ pub fn study(a: StudyArgs) -> Result<i32> {
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r)?);
     } else {
-        print_study(&r);
+        print_study(&r, a.no_uniform);
     }
     Ok(0)
 }
@@ -341,7 +341,8 @@ fn pct(x: f64) -> String {
     }
 }
 
-fn print_study(r: &StudyReport) {
+/// The study's table (`no_uniform`: the uniform grids were not searched).
+fn print_study(r: &StudyReport, no_uniform: bool) {
     println!(
         "closure study: truth {:?}, tolerance {} on the total eroded mass, {} impacts; sampled speeds {:.2}–{:.2} m/s (slower impacts: power-law extrapolation)",
         r.truth,
@@ -378,6 +379,7 @@ fn print_study(r: &StudyReport) {
                 u.grid[1],
                 u.grid[2]
             ),
+            None if no_uniform => println!("  {name:<28} not searched (--no-uniform)"),
             None => println!("  {name:<28} none up to 33 per axis"),
         }
     }
