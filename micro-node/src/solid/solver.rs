@@ -147,9 +147,9 @@ pub enum Gradient {
     /// gradient exact for linear fields at every particle whose neighbourhood spans a
     /// volume, while a uniform stress still pushes no interior particle. A study mode:
     /// the change grows with the sample (26× the largest |Γ_ij| at 12 per diameter), it
-    /// steps at [`CONSISTENT_CFL`], and an elastic 150 m/s impact is crushed at 12 and 16
-    /// per diameter even at a sixth of the Courant number (at 8 its peak force is 0.81 of
-    /// Hertz's).
+    /// steps at [`CONSISTENT_CFL`], and an elastic 150 m/s impact is crushed at that step
+    /// (8 per diameter); at a sixth of the default Courant number its peak force is 0.81
+    /// (8) and 0.90 (12) of Hertz's, and at 16 it is crushed.
     Consistent,
 }
 
