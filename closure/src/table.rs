@@ -34,11 +34,19 @@ pub const FORMAT_VERSION: u32 = 2;
 /// The checksum of a table document: `crc32:` and the CRC-32 of its compact JSON without
 /// the `checksum` key (keys sorted), in hex.
 pub fn checksum(doc: &serde_json::Value) -> String {
+    if doc.get("checksum").is_none() {
+        return content_checksum(doc);
+    }
     let mut v = doc.clone();
     if let Some(o) = v.as_object_mut() {
         o.remove("checksum");
     }
-    let bytes = serde_json::to_vec(&v).unwrap_or_default();
+    content_checksum(&v)
+}
+
+/// The checksum of a document that holds no `checksum` key.
+fn content_checksum(content: &serde_json::Value) -> String {
+    let bytes = serde_json::to_vec(content).unwrap_or_default();
     format!("crc32:{:08x}", crc32fast::hash(&bytes))
 }
 
@@ -299,22 +307,19 @@ impl ClosureTable {
                 got: ver,
             });
         }
+        let mut v = v;
         let stored = v
-            .get("checksum")
-            .and_then(|c| c.as_str())
-            .unwrap_or("")
-            .to_string();
-        let got = checksum(&v);
+            .as_object_mut()
+            .and_then(|o| o.remove("checksum"))
+            .and_then(|c| c.as_str().map(str::to_string))
+            .unwrap_or_default();
+        let got = content_checksum(&v);
         if stored != got {
             return Err(TableError::Checksum {
                 path: p,
                 got,
                 stored,
             });
-        }
-        let mut v = v;
-        if let Some(o) = v.as_object_mut() {
-            o.remove("checksum");
         }
         let t: ClosureTable = serde_json::from_value(v).map_err(|e| TableError::Parse {
             path: p.clone(),
@@ -331,16 +336,18 @@ impl ClosureTable {
         for (index, s) in t.samples.into_iter().enumerate() {
             // A second sample of one condition and fidelity: the same values are kept
             // once; other values are a conflict the file must not hide.
-            if let Some((first, o)) = checked.samples.iter().enumerate().find(|(_, o)| {
+            if let Some(first) = checked.samples.iter().position(|o| {
                 o.condition == s.condition && o.provenance.fidelity == s.provenance.fidelity
-            }) && o.values != s.values
-            {
-                return Err(TableError::Conflict {
-                    path: p,
-                    index,
-                    first,
-                    condition: s.condition,
-                });
+            }) {
+                if checked.samples[first].values != s.values {
+                    return Err(TableError::Conflict {
+                        path: p,
+                        index,
+                        first,
+                        condition: s.condition,
+                    });
+                }
+                continue;
             }
             checked.insert(s).map_err(|e| match e {
                 TableError::InvalidSample { condition, reason } => {

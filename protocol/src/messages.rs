@@ -64,6 +64,39 @@ pub const MAX_RESOLUTION: u32 = 64;
 /// target (with [`MAX_SPEED`] the tighter of the two applies).
 pub const MAX_SPEED_OVER_SOUND: f64 = 0.25;
 
+/// Checks a sediment diameter (`field`, m): finite, within [`MIN_DIAMETER`] and
+/// [`MAX_DIAMETER`].
+pub fn validate_diameter(field: &str, d: f64) -> Result<(), ValidationError> {
+    if !(d.is_finite() && d > 0.0) {
+        return Err(ValidationError::new(field, d, "must be finite and > 0 m"));
+    }
+    if !(MIN_DIAMETER..=MAX_DIAMETER).contains(&d) {
+        return Err(ValidationError::new(
+            field,
+            d,
+            format!(
+                "must lie in [{MIN_DIAMETER:e}, {MAX_DIAMETER:e}] m (protocol::MIN_DIAMETER..MAX_DIAMETER: silt to fine gravel, the sediments the transport and closure models are built for)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Checks an FVPM resolution (`field`, solid particles per sediment diameter): within
+/// [`MIN_RESOLUTION`] and [`MAX_RESOLUTION`].
+pub fn validate_resolution(field: &str, r: f64) -> Result<(), ValidationError> {
+    if !(r.is_finite() && (MIN_RESOLUTION as f64..=MAX_RESOLUTION as f64).contains(&r)) {
+        return Err(ValidationError::new(
+            field,
+            r,
+            format!(
+                "must lie in {MIN_RESOLUTION}..={MAX_RESOLUTION} particles per sediment diameter (protocol::MIN_RESOLUTION..MAX_RESOLUTION)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 impl std::fmt::Display for ImpactCondition {
     /// `100 m/s at 30° with 0.0001 m` (what users read; `{:?}` is for logs).
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -90,7 +123,9 @@ impl ImpactCondition {
             return Err(ValidationError::new(
                 "speed",
                 self.speed,
-                "must be at most 1000 m/s (protocol::MAX_SPEED: faster impacts are hypervelocity ones, outside every model here)",
+                format!(
+                    "must be at most {MAX_SPEED} m/s (protocol::MAX_SPEED: faster impacts are hypervelocity ones, outside every model here)"
+                ),
             ));
         }
         if !(self.angle.is_finite() && self.angle > 0.0 && self.angle <= 90.0) {
@@ -100,21 +135,7 @@ impl ImpactCondition {
                 "must lie in (0, 90] degrees",
             ));
         }
-        if !(self.diameter.is_finite() && self.diameter > 0.0) {
-            return Err(ValidationError::new(
-                "diameter",
-                self.diameter,
-                "must be finite and > 0 m",
-            ));
-        }
-        if !(MIN_DIAMETER..=MAX_DIAMETER).contains(&self.diameter) {
-            return Err(ValidationError::new(
-                "diameter",
-                self.diameter,
-                "must lie in [1e-6, 1e-2] m (protocol::MIN_DIAMETER..MAX_DIAMETER: silt to fine gravel, the sediments the transport and closure models are built for)",
-            ));
-        }
-        Ok(())
+        validate_diameter("diameter", self.diameter)
     }
 
     /// [`validate`](Self::validate), and the speed at most [`MAX_SPEED_OVER_SOUND`] of
@@ -123,14 +144,14 @@ impl ImpactCondition {
         self.validate()?;
         let limit = MAX_SPEED_OVER_SOUND * target.mie_gruneisen.c0;
         if self.speed > limit {
-            return Err(ValidationError {
-                field: "speed".into(),
-                value: self.speed,
-                reason: format!(
+            return Err(ValidationError::new(
+                "speed",
+                self.speed,
+                format!(
                     "must be at most {limit:.0} m/s for {} (a quarter of its bulk sound speed C0 = {:.0} m/s: faster impacts are hypervelocity ones)",
                     target.name, target.mie_gruneisen.c0
                 ),
-            });
+            ));
         }
         Ok(())
     }
@@ -196,13 +217,7 @@ impl ClosureRequest {
             ..
         } = self.fidelity
         {
-            if !(MIN_RESOLUTION..=MAX_RESOLUTION).contains(&resolution) {
-                return Err(ValidationError::new(
-                    "fidelity.resolution",
-                    resolution as f64,
-                    "must lie in 2..=64 particles per sediment diameter (protocol::MIN_RESOLUTION..MAX_RESOLUTION)",
-                ));
-            }
+            validate_resolution("fidelity.resolution", resolution as f64)?;
             if !(tolerance.is_finite() && tolerance > 0.0) {
                 return Err(ValidationError::new(
                     "fidelity.tolerance",

@@ -96,17 +96,13 @@ impl PoolArgs {
     }
 }
 
-/// The table already at `path` (a sweep or refinement merges into it), or an empty one
-/// of the pair; refuses a file that is not a closure table of the pair, which a write
-/// would destroy.
-pub(crate) fn existing_table(
-    path: &Path,
-    target: &protocol::MaterialCard,
-    sediment: &protocol::SedimentCard,
-) -> Result<ClosureTable> {
+/// The table already at the output `path` (a command merges into it), or none when the
+/// file does not exist yet; refuses a file that is not a closure table this build reads
+/// (a write would destroy it) and an output that cannot be written.
+pub(crate) fn table_at_output(path: &Path) -> Result<Option<ClosureTable>> {
     if std::fs::symlink_metadata(path).is_err() {
         protocol::files::writable("-o", path)?;
-        return Ok(ClosureTable::new(&target.name, &sediment.name));
+        return Ok(None);
     }
     let t = ClosureTable::load(path).with_context(|| {
         format!(
@@ -114,6 +110,20 @@ pub(crate) fn existing_table(
             path.display()
         )
     })?;
+    protocol::files::writable("-o", path)?;
+    Ok(Some(t))
+}
+
+/// [`table_at_output`] for a pair: an empty table of it when there is none, and a table
+/// of another pair refused.
+pub(crate) fn existing_table(
+    path: &Path,
+    target: &protocol::MaterialCard,
+    sediment: &protocol::SedimentCard,
+) -> Result<ClosureTable> {
+    let Some(t) = table_at_output(path)? else {
+        return Ok(ClosureTable::new(&target.name, &sediment.name));
+    };
     if t.target != target.name || t.sediment != sediment.name {
         bail!(
             "-o {}: a table of {} on {}, and this is {} on {}: merging would mix material pairs; choose another output",
@@ -124,7 +134,6 @@ pub(crate) fn existing_table(
             target.name
         );
     }
-    protocol::files::writable("-o", path)?;
     Ok(t)
 }
 
@@ -435,6 +444,12 @@ fn query(a: QueryArgs) -> Result<i32> {
     let t0 = Instant::now();
     let mut answer = None;
     let (mut told, mut seen) = (false, false);
+    let bus = &a.pool.nodes.bus;
+    let hint = if a.pool.nodes.no_spawn {
+        " (--no-spawn: launch `micro-node serve` on this namespace)"
+    } else {
+        ""
+    };
     while answer.is_none()
         && !stop.load(std::sync::atomic::Ordering::Relaxed)
         && t0.elapsed() < limit
@@ -443,14 +458,9 @@ fn query(a: QueryArgs) -> Result<i32> {
         seen |= d.nodes_alive() > 0;
         if !seen && !told && t0.elapsed() > Duration::from_secs(2) {
             eprintln!(
-                "macro-node: waiting for a micro-node on namespace {:?} over {} (none has announced itself{}); giving up after {} s without one",
-                a.pool.nodes.bus.ns,
-                a.pool.nodes.bus.transport,
-                if a.pool.nodes.no_spawn {
-                    ": --no-spawn, so launch `micro-node serve` on this namespace"
-                } else {
-                    ""
-                },
+                "macro-node: waiting for a micro-node on namespace {:?} over {}: none has announced itself{hint}; giving up after {} s without one",
+                bus.ns,
+                bus.transport,
                 NODE_WAIT.as_secs()
             );
             told = true;
@@ -458,15 +468,10 @@ fn query(a: QueryArgs) -> Result<i32> {
         if !seen && t0.elapsed() > NODE_WAIT {
             d.shutdown();
             bail!(
-                "no micro-node appeared on namespace {:?} over {} within {} s{}",
-                a.pool.nodes.bus.ns,
-                a.pool.nodes.bus.transport,
-                NODE_WAIT.as_secs(),
-                if a.pool.nodes.no_spawn {
-                    " (--no-spawn: launch `micro-node serve` on this namespace first)"
-                } else {
-                    ""
-                }
+                "no micro-node appeared on namespace {:?} over {} within {} s{hint}",
+                bus.ns,
+                bus.transport,
+                NODE_WAIT.as_secs()
             );
         }
     }

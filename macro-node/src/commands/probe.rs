@@ -1,6 +1,6 @@
 //! `macro-node probe settling`: one grain settling in still fluid.
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::Subcommand;
 use macro_node::sediment::{BUILTIN_FLUIDS, Fluid};
 
@@ -52,14 +52,7 @@ fn settling(a: SettlingArgs) -> Result<i32> {
         )
     })?;
     let phi = a.sphericity.unwrap_or(sed.sphericity);
-    if !(a.diameter.is_finite()
-        && (protocol::MIN_DIAMETER..=protocol::MAX_DIAMETER).contains(&a.diameter))
-    {
-        bail!(
-            "--diameter {}: must lie in [1e-6, 1e-2] m (protocol::MIN_DIAMETER..MAX_DIAMETER: silt to fine gravel)",
-            a.diameter
-        );
-    }
+    protocol::validate_diameter("--diameter", a.diameter)?;
     let s = macro_node::probe::settling(a.diameter, phi, sed.density, &fluid)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&s)?);

@@ -221,17 +221,7 @@ pub fn lookup(a: LookupArgs) -> Result<i32> {
 
 pub fn import(a: ImportArgs) -> Result<i32> {
     protocol::files::distinct("RECORDING", &a.recording, "-o", &a.output)?;
-    let mut table = if std::fs::symlink_metadata(&a.output).is_ok() {
-        Some(ClosureTable::load(&a.output).with_context(|| {
-            format!(
-                "-o {}: the file exists and is not a closure table this build reads; it is left as it is (choose another output)",
-                a.output.display()
-            )
-        })?)
-    } else {
-        protocol::files::writable("-o", &a.output)?;
-        None
-    };
+    let mut table = super::closure::table_at_output(&a.output)?;
     let rec = recorder::reader::read(&a.recording)
         .with_context(|| format!("reading {}", a.recording.display()))?;
     let (mut merged, mut duplicates, mut refused, mut failed, mut other_pair, mut undecodable) =

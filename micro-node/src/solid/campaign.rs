@@ -92,11 +92,8 @@ impl Spec {
 
     fn check(&self) -> Result<(), SolidError> {
         let bad = |what: String| Err(SolidError::Parameters(what));
-        if !(self.resolution.is_finite() && (2.0..=64.0).contains(&self.resolution)) {
-            return bad(format!(
-                "--resolution {}: 2 to 64 particles per diameter",
-                self.resolution
-            ));
+        if let Err(e) = protocol::validate_resolution("--resolution", self.resolution) {
+            return bad(e.to_string());
         }
         if self.max_impacts == 0 {
             return bad("--impacts 0: a campaign needs at least one impact".into());

@@ -102,11 +102,8 @@ pub fn single(
     numerics: Numerics,
     contact: ContactLaw,
 ) -> Result<SingleImpact, SolidError> {
-    if !(resolution.is_finite() && (2.0..=64.0).contains(&resolution)) {
-        return Err(SolidError::Parameters(format!(
-            "--resolution {resolution}: 2 to 64 particles per diameter"
-        )));
-    }
+    protocol::validate_resolution("--resolution", resolution)
+        .map_err(|e| SolidError::Parameters(e.to_string()))?;
     let d = condition.diameter;
     let r = 0.5 * d;
     let start = Instant::now();

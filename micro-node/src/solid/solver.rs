@@ -444,10 +444,6 @@ pub struct Sample {
     /// invert (they keep the plain gradient).
     #[serde(skip)]
     pub degenerate_particles: usize,
-    /// The consistent vectors' multipliers per particle, the next solve's start
-    /// ([`Gradient::Consistent`] only).
-    #[serde(skip)]
-    consistent_start: Vec<fvpm::consistent::Multipliers>,
     #[serde(skip)]
     scratch: Scratch,
 }
@@ -663,7 +659,6 @@ impl Sample {
             vol0: Vec::new(),
             renormalised_particles: 0,
             degenerate_particles: 0,
-            consistent_start: Vec::new(),
             scratch: Scratch::default(),
             x0,
         };
@@ -816,23 +811,22 @@ impl Sample {
         let m = moments(&self.x0, &self.nb, &self.gamma);
         if mode == Gradient::Consistent {
             // Exact where the moment matrix inverts; a particle hanging on a few
-            // neighbours only keeps its sum.
+            // neighbours only keeps its sum. Solved from zero every time (a warm start
+            // from the last solution would give other bits after a checkpoint's resume).
             let exact: Vec<bool> = m
                 .par_iter()
                 .map(|m| invert(m, DEGENERATE).is_some())
                 .collect();
-            let start = (self.consistent_start.len() == n).then_some(&self.consistent_start[..]);
             let c = fvpm::consistent::consistent(
                 &self.x0,
                 &self.vol0,
                 &self.nb,
                 &self.gamma,
                 &exact,
-                start,
+                None,
             );
             self.degenerate_particles = exact.iter().filter(|e| !**e).count();
             self.renormalised_particles = n - self.degenerate_particles;
-            self.consistent_start = c.multipliers;
             self.pair = c
                 .gamma
                 .iter()
@@ -952,9 +946,6 @@ impl Sample {
         retain(&mut self.temperature, keep);
         retain(&mut self.zeta, keep);
         retain(&mut self.fixed, keep);
-        if self.consistent_start.len() == before {
-            retain(&mut self.consistent_start, keep);
-        }
         before - self.len()
     }
 
