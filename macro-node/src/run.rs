@@ -34,7 +34,8 @@ use closure::interp::{Extrapolation, Interpolator};
 use protocol::{ImpactCondition, MaterialCard, SedimentCard};
 use serde::Serialize;
 
-use crate::flow::{FieldError, FlowField, Gridded, ImpingingJet, Still, Uniform};
+use crate::flow::mesh::{FieldNames, Turbulence};
+use crate::flow::{FieldError, FlowField, ImpingingJet, Placed, Still, Uniform};
 use crate::rng::Rng;
 use crate::scene::Scene;
 use crate::sediment::Fluid;
@@ -113,6 +114,24 @@ pub enum Fate {
     /// Its position or velocity went non-finite (a flow field or force returning NaN or
     /// infinity there): stopped before it could reach the ledger.
     NonFinite,
+    /// Stuck on the wall (static friction holds it, no eddies act there) in a steady
+    /// flow for two steps from the same state: every later step would repeat the last, so
+    /// the track ends at once with nothing lost (it would have ended at max-time with no
+    /// further impact).
+    Deposited,
+}
+
+impl Fate {
+    /// Its name in `summary.json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Fate::Left => "left",
+            Fate::MaxTime => "max-time",
+            Fate::MaxImpacts => "max-impacts",
+            Fate::NonFinite => "non-finite",
+            Fate::Deposited => "deposited",
+        }
+    }
 }
 
 /// Everything the run needs, resolved from the scene.
@@ -123,6 +142,11 @@ pub struct Setup {
     pub flow: Box<dyn FlowField>,
     /// Fluid.
     pub fluid: Fluid,
+    /// The gas a grain moves through where the imported field's liquid fraction is below
+    /// one half (VOF fields); none for a single-phase flow.
+    pub gas: Option<Fluid>,
+    /// The imported field: what was read, and the turbulence it carries.
+    pub import: Option<(String, Turbulence)>,
     /// Sediment card.
     pub sediment: SedimentCard,
     /// Target card.
@@ -154,19 +178,37 @@ impl Setup {
     /// folder).
     pub fn new(scene: Scene, closure: Closure, seed: u64) -> Result<Self, FieldError> {
         let f = &scene.fluid;
+        let mut import = None;
         let (flow, scale, inlet): (Box<dyn FlowField>, f64, f64) = match f.model.as_str() {
             "imported" => {
                 let path = std::path::PathBuf::from(f.file.as_deref().unwrap_or_default());
-                let vtk = path
-                    .extension()
-                    .is_some_and(|e| e.eq_ignore_ascii_case("vtk"));
-                let g = if vtk {
-                    Gridded::from_vtk(&path)?
-                } else {
-                    Gridded::from_csv(&path)?
+                let names = FieldNames {
+                    velocity: f.velocity.clone().unwrap_or_else(|| "U".into()),
+                    volume_fraction: f.volume_fraction.clone(),
+                    pressure: f.pressure.clone().unwrap_or_else(|| "p".into()),
                 };
-                let scale = g.min_spacing() / f.speed;
-                (Box::new(g), scale, f.radius)
+                let imp = crate::flow::vtk::load(&path, &names)?;
+                import = Some((imp.description, imp.turbulence));
+                let placed = Placed::new(
+                    imp.field,
+                    f.origin.unwrap_or([0.0; 3]),
+                    f.axis.unwrap_or([0.0, 0.0, 1.0]),
+                    f.axisymmetric,
+                    &imp.points,
+                )
+                .map_err(|reason| FieldError::Bad {
+                    path: path.display().to_string(),
+                    line: 0,
+                    reason,
+                })?;
+                let field: Box<dyn FlowField> = if placed.is_identity() {
+                    placed.into_inner()
+                } else {
+                    Box::new(placed)
+                };
+                // The step of the analytic jet (dt_factor r0/V): the grains' motion, not the
+                // file's smallest cell, sets it.
+                (field, f.radius / f.speed, f.radius)
             }
             "impinging-jet" => (
                 Box::new(ImpingingJet {
@@ -194,6 +236,11 @@ impl Setup {
         Ok(Self {
             flow,
             fluid: Fluid::builtin(&f.fluid).expect("validated scene"),
+            gas: f
+                .volume_fraction
+                .as_ref()
+                .map(|_| Fluid::builtin(&f.gas).expect("validated scene")),
+            import,
             forces: scene.forces().expect("validated scene"),
             sizes: scene.sizes().expect("validated scene"),
             drag: HaiderLevenspiel::new(sediment.sphericity),
@@ -341,8 +388,17 @@ impl Setup {
         }
         let before = g.x;
         let uz_before = g.u[2];
+        // Stuck at rest on the wall at the start of this step (for `Fate::Deposited`).
+        let was_stuck = s.resting
+            && s.resting_speed == 0.0
+            && g.u == [0.0; 3]
+            && !(self.scene.sediment.eddies && here.k > 0.0);
         s.x_prev = before;
-        let info = step(g, &here, &self.forces, &self.drag, &self.fluid, self.dt);
+        let fluid = match &self.gas {
+            Some(gas) if here.liquid_fraction < 0.5 => gas,
+            _ => &self.fluid,
+        };
+        let info = step(g, &here, &self.forces, &self.drag, fluid, self.dt);
         if !(g.x.iter().chain(&g.u).all(|v| v.is_finite())) {
             s.fate = Some(Fate::NonFinite);
             return;
@@ -387,6 +443,11 @@ impl Setup {
                 g.x[1] = before[1] + uy * self.dt;
                 s.resting = true;
                 s.resting_speed = ux.hypot(uy);
+                if was_stuck && s.resting_speed == 0.0 && g.x == before {
+                    // Same state as at the start of the step, in a steady field with no
+                    // eddies here: a fixed point.
+                    s.fate = Some(Fate::Deposited);
+                }
                 return;
             }
             let speed = (un * un + ut * ut).sqrt();
@@ -470,6 +531,8 @@ pub struct RunResult {
     pub ledger: Vec<LedgerEntry>,
     /// Each sediment's diameter, m, and fate.
     pub sediments: Vec<(f64, Fate)>,
+    /// Each sediment's steps, in the same order.
+    pub steps: Vec<u64>,
     /// Injection interval between sediments, s.
     pub injection_interval: f64,
     /// Positions along the tracks of the first sediments (see [`run`]'s `tracks`), m.
@@ -554,10 +617,12 @@ fn finish(
     let mut sediments = Vec::with_capacity(count as usize);
     let mut paths = Vec::new();
     let mut steps = 0;
+    let mut each = Vec::with_capacity(count as usize);
     for g in all {
         ledger.extend(g.ledger);
         sediments.push((g.g.diameter, g.fate.unwrap_or(Fate::MaxTime)));
         steps += g.steps;
+        each.push(g.steps);
         if let Some(p) = g.path
             && !p.is_empty()
         {
@@ -567,6 +632,7 @@ fn finish(
     RunResult {
         ledger,
         sediments,
+        steps: each,
         injection_interval: interval,
         tracks: paths,
         collisions,
@@ -1233,7 +1299,7 @@ mod tests {
     fn a_grain_sliding_on_the_plate_stops_where_coulomb_says() {
         // Gravity and buoyancy only: kinetic friction under the reduced weight g' stops a
         // grain launched along the plate at v0 after v0² / (2 µ g') (within 1 %), it
-        // records no impact and then stays.
+        // records no impact and then stays: stuck in a steady field, it is deposited.
         let s = resting_setup("[\"gravity\", \"buoyancy\"]");
         let (v0, mu) = (0.05, s.sediment.friction_coefficient);
         let g_red = (1.0 - s.fluid.density / s.sediment.density) * crate::sediment::G0;
@@ -1248,7 +1314,8 @@ mod tests {
             "{} vs {want}",
             g.g.x[0]
         );
-        assert!(g.ledger.is_empty() && g.resting && g.fate.is_none());
+        assert!(g.ledger.is_empty() && g.resting);
+        assert_eq!(g.fate, Some(Fate::Deposited));
         assert_eq!(g.g.u, [0.0; 3]);
         assert_eq!(g.g.x[2], 0.5e-4);
     }

@@ -51,10 +51,35 @@ pub struct FluidSection {
     /// `impinging-jet`, `imported`, `uniform` or `still`.
     pub model: String,
     /// Imported field, relative to the scene file: a CSV of points on a rectilinear grid
-    /// (`x,y,z,ux,uy,uz[,k,epsilon]`) or a legacy ASCII `.vtk` file (RECTILINEAR_GRID or
-    /// STRUCTURED_POINTS with a velocity VECTORS array and optional k, epsilon SCALARS).
+    /// (`x,y,z,ux,uy,uz[,k,epsilon]`), or a VTK file as CFD codes write it (`.vtu`,
+    /// `.pvtu`, `.vts`, `.vtr`, `.vti`, `.vtm`, legacy `.vtk`; see `flow::vtk`).
     #[serde(default)]
     pub file: Option<String>,
+    /// Revolve the file's field about `axis` (a wedge or sector of an axisymmetric case).
+    #[serde(default)]
+    pub axisymmetric: bool,
+    /// The file's direction from the plate into the fluid (the scene's +z),
+    /// dimensionless (normalised); default [0, 0, 1].
+    #[serde(default)]
+    pub axis: Option<[f64; 3]>,
+    /// The file's point at the plate centre, m; default [0, 0, 0].
+    #[serde(default)]
+    pub origin: Option<[f64; 3]>,
+    /// Name of the file's velocity array (default `U`, else `velocity`, else its only
+    /// 3-component array).
+    #[serde(default)]
+    pub velocity: Option<String>,
+    /// Name of the file's liquid volume-fraction array (VOF, e.g. `alpha.water`): where
+    /// it is below one half a grain moves through `gas`.
+    #[serde(default)]
+    pub volume_fraction: Option<String>,
+    /// Name of the file's static-pressure array (Pa above the ambient; default `p`):
+    /// only for the plate load `summary.json` reports.
+    #[serde(default)]
+    pub pressure: Option<String>,
+    /// The gas card of a VOF field (default `air`).
+    #[serde(default = "air")]
+    pub gas: String,
     /// Carrier fluid card.
     #[serde(default = "water")]
     pub fluid: String,
@@ -75,6 +100,10 @@ pub struct FluidSection {
 
 fn water() -> String {
     "water".into()
+}
+
+fn air() -> String {
+    "air".into()
 }
 
 /// `[sediment].size`.
@@ -311,10 +340,37 @@ impl Scene {
             }
             "imported" => {
                 if self.fluid.file.is_none() {
-                    return bad("fluid.file", "missing: the imported field's CSV".into());
+                    return bad(
+                        "fluid.file",
+                        "missing: the imported field's file (.vtu, .vtk, .csv, ...)".into(),
+                    );
                 }
                 positive("fluid.speed", self.fluid.speed)?;
                 positive("fluid.radius", self.fluid.radius)?;
+                if let Some(a) = self.fluid.axis {
+                    let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+                    if !(n.is_finite() && n > 0.0) {
+                        return bad(
+                            "fluid.axis",
+                            format!("{a:?}: must be a finite non-zero direction"),
+                        );
+                    }
+                }
+                if let Some(o) = self.fluid.origin
+                    && !o.iter().all(|v| v.is_finite())
+                {
+                    return bad("fluid.origin", format!("{o:?}: must be finite"));
+                }
+                if crate::sediment::Fluid::builtin(&self.fluid.gas).is_none() {
+                    return bad(
+                        "fluid.gas",
+                        format!(
+                            "{:?}: built in: {}",
+                            self.fluid.gas,
+                            crate::sediment::BUILTIN_FLUIDS.join(", ")
+                        ),
+                    );
+                }
             }
             "uniform" => positive("fluid.speed", self.fluid.speed)?,
             "still" => {}
@@ -333,6 +389,28 @@ impl Scene {
                     "fluid.model",
                     format!("{m:?}: expected impinging-jet, imported, uniform or still"),
                 );
+            }
+        }
+        if self.fluid.model != "imported" {
+            let f = &self.fluid;
+            for (key, set) in [
+                ("fluid.file", f.file.is_some()),
+                ("fluid.axisymmetric", f.axisymmetric),
+                ("fluid.axis", f.axis.is_some()),
+                ("fluid.origin", f.origin.is_some()),
+                ("fluid.velocity", f.velocity.is_some()),
+                ("fluid.volume_fraction", f.volume_fraction.is_some()),
+                ("fluid.pressure", f.pressure.is_some()),
+            ] {
+                if set {
+                    return bad(
+                        key,
+                        format!(
+                            "only for model = \"imported\" (this scene's is {:?})",
+                            f.model
+                        ),
+                    );
+                }
             }
         }
         if let Some(h) = self.fluid.standoff {

@@ -139,8 +139,10 @@ fn a_table_of_the_correlation_reproduces_the_correlation_run() {
 #[test]
 fn an_imported_uniform_field_gives_the_same_impacts_as_the_analytic_one() {
     // A downward uniform flow, analytic and imported on a 1 mm grid (linear, so the
-    // interpolation is exact): same step, same sediments, the same impacts (only the
-    // injection times differ, set by the two models' liquid mass flows).
+    // interpolation is exact): same step (the imported field's is dt_factor r0/V, the
+    // uniform flow's dt_factor wall_spacing/V: dt_factor 0.01 with r0 = 5 wall spacings),
+    // same sediments, the same impacts (only the injection times differ, set by the two
+    // models' liquid mass flows).
     let dir = std::env::temp_dir().join(format!("imported-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let field = dir.join("field.csv");
@@ -165,10 +167,10 @@ fn an_imported_uniform_field_gives_the_same_impacts_as_the_analytic_one() {
     };
     let analytic = Scene::parse(&text("model = \"uniform\""), "u.toml").unwrap();
     let imported = Scene::parse(
-        &text(&format!(
+        &(text(&format!(
             "model = \"imported\"\nfile = \"{}\"",
             field.display()
-        )),
+        )) + "\n[numerics]\ndt_factor = 0.01\n"),
         "i.toml",
     )
     .unwrap();

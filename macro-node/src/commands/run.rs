@@ -9,7 +9,7 @@ use closure::interp::{Extrapolation, Interpolator};
 use closure::table::ClosureTable;
 use indicatif::{ProgressBar, ProgressStyle};
 use macro_node::run::{
-    Closure, Fate, LedgerEntry, RadialBin, Setup, WallStats, radial_profile, run, wall_stats,
+    Closure, LedgerEntry, RadialBin, Setup, WallStats, radial_profile, run, wall_stats,
 };
 use macro_node::scene::Scene;
 
@@ -87,6 +87,15 @@ struct Summary {
     /// Sediment steps of all passes over the tracking time, 1/s.
     sediment_steps_per_second: f64,
     fates: std::collections::BTreeMap<String, usize>,
+    /// Sediment steps of the last pass by the fate of the sediment that took them.
+    steps_by_fate: std::collections::BTreeMap<String, u64>,
+    /// An imported field: what was read.
+    flow_import: Option<String>,
+    /// An imported field with a pressure: its load on the plate.
+    plate_load: Option<macro_node::flow::PlateLoad>,
+    /// The flow's turbulence: `k-epsilon`, `k-omega` (converted to ε), `laminar` (an
+    /// imported field with no k: no eddies), or `model` (the analytic jet's intensity).
+    turbulence: String,
     simulated_time_s: f64,
     time_step_s: f64,
     wall_time_s: f64,
@@ -412,14 +421,10 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         &profile_svg(&bins, scene.fluid.radius.max(scene.target.wall_spacing)),
     )?;
     let mut fates = std::collections::BTreeMap::new();
-    for (_, f) in &result.sediments {
-        let k = match f {
-            Fate::Left => "left",
-            Fate::MaxTime => "max-time",
-            Fate::MaxImpacts => "max-impacts",
-            Fate::NonFinite => "non-finite",
-        };
-        *fates.entry(k.to_string()).or_insert(0) += 1;
+    let mut steps_by_fate = std::collections::BTreeMap::new();
+    for ((_, f), n) in result.sediments.iter().zip(&result.steps) {
+        *fates.entry(f.name().to_string()).or_insert(0) += 1;
+        *steps_by_fate.entry(f.name().to_string()).or_insert(0) += n;
     }
     let summary = Summary {
         scene: a.scene.display().to_string(),
@@ -443,6 +448,26 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         transport_wall_time_s: transport_time.get(),
         sediment_steps_per_second: transport_steps.get() as f64 / transport_time.get().max(1e-9),
         fates,
+        steps_by_fate,
+        flow_import: setup.import.as_ref().map(|(d, _)| d.clone()),
+        plate_load: setup.import.as_ref().and_then(|_| {
+            macro_node::flow::plate_load(
+                setup.flow.as_ref(),
+                scene.target.plate,
+                400,
+                setup.fluid.density,
+                scene.fluid.speed,
+                scene.fluid.radius,
+            )
+        }),
+        turbulence: match &setup.import {
+            Some((_, t)) => serde_json::to_value(t)?
+                .as_str()
+                .unwrap_or_default()
+                .to_string(),
+            None if scene.fluid.intensity > 0.0 => "model".into(),
+            None => "laminar".into(),
+        },
         simulated_time_s: span,
         time_step_s: setup.dt,
         wall_time_s: t0.elapsed().as_secs_f64(),

@@ -31,13 +31,19 @@ pub struct Fluid {
 }
 
 /// Names of the built-in fluids.
-pub const BUILTIN_FLUIDS: &[&str] = &["water"];
+pub const BUILTIN_FLUIDS: &[&str] = &["water", "air"];
 
 impl Fluid {
     /// A built-in fluid: `water` at 20 °C, ρ = 998.2 kg/m³, ν = 1.0e-6 m²/s (physics.md
-    /// §1.3), so µ = 9.982e-4 Pa·s.
+    /// §1.3), so µ = 9.982e-4 Pa·s; `air` at 20 °C and 1 atm, ρ = 1.204 kg/m³,
+    /// µ = 1.81e-5 Pa·s (standard tables, e.g. the CRC Handbook; the gas of a VOF field).
     pub fn builtin(name: &str) -> Option<Self> {
         match name {
+            "air" => Some(Self {
+                name: name.into(),
+                density: 1.204,
+                viscosity: 1.81e-5,
+            }),
             "water" => Some(Self {
                 name: name.into(),
                 density: 998.2,

@@ -2,13 +2,18 @@
 //! velocity, its material derivative Du_f/Dt (without the hydrostatic part: buoyancy is
 //! its own force), the vorticity, and the turbulence k and ε. Implemented: still fluid,
 //! uniform flow, the planar stagnation-point flow (inviscid or Hiemenz), the analytic
-//! impinging jet, and frozen fields imported from CSV or legacy VTK grids; the FVPM fluid
-//! will plug into the same trait.
+//! impinging jet, and frozen fields imported from CSV points on a rectilinear grid or from
+//! VTK files (legacy and XML; `vtk` module) on structured grids (trilinear) or unstructured
+//! meshes (`mesh` module), placed in the scene's frame or revolved about an axis
+//! ([`Placed`]); the FVPM fluid will plug into the same trait.
 
 use serde::Serialize;
 
+pub mod mesh;
+pub mod vtk;
+
 /// The flow at one point.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct FlowSample {
     /// Fluid velocity, m/s.
     pub velocity: [f64; 3],
@@ -20,12 +25,36 @@ pub struct FlowSample {
     pub k: f64,
     /// Dissipation rate ε, m²/s³.
     pub epsilon: f64,
+    /// Volume fraction of the liquid (VOF fields; 1 in a single-phase flow),
+    /// dimensionless: below one half the point is in the gas.
+    pub liquid_fraction: f64,
+}
+
+impl Default for FlowSample {
+    /// Liquid at rest, laminar.
+    fn default() -> Self {
+        Self {
+            velocity: [0.0; 3],
+            acceleration: [0.0; 3],
+            vorticity: [0.0; 3],
+            k: 0.0,
+            epsilon: 0.0,
+            liquid_fraction: 1.0,
+        }
+    }
 }
 
 /// A flow field.
 pub trait FlowField: Send + Sync {
     /// The flow at position `x` (m) and time `t` (s).
     fn sample(&self, x: [f64; 3], t: f64) -> FlowSample;
+
+    /// The static pressure above the ambient at `x` (Pa), where the field carries one
+    /// (imported fields with a pressure array); the grains do not need it (the
+    /// pressure-gradient force uses Du/Dt), the plate-load check does.
+    fn pressure(&self, _x: [f64; 3]) -> Option<f64> {
+        None
+    }
 }
 
 /// Fluid at rest.
@@ -114,6 +143,7 @@ impl FlowField for ImpingingJet {
             vorticity: [0.0; 3],
             k,
             epsilon: eps,
+            liquid_fraction: 1.0,
         };
         if z < 0.0 {
             return FlowSample::default();
@@ -262,6 +292,212 @@ impl FlowField for Stagnation {
     }
 }
 
+/// An imported field placed in the scene's frame, whose plate is z = 0 with the fluid
+/// on +z. The file's frame: `origin` (its point at the plate centre, m) and `axis` (its
+/// unit direction from the plate into the fluid); `radial` completes them (a unit
+/// vector normal to `axis`) with `axis × radial`.
+///
+/// * **3-D**: scene point (x, y, z) is file point origin + x radial + y (axis × radial)
+///   + z axis; vectors are rotated back the same way.
+/// * **Axisymmetric** (a wedge or any sector of a revolved field): scene point at radius
+///   r = (x² + y²)^{1/2}, azimuth φ and height z is the file point origin + r radial +
+///   z axis, where `radial` lies in the file's sector (its mid-plane, found from the
+///   mesh); a vector's radial, azimuthal and axial components there are turned by φ.
+///   This is exact for a field that is axisymmetric, and Du/Dt and ω, computed in the
+///   file's 3-D frame in the sector, carry their hoop terms.
+pub struct Placed {
+    inner: Box<dyn FlowField>,
+    origin: [f64; 3],
+    /// radial, axis × radial, axis.
+    basis: [[f64; 3]; 3],
+    axisymmetric: bool,
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+fn unit(a: [f64; 3]) -> Option<[f64; 3]> {
+    let n = dot(a, a).sqrt();
+    (n > 0.0 && n.is_finite()).then(|| [a[0] / n, a[1] / n, a[2] / n])
+}
+
+impl Placed {
+    /// Places `inner`. `axis` need not be unit (it is normalised; zero is refused);
+    /// `points` (the file's mesh points) give the sector's mid-plane for an axisymmetric
+    /// field: the mean of their unit radial directions when it is clearly one direction
+    /// (length > 0.5: a sector narrower than about 240°), else the file's x (or y when the
+    /// axis is along x) projected normal to the axis — as for a 3-D placement.
+    pub fn new(
+        inner: Box<dyn FlowField>,
+        origin: [f64; 3],
+        axis: [f64; 3],
+        axisymmetric: bool,
+        points: &[[f64; 3]],
+    ) -> Result<Self, String> {
+        let a = unit(axis).ok_or_else(|| format!("axis {axis:?}: not a direction"))?;
+        let perp = |v: [f64; 3]| {
+            let d = dot(v, a);
+            [v[0] - d * a[0], v[1] - d * a[1], v[2] - d * a[2]]
+        };
+        let fallback = || {
+            let x = if a[0].abs() > 0.9 {
+                [0.0, 1.0, 0.0]
+            } else {
+                [1.0, 0.0, 0.0]
+            };
+            unit(perp(x)).expect("normal to the axis")
+        };
+        let mut radial = fallback();
+        if axisymmetric {
+            let mut m = [0.0; 3];
+            let mut n = 0usize;
+            for p in points {
+                if let Some(u) = unit(perp([p[0] - origin[0], p[1] - origin[1], p[2] - origin[2]]))
+                {
+                    m = [m[0] + u[0], m[1] + u[1], m[2] + u[2]];
+                    n += 1;
+                }
+            }
+            if n > 0 {
+                let mean = [m[0] / n as f64, m[1] / n as f64, m[2] / n as f64];
+                if dot(mean, mean).sqrt() > 0.5 {
+                    radial = unit(mean).expect("non-zero");
+                }
+            }
+        }
+        Ok(Self {
+            inner,
+            origin,
+            basis: [radial, cross(a, radial), a],
+            axisymmetric,
+        })
+    }
+
+    /// Whether the placement changes nothing (3-D, file frame = scene frame).
+    pub fn is_identity(&self) -> bool {
+        !self.axisymmetric
+            && self.origin == [0.0; 3]
+            && self.basis == [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    }
+
+    /// The field it places.
+    pub fn into_inner(self) -> Box<dyn FlowField> {
+        self.inner
+    }
+}
+
+impl Placed {
+    /// The file point of scene point `x`.
+    fn file_point(&self, x: [f64; 3]) -> [f64; 3] {
+        let [e0, e1, e2] = self.basis;
+        let c = if self.axisymmetric {
+            [x[0].hypot(x[1]), 0.0, x[2]]
+        } else {
+            x
+        };
+        std::array::from_fn(|i| self.origin[i] + c[0] * e0[i] + c[1] * e1[i] + c[2] * e2[i])
+    }
+}
+
+impl FlowField for Placed {
+    fn pressure(&self, x: [f64; 3]) -> Option<f64> {
+        self.inner.pressure(self.file_point(x))
+    }
+
+    fn sample(&self, x: [f64; 3], t: f64) -> FlowSample {
+        let [e0, e1, e2] = self.basis;
+        let o = self.origin;
+        let at = |c: [f64; 3]| {
+            std::array::from_fn(|i| o[i] + c[0] * e0[i] + c[1] * e1[i] + c[2] * e2[i])
+        };
+        if !self.axisymmetric {
+            let s = self.inner.sample(at(x), t);
+            let back = |v: [f64; 3]| [dot(v, e0), dot(v, e1), dot(v, e2)];
+            return FlowSample {
+                velocity: back(s.velocity),
+                acceleration: back(s.acceleration),
+                vorticity: back(s.vorticity),
+                ..s
+            };
+        }
+        let r = x[0].hypot(x[1]);
+        let (c, sn) = if r > 0.0 {
+            (x[0] / r, x[1] / r)
+        } else {
+            (1.0, 0.0)
+        };
+        let s = self.inner.sample(at([r, 0.0, x[2]]), t);
+        let turn = |v: [f64; 3]| {
+            let (vr, vt, va) = (dot(v, e0), dot(v, e1), dot(v, e2));
+            [vr * c - vt * sn, vr * sn + vt * c, va]
+        };
+        FlowSample {
+            velocity: turn(s.velocity),
+            acceleration: turn(s.acceleration),
+            vorticity: turn(s.vorticity),
+            ..s
+        }
+    }
+}
+
+/// The load of a field with a pressure on the plate z = 0, against the momentum of a
+/// free jet of density ρ, speed V and radius r0 brought to rest normal to the plate.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PlateLoad {
+    /// ∫ p dA over the square plate (ambient where the field has no value), N.
+    pub plate_force_n: f64,
+    /// Its ratio to ρ Q V = ρ π r0² V², dimensionless.
+    pub plate_force_over_rho_q_v: f64,
+    /// Pressure at the plate centre, Pa.
+    pub stagnation_pressure_pa: f64,
+    /// Its ratio to ½ ρ V², dimensionless.
+    pub stagnation_over_half_rho_v2: f64,
+    /// Samples per side of the plate (midpoint rule).
+    pub samples_per_side: usize,
+}
+
+/// The plate load of `flow` over a square plate of side `plate` (m), sampled at the
+/// centres of `n` × `n` cells; `None` when the field has no pressure at the centre.
+pub fn plate_load(
+    flow: &dyn FlowField,
+    plate: f64,
+    n: usize,
+    density: f64,
+    speed: f64,
+    radius: f64,
+) -> Option<PlateLoad> {
+    let p0 = flow.pressure([0.0; 3])?;
+    let h = plate / n as f64;
+    let mut force = 0.0;
+    for i in 0..n {
+        for j in 0..n {
+            let x = [
+                -0.5 * plate + (i as f64 + 0.5) * h,
+                -0.5 * plate + (j as f64 + 0.5) * h,
+                0.0,
+            ];
+            force += flow.pressure(x).unwrap_or(0.0) * h * h;
+        }
+    }
+    let momentum = density * std::f64::consts::PI * radius * radius * speed * speed;
+    Some(PlateLoad {
+        plate_force_n: force,
+        plate_force_over_rho_q_v: force / momentum,
+        stagnation_pressure_pa: p0,
+        stagnation_over_half_rho_v2: p0 / (0.5 * density * speed * speed),
+        samples_per_side: n,
+    })
+}
+
 /// A frozen flow imported from points on a rectilinear grid (every combination of the
 /// distinct x, y and z values present once), interpolated trilinearly. CSV: a header with
 /// `x,y,z,ux,uy,uz` and optionally `k,epsilon` (m, m/s, m²/s², m²/s³), any column order.
@@ -271,8 +507,10 @@ impl FlowField for Stagnation {
 #[derive(Debug, Clone)]
 pub struct Gridded {
     axes: [Vec<f64>; 3],
-    /// Per node: velocity, acceleration, vorticity, k, ε.
-    nodes: Vec<[f64; 11]>,
+    /// Per node: velocity, acceleration, vorticity, k, ε, liquid fraction.
+    nodes: Vec<[f64; 12]>,
+    /// Whether k and ε were given.
+    turbulent: bool,
 }
 
 /// Why an imported field is refused.
@@ -386,15 +624,21 @@ impl Gridded {
             ));
         }
         let at = |d: usize, v: f64| axes[d].partition_point(|&a| a < v);
-        let mut nodes = vec![[f64::NAN; 11]; pts.len()];
+        let mut nodes = vec![[f64::NAN; 12]; pts.len()];
         for (x, v) in &pts {
             let i = (at(0, x[0]) * n[1] + at(1, x[1])) * n[2] + at(2, x[2]);
             if !nodes[i][0].is_nan() {
                 return Err(bad(0, format!("point {x:?} given twice")));
             }
-            nodes[i] = [v[0], v[1], v[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, v[3], v[4]];
+            nodes[i] = [
+                v[0], v[1], v[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, v[3], v[4], 1.0,
+            ];
         }
-        let mut g = Gridded { axes, nodes };
+        let mut g = Gridded {
+            axes,
+            nodes,
+            turbulent: ik.is_some(),
+        };
         g.derivatives();
         Ok(g)
     }
@@ -411,169 +655,69 @@ impl Gridded {
         (i[0] * self.axes[1].len() + i[1]) * self.axes[2].len() + i[2]
     }
 
-    /// Reads a legacy ASCII VTK file: `DATASET RECTILINEAR_GRID` (X/Y/Z_COORDINATES) or
-    /// `STRUCTURED_POINTS` (ORIGIN, SPACING), with `POINT_DATA` holding a `VECTORS` array
-    /// (named `velocity` or `U`, else the first one) and optionally `SCALARS k` and
-    /// `SCALARS epsilon` (x varies fastest, as VTK orders points).
-    pub fn from_vtk(path: &std::path::Path) -> Result<Self, FieldError> {
-        let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| FieldError::Io {
-            path: p.clone(),
-            cause: e,
-        })?;
-        Self::parse_vtk(&text, &p)
-    }
-
-    /// Parses legacy ASCII VTK text; `origin` names it in errors.
-    pub fn parse_vtk(text: &str, origin: &str) -> Result<Self, FieldError> {
-        let bad = |reason: String| FieldError::Bad {
-            path: origin.into(),
-            line: 0,
-            reason,
-        };
-        let mut lines = text.lines();
-        let head = lines.next().unwrap_or("");
-        if !head.starts_with("# vtk DataFile") {
-            return Err(bad(
-                "not a legacy VTK file (no \"# vtk DataFile\" header)".into()
-            ));
-        }
-        let _title = lines.next();
-        if lines.next().map(str::trim) != Some("ASCII") {
-            return Err(bad("only ASCII legacy VTK files are read".into()));
-        }
-        let toks: Vec<&str> = lines.flat_map(str::split_whitespace).collect();
-        let mut i = 0usize;
-        let next = |i: &mut usize| -> Result<&str, FieldError> {
-            let t = toks
-                .get(*i)
-                .copied()
-                .ok_or_else(|| bad("unexpected end of file".into()))?;
-            *i += 1;
-            Ok(t)
-        };
-        let num = |i: &mut usize| -> Result<f64, FieldError> {
-            let t = next(i)?;
-            t.parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| bad(format!("{t:?} is not a finite number")))
-        };
-        let count = |i: &mut usize| -> Result<usize, FieldError> {
-            let t = next(i)?;
-            t.parse::<usize>()
-                .map_err(|_| bad(format!("{t:?} is not a count")))
-        };
-        if next(&mut i)? != "DATASET" {
-            return Err(bad("expected DATASET".into()));
-        }
-        let kind = next(&mut i)?.to_string();
-        let mut dims = [0usize; 3];
-        let mut axes: [Vec<f64>; 3] = Default::default();
-        let (mut origin_p, mut spacing) = ([0.0f64; 3], [1.0f64; 3]);
-        let mut n_points = 0usize;
-        let mut vectors: Option<Vec<f64>> = None;
-        let mut scalars: std::collections::HashMap<String, Vec<f64>> = Default::default();
-        while i < toks.len() {
-            match next(&mut i)? {
-                "DIMENSIONS" => {
-                    for d in &mut dims {
-                        *d = count(&mut i)?;
-                    }
-                }
-                c @ ("X_COORDINATES" | "Y_COORDINATES" | "Z_COORDINATES") => {
-                    let d = (c.as_bytes()[0] - b'X') as usize;
-                    let n = count(&mut i)?;
-                    next(&mut i)?; // type
-                    axes[d] = (0..n).map(|_| num(&mut i)).collect::<Result<_, _>>()?;
-                }
-                "ORIGIN" => origin_p = [num(&mut i)?, num(&mut i)?, num(&mut i)?],
-                "SPACING" | "ASPECT_RATIO" => spacing = [num(&mut i)?, num(&mut i)?, num(&mut i)?],
-                "POINT_DATA" => n_points = count(&mut i)?,
-                "VECTORS" => {
-                    let name = next(&mut i)?.to_string();
-                    next(&mut i)?;
-                    let v: Vec<f64> = (0..3 * n_points)
-                        .map(|_| num(&mut i))
-                        .collect::<Result<_, _>>()?;
-                    if vectors.is_none() || name == "velocity" || name == "U" {
-                        vectors = Some(v);
-                    }
-                }
-                "SCALARS" => {
-                    let name = next(&mut i)?.to_string();
-                    next(&mut i)?;
-                    // Optional component count, then LOOKUP_TABLE name.
-                    let mut t = next(&mut i)?;
-                    if t.parse::<usize>().is_ok() {
-                        t = next(&mut i)?;
-                    }
-                    if t != "LOOKUP_TABLE" {
-                        return Err(bad(format!(
-                            "SCALARS {name}: expected LOOKUP_TABLE, found {t:?}"
-                        )));
-                    }
-                    next(&mut i)?;
-                    let v: Vec<f64> = (0..n_points)
-                        .map(|_| num(&mut i))
-                        .collect::<Result<_, _>>()?;
-                    scalars.insert(name, v);
-                }
-                other => return Err(bad(format!("unsupported VTK keyword {other:?}"))),
-            }
-        }
-        match kind.as_str() {
-            "RECTILINEAR_GRID" => {}
-            "STRUCTURED_POINTS" => {
-                for d in 0..3 {
-                    axes[d] = (0..dims[d])
-                        .map(|k| origin_p[d] + k as f64 * spacing[d])
-                        .collect();
-                }
-            }
-            k => {
-                return Err(bad(format!(
-                    "DATASET {k}: only RECTILINEAR_GRID and STRUCTURED_POINTS"
-                )));
-            }
-        }
-        for d in 0..3 {
-            if axes[d].len() != dims[d] || dims[d] < 2 {
-                return Err(bad(format!(
-                    "axis {d}: {} coordinates for dimension {} (at least 2 needed)",
-                    axes[d].len(),
-                    dims[d]
-                )));
-            }
-            if axes[d].windows(2).any(|w| w[1] <= w[0]) {
-                return Err(bad(format!("axis {d}: coordinates not increasing")));
-            }
-        }
+    /// A grid from arrays in VTK's point order (x fastest): the velocity (3 per point,
+    /// m/s) and optionally k (m²/s²), ε (m²/s³) and the liquid fraction. The caller has
+    /// checked the lengths and that every axis has at least 2 increasing coordinates.
+    pub(crate) fn from_vtk_order(
+        axes: [Vec<f64>; 3],
+        u: &[f64],
+        k: Option<&[f64]>,
+        e: Option<&[f64]>,
+        alpha: Option<&[f64]>,
+    ) -> Self {
+        let dims = [axes[0].len(), axes[1].len(), axes[2].len()];
         let n = dims[0] * dims[1] * dims[2];
-        if n_points != n {
-            return Err(bad(format!(
-                "POINT_DATA {n_points}, the grid has {n} points"
-            )));
-        }
-        let v = vectors.ok_or_else(|| bad("no VECTORS (the velocity)".into()))?;
-        let k = scalars.get("k");
-        let e = scalars.get("epsilon");
-        let mut nodes = vec![[0.0f64; 11]; n];
+        let mut nodes = vec![[0.0f64; 12]; n];
         for iz in 0..dims[2] {
             for iy in 0..dims[1] {
                 for ix in 0..dims[0] {
                     let src = (iz * dims[1] + iy) * dims[0] + ix;
                     let dst = (ix * dims[1] + iy) * dims[2] + iz;
                     let node = &mut nodes[dst];
-                    node[..3].copy_from_slice(&v[3 * src..3 * src + 3]);
-                    node[9] = k.map_or(0.0, |k| k[src]);
-                    node[10] = e.map_or(0.0, |e| e[src]);
+                    node[..3].copy_from_slice(&u[3 * src..3 * src + 3]);
+                    node[9] = k.map_or(0.0, |k| k[src].max(0.0));
+                    node[10] = e.map_or(0.0, |e| e[src].max(0.0));
+                    node[11] = alpha.map_or(1.0, |a| a[src].clamp(0.0, 1.0));
                 }
             }
         }
-        let mut g = Gridded { axes, nodes };
+        let mut g = Gridded {
+            axes,
+            nodes,
+            turbulent: k.is_some(),
+        };
         g.derivatives();
-        Ok(g)
+        g
+    }
+
+    /// Whether the field carries k and ε.
+    pub fn turbulent(&self) -> bool {
+        self.turbulent
+    }
+
+    /// Grid points.
+    pub fn len(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// Whether the grid has no points (never, once built).
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+
+    /// The eight corners of the grid's box, m.
+    pub fn corners(&self) -> Vec<[f64; 3]> {
+        let a = &self.axes;
+        let ends = |d: usize| [a[d][0], a[d][a[d].len() - 1]];
+        let mut out = Vec::new();
+        for x in ends(0) {
+            for y in ends(1) {
+                for z in ends(2) {
+                    out.push([x, y, z]);
+                }
+            }
+        }
+        out
     }
 
     /// ∂u_c/∂x_d at node i by central (edge: one-sided) differences.
@@ -625,7 +769,7 @@ impl FlowField for Gridded {
                 .min(a.len() - 2);
             cell[d] = (i, (x[d] - a[i]) / (a[i + 1] - a[i]));
         }
-        let mut v = [0.0f64; 11];
+        let mut v = [0.0f64; 12];
         for corner in 0..8usize {
             let b = [corner & 1, (corner >> 1) & 1, (corner >> 2) & 1];
             let w: f64 = (0..3)
@@ -652,6 +796,7 @@ impl FlowField for Gridded {
             vorticity: [v[6], v[7], v[8]],
             k: v[9],
             epsilon: v[10],
+            liquid_fraction: v[11],
         }
     }
 }
@@ -788,49 +933,6 @@ mod tests {
                 .unwrap_err()
                 .to_string();
             assert!(e.contains(needle), "{text:?}: {e}");
-        }
-    }
-
-    #[test]
-    fn a_vtk_grid_reads_like_the_csv_one() {
-        let a = 50.0;
-        let (nx, ny, nz) = (6usize, 3usize, 5usize);
-        let mut vtk = format!(
-            "# vtk DataFile Version 3.0\nstagnation\nASCII\nDATASET STRUCTURED_POINTS\nDIMENSIONS {nx} {ny} {nz}\nORIGIN -1e-3 -1e-4 0\nSPACING 4e-4 1e-4 2e-4\nPOINT_DATA {}\nVECTORS velocity double\n",
-            nx * ny * nz
-        );
-        for iz in 0..nz {
-            for _iy in 0..ny {
-                for ix in 0..nx {
-                    let (x, z) = (-1e-3 + 4e-4 * ix as f64, 2e-4 * iz as f64);
-                    vtk.push_str(&format!("{} 0 {}\n", a * x, -a * z));
-                }
-            }
-        }
-        vtk.push_str("SCALARS k double 1\nLOOKUP_TABLE default\n");
-        for _ in 0..nx * ny * nz {
-            vtk.push_str("0.01\n");
-        }
-        let g = Gridded::parse_vtk(&vtk, "field.vtk").unwrap();
-        let exact = Stagnation::inviscid(a);
-        for p in [[1.3e-4, 0.0, 3.3e-4], [-7e-4, 5e-5, 1e-4]] {
-            let (s, e) = (g.sample(p, 0.0), exact.sample(p, 0.0));
-            for c in 0..3 {
-                assert!((s.velocity[c] - e.velocity[c]).abs() < 1e-12, "{p:?}");
-                assert!((s.acceleration[c] - e.acceleration[c]).abs() < 1e-9);
-            }
-            assert!((s.k - 0.01).abs() < 1e-15);
-        }
-        for (text, needle) in [
-            ("solid\n", "legacy VTK"),
-            ("# vtk DataFile Version 3.0\nx\nBINARY\n", "ASCII"),
-            (
-                "# vtk DataFile Version 3.0\nx\nASCII\nDATASET UNSTRUCTURED_GRID\n",
-                "UNSTRUCTURED_GRID",
-            ),
-        ] {
-            let e = Gridded::parse_vtk(text, "f.vtk").unwrap_err().to_string();
-            assert!(e.contains(needle), "{e}");
         }
     }
 }
