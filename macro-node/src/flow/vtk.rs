@@ -212,10 +212,290 @@ fn piece<P: Clone>(p: Piece<P>, path: &str) -> Result<P, FieldError> {
     }
 }
 
+/// Base64 (standard alphabet, padded).
+fn base64(bytes: &[u8]) -> String {
+    const T: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut s = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for c in bytes.chunks(3) {
+        let b = [c[0], *c.get(1).unwrap_or(&0), *c.get(2).unwrap_or(&0)];
+        let n = ((b[0] as u32) << 16) | ((b[1] as u32) << 8) | b[2] as u32;
+        for i in 0..4 {
+            s.push(if i <= c.len() {
+                T[((n >> (18 - 6 * i)) & 63) as usize] as char
+            } else {
+                '='
+            });
+        }
+    }
+    s
+}
+
+/// The value of attribute `name` in the start tag `tag`.
+fn attribute<'a>(tag: &'a str, name: &str) -> Option<&'a str> {
+    let key = format!(" {name}=");
+    let at = tag.find(&key)? + key.len();
+    let q = tag[at..].chars().next()?;
+    let rest = &tag[at + 1..];
+    rest.find(q).map(|e| &rest[..e])
+}
+
+/// `tag` without its attribute `name`.
+fn without_attribute(tag: &str, name: &str) -> String {
+    let key = format!(" {name}=");
+    let Some(at) = tag.find(&key) else {
+        return tag.to_string();
+    };
+    let v = at + key.len();
+    let q = tag[v..].chars().next().unwrap_or('"');
+    let end = tag[v + 1..].find(q).map_or(tag.len(), |e| v + 2 + e);
+    format!("{}{}", &tag[..at], &tag[end..])
+}
+
+fn unbase64(text: &[u8]) -> Result<Vec<u8>, String> {
+    let mut out = Vec::with_capacity(text.len() * 3 / 4);
+    let mut acc = 0u32;
+    let mut bits = 0;
+    for &c in text {
+        let v = match c {
+            b'A'..=b'Z' => c - b'A',
+            b'a'..=b'z' => c - b'a' + 26,
+            b'0'..=b'9' => c - b'0' + 52,
+            b'+' => 62,
+            b'/' => 63,
+            b'=' | b' ' | b'\n' | b'\r' | b'\t' => continue,
+            _ => return Err(format!("byte {c:#04x} is not base64")),
+        };
+        acc = (acc << 6) | v as u32;
+        bits += 6;
+        if bits >= 8 {
+            bits -= 8;
+            out.push((acc >> bits) as u8);
+        }
+    }
+    Ok(out)
+}
+
+/// Characters of base64 that encode `n` bytes.
+fn b64_len(n: usize) -> usize {
+    n.div_ceil(3) * 4
+}
+
+/// Where a data array's bytes are and how they are written.
+struct Source<'a> {
+    /// Raw bytes, or base64 text.
+    data: &'a [u8],
+    base64: bool,
+    /// Header integer size, bytes.
+    hs: usize,
+    zlib: bool,
+}
+
+impl Source<'_> {
+    fn word(b: &[u8], at: usize, hs: usize) -> Result<usize, String> {
+        let w = b
+            .get(at..at + hs)
+            .ok_or_else(|| format!("data ends inside a header at byte {at}"))?;
+        Ok(if hs == 8 {
+            u64::from_le_bytes(w.try_into().expect("8 bytes")) as usize
+        } else {
+            u32::from_le_bytes(w.try_into().expect("4 bytes")) as usize
+        })
+    }
+
+    /// Bytes `[at, at + n)` of the encoded stream, decoded; for base64, `at` counts
+    /// characters and `n` bytes.
+    fn take(&self, at: usize, n: usize) -> Result<(Vec<u8>, usize), String> {
+        if self.base64 {
+            let chars = b64_len(n);
+            let t = self
+                .data
+                .get(at..at + chars)
+                .ok_or("base64 data ends early")?;
+            let mut d = unbase64(t)?;
+            d.truncate(n);
+            Ok((d, chars))
+        } else {
+            let t = self.data.get(at..at + n).ok_or("data ends early")?;
+            Ok((t.to_vec(), n))
+        }
+    }
+
+    /// The uncompressed bytes of the array starting at `at`.
+    fn array(&self, at: usize) -> Result<Vec<u8>, String> {
+        let hs = self.hs;
+        if !self.zlib {
+            let (h, _) = self.take(at, hs)?;
+            let n = Self::word(&h, 0, hs)?;
+            let (all, _) = self.take(at, hs + n)?;
+            return Ok(all[hs..].to_vec());
+        }
+        // VTK's compressed layout: [blocks, block size, last block size, compressed
+        // sizes...], then the blocks; in base64 the header and the blocks are encoded
+        // separately.
+        let (h, _) = self.take(at, hs)?;
+        let blocks = Self::word(&h, 0, hs)?;
+        let header = (3 + blocks) * hs;
+        let (h, used) = self.take(at, header)?;
+        let sizes: Vec<usize> = (0..blocks)
+            .map(|b| Self::word(&h, (3 + b) * hs, hs))
+            .collect::<Result<_, _>>()?;
+        let total: usize = sizes.iter().sum();
+        let (z, _) = self.take(at + used, total)?;
+        let mut out = Vec::new();
+        let mut pos = 0;
+        for n in sizes {
+            let mut d = flate2::read::ZlibDecoder::new(&z[pos..pos + n]);
+            std::io::Read::read_to_end(&mut d, &mut out).map_err(|e| format!("zlib: {e}"))?;
+            pos += n;
+        }
+        Ok(out)
+    }
+}
+
+/// `vtkio` reads inline and appended base64 data uncompressed, but neither compressed
+/// inline data nor raw appended bytes (ParaView's default, which are not XML). Rewrites
+/// every such array inline, uncompressed (`format="binary"`, base64), which it reads;
+/// `None` when the file needs no rewrite.
+fn normalise_xml(bytes: &[u8]) -> Result<Option<Vec<u8>>, String> {
+    let find = |hay: &[u8], pat: &[u8], from: usize| {
+        hay.get(from..)?
+            .windows(pat.len())
+            .position(|w| w == pat)
+            .map(|i| i + from)
+    };
+    let head_end = find(bytes, b"<VTKFile", 0)
+        .and_then(|v| find(bytes, b">", v).map(|e| (v, e)))
+        .ok_or("no VTKFile element")?;
+    let file_tag = String::from_utf8_lossy(&bytes[head_end.0..head_end.1]).to_string();
+    let zlib = match attribute(&file_tag, "compressor") {
+        None | Some("") => false,
+        Some("vtkZLibDataCompressor") => true,
+        Some(c) => {
+            return Err(format!(
+                "compressor {c:?} is not read (zlib only; write uncompressed or zlib data)"
+            ));
+        }
+    };
+    let hs = match attribute(&file_tag, "header_type") {
+        Some("UInt64") => 8,
+        None | Some("UInt32") => 4,
+        Some(t) => return Err(format!("header_type {t:?}")),
+    };
+    let appended = match find(bytes, b"<AppendedData", 0) {
+        Some(tag) => {
+            let tag_end = find(bytes, b">", tag).ok_or("unterminated AppendedData tag")?;
+            let head = String::from_utf8_lossy(&bytes[tag..tag_end]).to_string();
+            let raw = attribute(&head, "encoding") == Some("raw");
+            let start = find(bytes, b"_", tag_end).ok_or("AppendedData without its '_' mark")? + 1;
+            let end = bytes
+                .windows(b"</AppendedData>".len())
+                .rposition(|w| w == b"</AppendedData>")
+                .ok_or("no </AppendedData>")?;
+            Some((tag, start, end, raw))
+        }
+        None => None,
+    };
+    if !zlib && !appended.is_some_and(|a| a.3) {
+        return Ok(None);
+    }
+    let xml_end = appended.map_or(bytes.len(), |a| a.0);
+    let xml = std::str::from_utf8(&bytes[..xml_end]).map_err(|_| "the XML part is not UTF-8")?;
+    let app = appended.map(|(_, start, end, raw)| Source {
+        data: &bytes[start..end],
+        base64: !raw,
+        hs,
+        zlib,
+    });
+    let header = |n: usize| -> Vec<u8> {
+        if hs == 8 {
+            (n as u64).to_le_bytes().to_vec()
+        } else {
+            (n as u32).to_le_bytes().to_vec()
+        }
+    };
+    let mut out = String::with_capacity(xml.len() * 2);
+    let mut rest = xml;
+    while let Some(i) = rest.find("<DataArray") {
+        out.push_str(&rest[..i]);
+        let t = &rest[i..];
+        let close = t.find('>').ok_or("unterminated DataArray tag")?;
+        let open_tag = &t[..=close];
+        rest = &t[close + 1..];
+        let self_closing = open_tag.ends_with("/>");
+        let data = match attribute(open_tag, "format") {
+            Some("appended") => {
+                let offset: usize = attribute(open_tag, "offset")
+                    .and_then(|o| o.trim().parse().ok())
+                    .ok_or("an appended DataArray without a numeric offset")?;
+                app.as_ref()
+                    .ok_or("an appended DataArray but no AppendedData")?
+                    .array(offset)?
+            }
+            Some("binary") if zlib => {
+                let end = rest.find("</DataArray>").ok_or("no </DataArray>")?;
+                let text = rest[..end].trim();
+                let d = Source {
+                    data: text.as_bytes(),
+                    base64: true,
+                    hs,
+                    zlib,
+                }
+                .array(0)?;
+                rest = &rest[end..];
+                d
+            }
+            _ => {
+                out.push_str(open_tag);
+                continue;
+            }
+        };
+        let mut block = header(data.len());
+        block.extend(&data);
+        let attrs = without_attribute(
+            open_tag.trim_end_matches('>').trim_end_matches('/'),
+            "offset",
+        )
+        .replace("\"appended\"", "\"binary\"")
+        .replace("'appended'", "'binary'");
+        out.push_str(&format!("{attrs}>{}</DataArray>", base64(&block)));
+        if !self_closing {
+            let end_tag = rest.find("</DataArray>").ok_or("no </DataArray>")?;
+            rest = &rest[end_tag + "</DataArray>".len()..];
+        }
+    }
+    out.push_str(rest);
+    if let Some((_, _, end, _)) = appended {
+        out.push_str(&String::from_utf8_lossy(
+            &bytes[end + "</AppendedData>".len()..],
+        ));
+    }
+    let out = out.replacen(&file_tag, &without_attribute(&file_tag, "compressor"), 1);
+    Ok(Some(out.into_bytes()))
+}
+
 fn read_vtk(path: &Path) -> Result<Read, FieldError> {
     let p = path.display().to_string();
-    let mut vtk =
-        vtkio::Vtk::import(path).map_err(|e| bad(&p, format!("not a readable VTK file: {e}")))?;
+    let xml_ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| !e.eq_ignore_ascii_case("vtk"));
+    let rewritten = if xml_ext {
+        let bytes = std::fs::read(path).map_err(|e| FieldError::Io {
+            path: p.clone(),
+            cause: e,
+        })?;
+        normalise_xml(&bytes).map_err(|e| bad(&p, format!("its data: {e}")))?
+    } else {
+        None
+    };
+    let mut vtk = match rewritten {
+        Some(b) => vtkio::Vtk::parse_xml(std::io::Cursor::new(b)).map(|mut v| {
+            v.file_path = Some(path.to_path_buf());
+            v
+        }),
+        None => vtkio::Vtk::import(path),
+    }
+    .map_err(|e| bad(&p, format!("not a readable VTK file: {e}")))?;
     vtk.load_all_pieces()
         .map_err(|e| bad(&p, format!("its pieces: {e}")))?;
     match vtk.data {
