@@ -742,7 +742,8 @@ fn a_grain_in_the_gas_of_a_vof_field_falls_through_air() {
 #[test]
 fn a_legacy_structured_grid_keeps_the_trilinear_lookup() {
     // STRUCTURED_POINTS of the linear field u = A x + b: the single rectilinear grid is
-    // read into the trilinear lookup (exact for a linear field).
+    // read into the trilinear lookup (exact for a linear field, up to vtkio's single
+    // precision ORIGIN and SPACING: 6e-8 relative, ~1e-9 m/s here).
     let d = dir("sp");
     let (nx, ny, nz) = (6usize, 3usize, 5usize);
     let (o, h) = ([-1e-3, -1e-4, 0.0], [4e-4, 1e-4, 2e-4]);
@@ -782,7 +783,7 @@ fn a_legacy_structured_grid_keeps_the_trilinear_lookup() {
         let x: [f64; 3] = std::array::from_fn(|i| o[i] + h[i] * [5.0, 2.0, 4.0][i] * lcg(&mut rng));
         let (s, want) = (imp.field.sample(x, 0.0), linear(x));
         for c in 0..3 {
-            assert!((s.velocity[c] - want[c]).abs() < 1e-10, "{x:?}");
+            assert!((s.velocity[c] - want[c]).abs() < 1e-7, "{x:?}");
         }
     }
 }

@@ -164,7 +164,11 @@ fn points3(v: Vec<f64>, path: &str) -> Result<Vec<[f64; 3]>, FieldError> {
 }
 
 fn ranges(e: Extent) -> [std::ops::RangeInclusive<i32>; 3] {
-    e.into_ranges()
+    // Legacy dimensions count points: 0..=n − 1 (vtkio's `into_ranges` gives 0..=n).
+    match e {
+        Extent::Dims(d) => d.map(|n| 0..=(n as i32 - 1)),
+        Extent::Ranges(r) => r,
+    }
 }
 
 /// The hexahedra of a structured block of `dims` points (x fastest).
