@@ -3,7 +3,10 @@
 //!
 //! ```toml
 //! [fluid]
-//! model = "impinging-jet"    # or "imported" (with file = "field.csv"), "uniform", "still"
+//! model = "impinging-jet"    # or "imported", "uniform", "still"
+//! # imported: file = "internal.vtu" (relative to the scene), axisymmetric = true,
+//! # axis = [0, 1, 0], origin = [0, 0, 0], velocity = "U",
+//! # volume_fraction = "alpha.water", gas = "air", pressure = "p" (see FluidSection)
 //! fluid = "water"
 //! speed = 10.0               # jet speed (or uniform velocity magnitude along −z), m/s
 //! radius = 1.5e-3            # jet radius r0, m

@@ -2,6 +2,8 @@
 //! analytic fields; a revolved wedge against the 3-D field it was cut from; the shipped
 //! OpenFOAM jet against the momentum of the jet; grains in the gas of a VOF field.
 
+#![allow(clippy::unwrap_used, clippy::needless_range_loop)] // tests: a failed unwrap is a failed test; components compared by index
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
 

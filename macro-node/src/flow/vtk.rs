@@ -154,7 +154,7 @@ fn arrays(a: Attributes, path: &str) -> Result<(Vec<Array>, Vec<Array>), FieldEr
 }
 
 fn points3(v: Vec<f64>, path: &str) -> Result<Vec<[f64; 3]>, FieldError> {
-    if v.len() % 3 != 0 {
+    if !v.len().is_multiple_of(3) {
         return Err(bad(
             path,
             format!("{} point coordinates: not a multiple of 3", v.len()),
@@ -662,7 +662,10 @@ fn grid(
                 format!("axis {d}: {} coordinates (at least 2 needed)", dims[d]),
             ));
         }
-        if axes[d].windows(2).any(|w| !(w[1] > w[0])) {
+        if axes[d]
+            .windows(2)
+            .any(|w| w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater))
+        {
             return Err(bad(path, format!("axis {d}: coordinates not increasing")));
         }
     }
