@@ -1,6 +1,7 @@
 //! Sediment transport throughput: sediment-steps per second over the analytic
 //! impinging-jet field of `scenes/jet_analytic.toml`, and where the time goes (the same
-//! run with parts switched off, and the flow-field evaluation alone). Run:
+//! run with parts switched off, and the flow-field evaluation alone); the same over the
+//! imported OpenFOAM jet of `scenes/jet_openfoam` (an unstructured wedge, revolved). Run:
 //! `cargo bench -p macro-node --bench transport` (sediment count: `-- 6000`).
 //!
 //! Each line is the best of three runs (the machine is shared); ratios are between lines
@@ -82,8 +83,38 @@ fn main() {
             steps as f64 / wall
         );
     }
-    // The flow field alone, at points spread over the jet's domain.
-    let setup = Setup::new(scene(ALL, true, false), Closure::Correlation, 1).expect("setup");
+    // The imported OpenFOAM jet (no collisions: each sediment tracked alone).
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/jet_openfoam");
+    let mut imported = Scene::load(&dir.join("jet.toml")).expect("OpenFOAM scene");
+    imported.fluid.file = Some(dir.join("internal.vtu").display().to_string());
+    imported.sediment.collisions = false;
+    let (steps, wall) = measure(&imported, count, 1);
+    println!(
+        "{:<54} {:>7} {steps:>11} {wall:>8.3} {:>10.3e}",
+        "imported OpenFOAM jet, all forces, independent tracks",
+        1,
+        steps as f64 / wall
+    );
+    // The flow fields alone, at points spread over the jet's domain.
+    let analytic = Setup::new(scene(ALL, true, false), Closure::Correlation, 1).expect("setup");
+    let t = Instant::now();
+    let openfoam = Setup::new(imported, Closure::Correlation, 1).expect("setup");
+    println!(
+        "{:<54} {:>7} {:>11} {:>8.3}",
+        "imported OpenFOAM jet: read, split, index",
+        1,
+        "",
+        t.elapsed().as_secs_f64()
+    );
+    for (name, setup) in [
+        ("impinging-jet field sample alone", &analytic),
+        ("imported OpenFOAM field sample alone", &openfoam),
+    ] {
+        sample_rate(name, setup.flow.as_ref());
+    }
+}
+
+fn sample_rate(name: &str, flow: &dyn macro_node::flow::FlowField) {
     let n = 2_000_000u64;
     let mut best = f64::INFINITY;
     let mut sink = 0.0;
@@ -96,14 +127,14 @@ fn main() {
                 6e-3 * ((f * 7.0).fract() - 0.5),
                 5e-3 * (f * 13.0).fract(),
             ];
-            let s = setup.flow.sample(x, 0.0);
+            let s = flow.sample(x, 0.0);
             sink += s.velocity[2] + s.k;
         }
         best = best.min(t.elapsed().as_secs_f64());
     }
     println!(
         "{:<54} {:>7} {:>11} {:>8.3} {:>10.3e} samples/s (checksum {sink:.3e})",
-        "impinging-jet field sample alone",
+        name,
         1,
         n,
         best,

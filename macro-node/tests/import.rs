@@ -911,3 +911,37 @@ fn an_imported_wedge_of_a_smooth_jet_gives_the_analytic_ledger() {
         );
     }
 }
+
+#[test]
+fn k_omega_fields_drive_the_eddies_through_epsilon() {
+    // A RANS k–ω field: ε = β* k ω with β* = C_µ = 0.09, and the summary's turbulence
+    // says which; without k the field is laminar.
+    let d = dir("omega");
+    let m = hex_box([2, 2, 2], [0.0; 3], [1e-3; 3]);
+    let n = m.points.len();
+    let u = vec![0.0; 3 * n];
+    let f = d.join("kw.vtu");
+    write_vtu(
+        &f,
+        &m,
+        &[
+            ("U", 3, u.clone()),
+            ("k", 1, vec![0.02; n]),
+            ("omega", 1, vec![500.0; n]),
+        ],
+        &[],
+        Enc::Ascii,
+    );
+    let imp = vtk::load(&f, &names()).unwrap();
+    assert_eq!(imp.turbulence, macro_node::flow::mesh::Turbulence::KOmega);
+    let s = imp.field.sample([5e-4; 3], 0.0);
+    assert!(
+        (s.k - 0.02).abs() < 1e-15 && (s.epsilon - 0.09 * 0.02 * 500.0).abs() < 1e-12,
+        "{s:?}"
+    );
+    let f = d.join("laminar.vtu");
+    write_vtu(&f, &m, &[("U", 3, u)], &[], Enc::Ascii);
+    let imp = vtk::load(&f, &names()).unwrap();
+    assert_eq!(imp.turbulence, macro_node::flow::mesh::Turbulence::Laminar);
+    assert_eq!(imp.field.sample([5e-4; 3], 0.0).k, 0.0);
+}

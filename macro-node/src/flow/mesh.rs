@@ -172,9 +172,10 @@ impl Bins {
         }
         let ext: [f64; 3] = std::array::from_fn(|d| (hi[d] - lo[d]).max(0.0));
         let largest = ext.iter().cloned().fold(0.0, f64::max).max(1e-300);
-        // About one tetrahedron per bin over the box (thin directions get one bin).
+        // About eight bins per tetrahedron over the box (thin directions get one bin):
+        // fewer candidates per lookup (the cost of a lookup falls ~1.5× from one per bin).
         let flat: [f64; 3] = std::array::from_fn(|d| ext[d].max(1e-9 * largest));
-        let h = (flat[0] * flat[1] * flat[2] / tets.len().max(1) as f64).cbrt();
+        let h = (flat[0] * flat[1] * flat[2] / (8 * tets.len().max(1)) as f64).cbrt();
         let n: [usize; 3] = std::array::from_fn(|d| ((ext[d] / h).ceil() as usize).clamp(1, 4096));
         let size: [f64; 3] = std::array::from_fn(|d| {
             if ext[d] > 0.0 {
