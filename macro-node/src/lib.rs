@@ -24,6 +24,7 @@ pub mod flow;
 pub mod pool;
 pub mod probe;
 pub mod refine;
+pub mod resume;
 pub mod rng;
 pub mod run;
 pub mod scene;

@@ -36,6 +36,7 @@ use serde::Serialize;
 
 use crate::flow::mesh::{FieldNames, Turbulence};
 use crate::flow::{FieldError, FlowField, ImpingingJet, Placed, Still, Uniform};
+use crate::resume::{CheckpointError, Checkpointer, Together};
 use crate::rng::Rng;
 use crate::scene::Scene;
 use crate::sediment::Fluid;
@@ -69,7 +70,7 @@ pub enum Closure {
 }
 
 /// One wall impact.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct LedgerEntry {
     /// Sediment index.
     pub sediment: u32,
@@ -102,7 +103,7 @@ pub struct LedgerEntry {
 }
 
 /// How a sediment's track ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Fate {
     /// Left the plate or the domain.
@@ -497,7 +498,7 @@ impl Setup {
 }
 
 /// A sediment being tracked.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct Tracked {
     /// Sediment index.
     pub id: u32,
@@ -552,6 +553,20 @@ pub fn run(
     tracks: usize,
     progress: &(dyn Fn(u64) + Sync),
 ) -> RunResult {
+    run_checkpointed(setup, count, threads, tracks, progress, None)
+        .expect("no checkpoint, nothing to fail")
+}
+
+/// [`run`], checkpointing into (and resuming from) `ck`: the result is the same as an
+/// uninterrupted run's, bit for bit.
+pub fn run_checkpointed(
+    setup: &Setup,
+    count: u32,
+    threads: usize,
+    tracks: usize,
+    progress: &(dyn Fn(u64) + Sync),
+    ck: Option<&Checkpointer>,
+) -> Result<RunResult, CheckpointError> {
     // Injection spacing from the sediment mass flow: concentration × liquid mass flow.
     let masses: f64 = (0..count)
         .map(|i| setup.sediment.density * std::f64::consts::FRAC_PI_6 * setup.diameter(i).powi(3))
@@ -573,23 +588,41 @@ pub fn run(
     let interval = masses / count as f64 / sediment_flow;
     let threads = threads.max(1).min(count.max(1) as usize);
     if setup.scene.sediment.collisions {
-        return run_together(setup, count, threads, tracks, interval, progress);
+        return run_together(setup, count, threads, tracks, interval, progress, ck);
     }
+    let resumed = match ck {
+        Some(c) => c.resume_log()?,
+        None => Vec::new(),
+    };
+    let mut have = vec![false; count as usize];
+    for g in &resumed {
+        if let Some(h) = have.get_mut(g.id as usize) {
+            *h = true;
+        }
+    }
+    let have = &have;
     let per = (count as usize).div_ceil(threads);
-    let done = std::sync::atomic::AtomicU64::new(0);
+    let done = std::sync::atomic::AtomicU64::new(resumed.len() as u64);
+    let failed: std::sync::Mutex<Option<CheckpointError>> = std::sync::Mutex::new(None);
     let chunks: Vec<Vec<Tracked>> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..threads)
             .map(|k| {
-                let done = &done;
+                let (done, failed) = (&done, &failed);
                 s.spawn(move || {
                     let lo = (k * per) as u32;
                     let hi = ((k + 1) * per).min(count as usize) as u32;
                     (lo..hi)
+                        .filter(|&id| !have[id as usize])
                         .map(|id| {
                             let mut g =
                                 setup.launch(id, id as f64 * interval, (id as usize) < tracks);
                             while g.fate.is_none() {
                                 setup.advance(&mut g);
+                            }
+                            if let Some(c) = ck
+                                && let Err(e) = c.append(&g)
+                            {
+                                failed.lock().expect("lock").get_or_insert(e);
                             }
                             progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
                             g
@@ -603,7 +636,18 @@ pub fn run(
             .map(|h| h.join().expect("tracking thread"))
             .collect()
     });
-    finish(chunks.into_iter().flatten(), count, interval, 0)
+    if let Some(e) = failed.into_inner().expect("lock") {
+        return Err(e);
+    }
+    if let Some(c) = ck {
+        c.flush()?;
+    }
+    let mut all: Vec<Tracked> = resumed
+        .into_iter()
+        .chain(chunks.into_iter().flatten())
+        .collect();
+    all.sort_by_key(|g| g.id);
+    Ok(finish(all.into_iter(), count, interval, 0))
 }
 
 /// The result of tracked sediments given in index order.
@@ -821,15 +865,27 @@ fn run_together(
     tracks: usize,
     interval: f64,
     progress: &(dyn Fn(u64) + Sync),
-) -> RunResult {
+    ck: Option<&Checkpointer>,
+) -> Result<RunResult, CheckpointError> {
     // The injected, unfinished sediments in index order; finished ones move to `done`.
-    let mut live: Vec<Tracked> = Vec::new();
-    let mut done: Vec<Tracked> = Vec::with_capacity(count as usize);
-    let mut next = 0u32;
+    let Together {
+        mut live,
+        mut done,
+        mut next,
+        mut t,
+        mut collisions,
+    } = match ck.map(|c| c.resume_snapshot()).transpose()?.flatten() {
+        Some(state) => state,
+        None => Together {
+            live: Vec::new(),
+            done: Vec::with_capacity(count as usize),
+            next: 0,
+            t: 0.0,
+            collisions: 0,
+        },
+    };
     let threads = threads.max(1);
     let dt = setup.dt;
-    let mut t = 0.0;
-    let mut collisions = 0u64;
     let law = |ri: f64, rj: f64| {
         let c = &setup.sediment;
         crate::sediment::contact::Hertz::new(
@@ -845,6 +901,20 @@ fn run_together(
     let mut cells = CellList::default();
     let mut near: Vec<usize> = Vec::new();
     while (done.len() as u32) < count {
+        if let Some(c) = ck
+            && c.snapshot_due()
+        {
+            // The state at the top of a step is all the loop carries.
+            let state = Together {
+                live,
+                done,
+                next,
+                t,
+                collisions,
+            };
+            c.snapshot(&state)?;
+            (live, done) = (state.live, state.done);
+        }
         while next < count && next as f64 * interval <= t {
             live.push(setup.launch(next, next as f64 * interval, (next as usize) < tracks));
             next += 1;
@@ -909,7 +979,7 @@ fn run_together(
         }
     }
     done.sort_by_key(|g| g.id);
-    finish(done.into_iter(), count, interval, collisions)
+    Ok(finish(done.into_iter(), count, interval, collisions))
 }
 
 /// Sediments in flight per thread below which a colliding run steps them on one thread

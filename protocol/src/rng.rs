@@ -2,7 +2,7 @@
 //! sediment, a trial, an impact), so results never depend on thread count or order.
 
 /// splitmix64: a small, seedable, platform-independent generator.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Rng(u64);
 
 impl Rng {

@@ -9,17 +9,28 @@ use closure::interp::{Extrapolation, Interpolator};
 use closure::table::ClosureTable;
 use indicatif::{ProgressBar, ProgressStyle};
 use macro_node::run::{
-    Closure, LedgerEntry, RadialBin, Setup, WallStats, radial_profile, run, wall_stats,
+    Closure, LedgerEntry, RadialBin, Setup, WallStats, radial_profile, run_checkpointed, wall_stats,
 };
 use macro_node::scene::Scene;
 
 #[derive(clap::Args)]
 pub struct RunArgs {
     /// Scene file (TOML).
-    scene: PathBuf,
-    /// Output folder: new or empty (one run per folder).
-    #[arg(short = 'o', long = "output", value_name = "DIR")]
-    output: PathBuf,
+    #[arg(required_unless_present = "resume")]
+    scene: Option<PathBuf>,
+    /// Output folder: new or empty (one run per folder). The run checkpoints into it as
+    /// it goes.
+    #[arg(
+        short = 'o',
+        long = "output",
+        value_name = "DIR",
+        required_unless_present = "resume"
+    )]
+    output: Option<PathBuf>,
+    /// Finish the run that was checkpointing into DIR (killed or stopped): the same
+    /// arguments, the same result as an uninterrupted run.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["scene", "output", "force", "closure", "threads", "seed", "sediments", "passes", "tracks"])]
+    resume: Option<PathBuf>,
     /// Replace the files of an earlier run in the output folder (a folder holding other
     /// files is still refused).
     #[arg(long)]
@@ -214,6 +225,16 @@ fn recorded_table(path: &Path, target: &str, sediment: &str) -> Result<(ClosureT
 /// The files a run writes in its folder (what `--force` replaces).
 const RUN_FILES: &[&str] = &[
     "scene.toml",
+    "run.json",
+    "checkpoint-transport.log",
+    "checkpoint-transport.bin",
+    "checkpoint-transport.tmp",
+    "checkpoint-pass1.log",
+    "checkpoint-pass1.bin",
+    "checkpoint-pass1.tmp",
+    "checkpoint-pass2.log",
+    "checkpoint-pass2.bin",
+    "checkpoint-pass2.tmp",
     "closure-table.json",
     "closure-table.tmp-write",
     "traffic.mcap",
@@ -239,9 +260,97 @@ fn write(path: &Path, text: &str) -> Result<()> {
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
-pub fn run_cmd(a: RunArgs) -> Result<i32> {
+/// What `--resume` needs to redo a run: its arguments (`DIR/run.json`).
+#[derive(serde::Serialize, serde::Deserialize)]
+struct RunRecord {
+    /// The scene as given, and as an absolute path.
+    scene: String,
+    scene_path: PathBuf,
+    closure: Option<String>,
+    threads: usize,
+    seed: u64,
+    sediments: Option<usize>,
+    passes: u8,
+    tracks: usize,
+}
+
+impl RunArgs {
+    fn out(&self) -> &Path {
+        self.output.as_deref().expect("set before the run")
+    }
+
+    fn scene_path(&self) -> &Path {
+        self.scene.as_deref().expect("set before the run")
+    }
+}
+
+/// Fills `a` from the record of the run in `dir`: the scene as first given, or `None`
+/// when that run is complete.
+fn resume_args(a: &mut RunArgs, dir: &Path) -> Result<Option<String>> {
+    let path = dir.join("run.json");
+    let text = std::fs::read_to_string(&path).with_context(|| {
+        format!(
+            "--resume {}: no run record {} (not a run folder, or a run older than checkpointing)",
+            dir.display(),
+            path.display()
+        )
+    })?;
+    let r: RunRecord = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a run record", path.display()))?;
+    if dir.join("summary.json").exists() && !has_checkpoint(dir) {
+        return Ok(None);
+    }
+    a.scene = Some(r.scene_path);
+    a.output = Some(dir.to_path_buf());
+    a.closure = r.closure;
+    a.threads = r.threads;
+    a.seed = r.seed;
+    a.sediments = r.sediments;
+    a.passes = r.passes;
+    a.tracks = r.tracks;
+    a.force = false;
+    Ok(Some(r.scene))
+}
+
+/// The checkpoint files of the passes.
+const CHECKPOINTS: &[&str] = &[
+    "checkpoint-transport.log",
+    "checkpoint-transport.bin",
+    "checkpoint-transport.tmp",
+    "checkpoint-pass1.log",
+    "checkpoint-pass1.bin",
+    "checkpoint-pass1.tmp",
+    "checkpoint-pass2.log",
+    "checkpoint-pass2.bin",
+    "checkpoint-pass2.tmp",
+];
+
+fn has_checkpoint(dir: &Path) -> bool {
+    CHECKPOINTS.iter().any(|f| dir.join(f).exists())
+}
+
+pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
     let t0 = Instant::now();
-    let mut scene = Scene::load(&a.scene)?;
+    let (resuming, shown_scene) = match a.resume.clone() {
+        Some(dir) => match resume_args(&mut a, &dir)? {
+            Some(shown) => (true, shown),
+            None => {
+                println!(
+                    "run: {} is complete (summary.json); nothing to resume",
+                    dir.display()
+                );
+                return Ok(0);
+            }
+        },
+        None => (false, a.scene_path().display().to_string()),
+    };
+    // Absolute, so that a resumed run (from any working directory) resolves the scene's
+    // files as this one did.
+    a.scene = Some(
+        std::path::absolute(a.scene_path())
+            .with_context(|| format!("{shown_scene}: its absolute path"))?,
+    );
+    let mut scene = Scene::load(a.scene_path())?;
     if let Some(n) = a.sediments {
         if n == 0 {
             bail!("--sediments 0: at least one sediment");
@@ -261,7 +370,11 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
     if a.threads == 0 {
         bail!("--threads 0: at least one thread");
     }
-    let scene_dir = a.scene.parent().map(Path::to_path_buf).unwrap_or_default();
+    let scene_dir = a
+        .scene_path()
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default();
     if let Some(f) = &scene.fluid.file {
         scene.fluid.file = Some(resolve(f, &scene_dir).display().to_string());
     }
@@ -275,6 +388,13 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         &scene.target.material,
         &scene.sediment.material,
     )?;
+    if resuming && matches!(source, Source::Adaptive) {
+        bail!(
+            "--resume {}: an adaptive run is not resumable yet (its refinement over \
+             micro-nodes is not checkpointed, only its transport passes); run it again",
+            a.out().display()
+        );
+    }
     if let Source::Recorded(p) = &source
         && !p.exists()
     {
@@ -282,7 +402,7 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
     }
     // Every flag and file is checked before anything is written.
     closure_limit(a.closure_timeout)?;
-    let mut inputs: Vec<(&str, PathBuf)> = vec![("SCENE", a.scene.clone())];
+    let mut inputs: Vec<(&str, PathBuf)> = vec![("SCENE", a.scene_path().to_path_buf())];
     if let Some(f) = &scene.fluid.file {
         inputs.push(("fluid.file", PathBuf::from(f)));
     }
@@ -293,14 +413,46 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
     }
     for own in RUN_FILES {
         for (flag, input) in &inputs {
-            protocol::files::distinct(flag, input, "-o", &a.output.join(own))?;
+            protocol::files::distinct(flag, input, "-o", &a.out().join(own))?;
         }
     }
-    protocol::files::run_folder(&a.output, RUN_FILES, a.force)?;
-    std::fs::create_dir_all(&a.output)
-        .with_context(|| format!("creating {}", a.output.display()))?;
+    if resuming {
+        // The run folder holds its own files; the scene must be the one it ran.
+        if toml::to_string(&scene).ok() != std::fs::read_to_string(a.out().join("scene.toml")).ok()
+        {
+            bail!(
+                "--resume {}: the scene {} changed since the run began (DIR/scene.toml differs)",
+                a.out().display(),
+                shown_scene
+            );
+        }
+    } else {
+        protocol::files::run_folder(a.out(), RUN_FILES, a.force)?;
+        std::fs::create_dir_all(a.out())
+            .with_context(|| format!("creating {}", a.out().display()))?;
+        for f in CHECKPOINTS {
+            let p = a.out().join(f);
+            if p.exists() {
+                std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
+            }
+        }
+        let record = RunRecord {
+            scene: shown_scene.clone(),
+            scene_path: a.scene_path().to_path_buf(),
+            closure: a.closure.as_ref().map(|_| scene.closure.source.clone()),
+            threads: a.threads,
+            seed: a.seed,
+            sediments: a.sediments,
+            passes: a.passes,
+            tracks: a.tracks,
+        };
+        write(
+            &a.out().join("run.json"),
+            &serde_json::to_string_pretty(&record)?,
+        )?;
+    }
     write(
-        &a.output.join("scene.toml"),
+        &a.out().join("scene.toml"),
         &toml::to_string(&scene).context("serialising the scene")?,
     )?;
     let count = scene.sediment.count as u32;
@@ -314,14 +466,33 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
     // Wall time spent tracking sediments (all passes), s.
     let transport_time = std::cell::Cell::new(0.0);
     let transport_steps = std::cell::Cell::new(0u64);
-    let transport = |closure: Closure, pass: &str| {
+    let scene_text = toml::to_string(&scene).context("serialising the scene")?;
+    let transport = |closure: Closure, pass: &str, label: &str| {
         bar.reset();
         bar.set_message(pass.to_string());
+        let table_bytes = match scene.closure.source.split_once(':') {
+            Some(("table", f)) => std::fs::read(resolve(f, &scene_dir)).unwrap_or_default(),
+            _ => Vec::new(),
+        };
+        let key = macro_node::resume::key(&[
+            scene_text.as_bytes(),
+            &a.seed.to_le_bytes(),
+            &count.to_le_bytes(),
+            &(a.tracks as u64).to_le_bytes(),
+            label.as_bytes(),
+            &table_bytes,
+        ]);
+        let ck = macro_node::resume::Checkpointer::new(a.out(), label, key);
         let setup = Setup::new(scene.clone(), closure, a.seed)?;
         let start = Instant::now();
-        let r = run(&setup, count, a.threads, a.tracks, &|done| {
-            bar.set_position(done)
-        });
+        let r = run_checkpointed(
+            &setup,
+            count,
+            a.threads,
+            a.tracks,
+            &|done| bar.set_position(done),
+            Some(&ck),
+        )?;
         transport_time.set(transport_time.get() + start.elapsed().as_secs_f64());
         transport_steps.set(transport_steps.get() + r.sediment_steps);
         anyhow::Ok((setup, r))
@@ -330,12 +501,12 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
     // (set in the dynamic branch below)
     let (setup, result, table) = match source {
         Source::Fixed(closure, table) => {
-            let (s, r) = transport(closure, "transport")?;
+            let (s, r) = transport(closure, "transport", "transport")?;
             (s, r, table)
         }
         dynamic => {
             // Pass 1 with the prior (the correlation), then the table for its impacts.
-            let (s1, r1) = transport(Closure::Correlation, "pass 1 (correlation prior)")?;
+            let (s1, r1) = transport(Closure::Correlation, "pass 1 (correlation prior)", "pass1")?;
             let table = match dynamic {
                 Source::Recorded(p) => {
                     let (t, id) =
@@ -360,11 +531,11 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
                     .then(c.angle.total_cmp(&d.angle))
                     .then(c.diameter.total_cmp(&d.diameter))
             });
-            table.save(&a.output.join("closure-table.json"))?;
+            table.save(&a.out().join("closure-table.json"))?;
             let (closure, table) =
                 table_closure(table, "the refined closure table", scene.closure.tolerance)?;
             if a.passes == 2 {
-                let (s2, r2) = transport(closure, "pass 2 (refined table)")?;
+                let (s2, r2) = transport(closure, "pass 2 (refined table)", "pass2")?;
                 (s2, r2, table)
             } else {
                 // Re-evaluate the erosion of pass 1's ledger with the table; its rebounds
@@ -386,8 +557,8 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         }
     };
     bar.finish_and_clear();
-    if let (Some(t), false) = (&table, a.output.join("closure-table.json").exists()) {
-        t.save(&a.output.join("closure-table.json"))?;
+    if let (Some(t), false) = (&table, a.out().join("closure-table.json").exists()) {
+        t.save(&a.out().join("closure-table.json"))?;
     }
     let span = result.injection_interval * count as f64;
     let sediment_mass: f64 = result
@@ -396,7 +567,7 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         .map(|(d, _)| setup.sediment.density * std::f64::consts::FRAC_PI_6 * d.powi(3))
         .sum();
     let eroded: f64 = result.ledger.iter().map(|e| e.mass * e.erosion_rate).sum();
-    write(&a.output.join("ledger.csv"), &ledger_csv(&result.ledger))?;
+    write(&a.out().join("ledger.csv"), &ledger_csv(&result.ledger))?;
     let r_max = std::f64::consts::SQRT_2 * 0.5 * scene.target.plate;
     let bins = radial_profile(
         &result.ledger,
@@ -405,7 +576,7 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         span,
         setup.target.density,
     );
-    write(&a.output.join("profile.csv"), &profile_csv(&bins))?;
+    write(&a.out().join("profile.csv"), &profile_csv(&bins))?;
     let walls = wall_stats(
         &result.ledger,
         scene.target.plate,
@@ -413,11 +584,11 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         span,
         setup.target.density,
     );
-    write(&a.output.join("wall.csv"), &wall_csv(&walls))?;
-    write(&a.output.join("wall.vtk"), &wall_vtk(&walls))?;
-    write(&a.output.join("tracks.vtk"), &tracks_vtk(&result.tracks))?;
+    write(&a.out().join("wall.csv"), &wall_csv(&walls))?;
+    write(&a.out().join("wall.vtk"), &wall_vtk(&walls))?;
+    write(&a.out().join("tracks.vtk"), &tracks_vtk(&result.tracks))?;
     write(
-        &a.output.join("profile.svg"),
+        &a.out().join("profile.svg"),
         &profile_svg(&bins, scene.fluid.radius.max(scene.target.wall_spacing)),
     )?;
     let mut fates = std::collections::BTreeMap::new();
@@ -427,7 +598,7 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         *steps_by_fate.entry(f.name().to_string()).or_insert(0) += n;
     }
     let summary = Summary {
-        scene: a.scene.display().to_string(),
+        scene: shown_scene.clone(),
         closure_source: scene.closure.source.clone(),
         seed: a.seed,
         threads: a.threads,
@@ -473,9 +644,16 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         wall_time_s: t0.elapsed().as_secs_f64(),
     };
     write(
-        &a.output.join("summary.json"),
+        &a.out().join("summary.json"),
         &serde_json::to_string_pretty(&summary)?,
     )?;
+    // Complete: the checkpoints are spent.
+    for f in CHECKPOINTS {
+        let p = a.out().join(f);
+        if p.exists() {
+            std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
+        }
+    }
     println!(
         "run: {} sediments, {} impacts, global erosion rate {:.4} mg/kg ({}), {:.1} s; outputs in {}",
         summary.sediments_injected,
@@ -483,7 +661,7 @@ pub fn run_cmd(a: RunArgs) -> Result<i32> {
         summary.global_erosion_rate_mg_per_kg,
         summary.closure_source,
         summary.wall_time_s,
-        a.output.display()
+        a.out().display()
     );
     Ok(0)
 }
@@ -640,7 +818,7 @@ fn refine_for(
     } else {
         Some(super::closure::RecorderChild::start(
             &a.nodes.bus,
-            &a.output.join("traffic.mcap"),
+            &a.out().join("traffic.mcap"),
         )?)
     };
     let limit = closure_limit(a.closure_timeout)?;
@@ -653,7 +831,7 @@ fn refine_for(
         &impacts,
         (target, sediment, fidelity),
         limit,
-        &a.output.join("closure-table.json"),
+        &a.out().join("closure-table.json"),
         &mut |_, _| {},
     )?;
     drop(recorder);

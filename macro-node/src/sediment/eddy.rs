@@ -18,7 +18,7 @@ use crate::rng::Rng;
 pub const C_MU_34: f64 = 0.16432;
 
 /// One grain's eddy state.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct EddyState {
     /// Current fluctuation, m/s.
     pub fluctuation: [f64; 3],

@@ -20,7 +20,7 @@ use super::forces::{ForceSet, norm, other_forces};
 use crate::flow::FlowSample;
 
 /// One grain's state.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Grain {
     /// Position, m.
     pub x: [f64; 3],
