@@ -109,6 +109,8 @@ pub struct CampaignOptions {
     pub coarsening: usize,
     /// The solver's knobs (gradient, separation, dissipation, contact, heating, …).
     pub solver: crate::knobs::SolverArgs,
+    /// Largest estimated resident memory of a campaign, bytes (none: no limit).
+    pub max_memory: Option<u64>,
 }
 
 impl Default for CampaignOptions {
@@ -119,8 +121,48 @@ impl Default for CampaignOptions {
             settle: campaign::SETTLE,
             coarsening: 2,
             solver: crate::knobs::SolverArgs::default(),
+            max_memory: None,
         }
     }
+}
+
+/// A memory size: bytes, or a number with K, M, G or T (powers of 1024; `GiB`, `GB`
+/// and `G` alike).
+pub fn parse_size(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let split = t
+        .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .unwrap_or(t.len());
+    let (num, unit) = t.split_at(split);
+    let v: f64 = num
+        .parse()
+        .map_err(|_| format!("{s:?}: expected a size such as 8G, 512M or 1073741824"))?;
+    let mult = match unit
+        .trim()
+        .to_ascii_uppercase()
+        .trim_end_matches('B')
+        .trim_end_matches('I')
+    {
+        "" => 1u64,
+        "K" => 1 << 10,
+        "M" => 1 << 20,
+        "G" => 1 << 30,
+        "T" => 1 << 40,
+        _ => return Err(format!("{s:?}: unknown unit {unit:?} (K, M, G or T)")),
+    };
+    let b = v * mult as f64;
+    if !(1.0..1.8e19).contains(&b) {
+        return Err(format!("{s:?}: must be at least 1 byte"));
+    }
+    Ok(b as u64)
+}
+
+/// The memory this machine has available now (`MemAvailable` of /proc/meminfo), bytes.
+pub fn available_memory() -> Option<u64> {
+    let t = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = t.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
 }
 
 /// How an FVPM campaign with `opts` computes `req`: every knob that the request does not
@@ -207,6 +249,19 @@ pub fn fvpm_campaign(
         coarsening: opts.coarsening,
         ..Numerics::default()
     };
+    if let Some(limit) = opts.max_memory {
+        // Estimated before anything is allocated.
+        let particles =
+            crate::solid::solver::sample_particles(&numerics, resolution as f64, opts.zone_radius);
+        let needed = crate::solid::solver::campaign_bytes(particles);
+        if needed > limit {
+            return Err(ClosureFailure::TooLarge {
+                needed_bytes: needed,
+                limit_bytes: limit,
+                particles,
+            });
+        }
+    }
     let contact = opts
         .solver
         .apply(&mut model, &mut numerics, &req.target, &req.sediment);

@@ -175,6 +175,11 @@ struct ServeArgs {
     coarsening: usize,
     #[command(flatten)]
     solver: micro_node::knobs::SolverArgs,
+    /// FVPM: refuse a campaign whose estimated resident memory exceeds this (bytes, or
+    /// with K, M, G, T; default: the memory available when the node starts), before
+    /// allocating it.
+    #[arg(long = "max-memory", value_name = "SIZE", value_parser = micro_node::compute::parse_size)]
+    max_memory: Option<u64>,
     /// Hold every request this long before computing it, ms (tests only).
     #[arg(long = "test-delay-ms", default_value_t = 0, hide = true)]
     test_delay_ms: u64,
@@ -208,6 +213,11 @@ struct RunArgs {
     coarsening: usize,
     #[command(flatten)]
     solver: micro_node::knobs::SolverArgs,
+    /// FVPM: refuse a campaign whose estimated resident memory exceeds this (bytes, or
+    /// with K, M, G, T; default: the memory available when the node starts), before
+    /// allocating it.
+    #[arg(long = "max-memory", value_name = "SIZE", value_parser = micro_node::compute::parse_size)]
+    max_memory: Option<u64>,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
@@ -265,6 +275,7 @@ fn run_fvpm(a: &RunArgs, req: &ClosureRequest) -> Result<i32> {
         settle: a.settle,
         coarsening: a.coarsening,
         solver: a.solver,
+        max_memory: a.max_memory.or_else(micro_node::compute::available_memory),
     };
     let ctl = Control::default();
     // One progress line per impact on stderr (the bus gets the fraction in heartbeats).
@@ -391,6 +402,7 @@ fn serve_cmd(a: ServeArgs) -> Result<i32> {
     a.solver.check()?;
     opts.campaign.solver = a.solver;
     opts.campaign.coarsening = a.coarsening;
+    opts.campaign.max_memory = a.max_memory.or_else(micro_node::compute::available_memory);
     serve(transport, &topics, &opts, stop).context("serving")?;
     Ok(0)
 }

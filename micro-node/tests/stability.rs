@@ -143,3 +143,76 @@ fn a_cancelled_campaign_is_answered_interrupted_and_its_checkpoint_resumes() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_campaign_too_large_for_the_memory_limit_is_refused_before_it_allocates() {
+    // 64 particles per diameter on a 2 mm sphere: ~820,000 particles, ~3.5 GiB. Under a
+    // 1 GiB limit the answer is a typed TooLarge at once (no sample is built: well under
+    // a second); the count is exactly the sample's (checked at 6 per diameter against
+    // the built sample, whose particles the campaign reports).
+    let mut req = request(50.0, 90.0, 2e-3);
+    req.fidelity = Fidelity::Fvpm {
+        resolution: 64,
+        max_impacts: 1,
+        tolerance: 0.05,
+        seed: 1,
+    };
+    let opts = CampaignOptions {
+        max_memory: Some(1 << 30),
+        ..CampaignOptions::default()
+    };
+    let t = std::time::Instant::now();
+    match fvpm_campaign(&req, &opts, None, &Control::default(), &|_| {}) {
+        Err(ClosureFailure::TooLarge {
+            needed_bytes,
+            limit_bytes,
+            particles,
+        }) => {
+            assert_eq!(limit_bytes, 1 << 30);
+            assert!(
+                needed_bytes > 3 << 30 && particles > 800_000,
+                "{needed_bytes} {particles}"
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(t.elapsed().as_secs_f64() < 5.0);
+    // The estimate counts the sample exactly.
+    let mut small = request(50.0, 90.0, 1e-4);
+    small.fidelity = Fidelity::Fvpm {
+        resolution: 6,
+        max_impacts: 1,
+        tolerance: 0.05,
+        seed: 1,
+    };
+    let r = fvpm_campaign(
+        &small,
+        &CampaignOptions::default(),
+        None,
+        &Control::default(),
+        &|_| {},
+    );
+    let particles = match r {
+        Ok(c) => c.particles as u64,
+        Err(e) => panic!("{e}"),
+    };
+    let numerics = micro_node::solid::solver::Numerics {
+        coarsening: CampaignOptions::default().coarsening,
+        ..Default::default()
+    };
+    assert_eq!(
+        micro_node::solid::solver::sample_particles(
+            &numerics,
+            6.0,
+            CampaignOptions::default().zone_radius
+        ),
+        particles
+    );
+    // Sizes read as people write them.
+    use micro_node::compute::parse_size;
+    assert_eq!(parse_size("8G"), Ok(8 << 30));
+    assert_eq!(parse_size("512MiB"), Ok(512 << 20));
+    assert_eq!(parse_size("1.5GB"), Ok(3 << 29));
+    assert_eq!(parse_size("1024"), Ok(1024));
+    assert!(parse_size("8X").is_err() && parse_size("-1G").is_err() && parse_size("").is_err());
+}

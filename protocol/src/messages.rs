@@ -266,6 +266,21 @@ pub enum ClosureFailure {
         /// What went wrong, naming the step, particle and quantity.
         reason: String,
     },
+    /// The campaign would need more memory than the node may use (estimated before
+    /// anything is allocated); a node with a larger limit may take it.
+    #[error(
+        "too large: the campaign needs about {:.2} GiB ({particles} particles), over this node's limit of {:.2} GiB (--max-memory)",
+        *needed_bytes as f64 / 1073741824.0,
+        *limit_bytes as f64 / 1073741824.0
+    )]
+    TooLarge {
+        /// Estimated resident memory, bytes.
+        needed_bytes: u64,
+        /// The node's limit, bytes.
+        limit_bytes: u64,
+        /// Particles of the sample.
+        particles: u64,
+    },
 }
 
 impl ClosureFailure {

@@ -498,23 +498,70 @@ pub fn impact_sample(
             "fine size {fine}: 0.25 to the sample size ({size}) sphere radii"
         )));
     }
+    let (dx, outer, inner, footprint) = sample_cells(numerics, r, resolution, zone);
+    let smp = Sample::graded(model, numerics, dx, c, outer, inner)?;
+    Ok((smp, footprint))
+}
+
+/// The cells of [`impact_sample`]: (fine spacing m, outer cells, fine box cells,
+/// footprint m), for knobs [`impact_sample`] has checked.
+fn sample_cells(
+    numerics: &Numerics,
+    r: f64,
+    resolution: f64,
+    zone: f64,
+) -> (f64, [usize; 3], [usize; 3], f64) {
+    let (size, fine, c) = (
+        numerics.sample_size,
+        numerics.fine_size,
+        numerics.coarsening,
+    );
     let dx = 2.0 * r / resolution;
     let big = c as f64 * dx;
-    let layer = layer as usize;
+    let layer = numerics.damping_layer as usize;
     let cells = |len: f64| (len / big).ceil() as usize;
     let outer = [
         2 * (cells((size + zone) * r) + layer),
         2 * (cells((size + zone) * r) + layer),
         cells(size * r) + layer,
     ];
-    let (inner, footprint) = if c == 1 {
-        ([0; 3], (outer[0] / 2 - layer) as f64 * big)
+    if c == 1 {
+        (dx, outer, [0; 3], (outer[0] / 2 - layer) as f64 * big)
     } else {
         let half = cells((fine + zone) * r);
-        ([2 * half, 2 * half, cells(fine * r)], half as f64 * big)
-    };
-    let smp = Sample::graded(model, numerics, dx, c, outer, inner)?;
-    Ok((smp, footprint))
+        (
+            dx,
+            outer,
+            [2 * half, 2 * half, cells(fine * r)],
+            half as f64 * big,
+        )
+    }
+}
+
+/// Particles of the sample [`impact_sample`] would build, counted without building it
+/// (coarse cells, less the fine box, plus the fine box's cells split into c³).
+pub fn sample_particles(numerics: &Numerics, resolution: f64, zone: f64) -> u64 {
+    // The counts scale with r / dx only: any radius gives them.
+    let (_, o, f, _) = sample_cells(numerics, 1.0, resolution, zone);
+    let c = numerics.coarsening.max(1) as u64;
+    let (outer, fine) = (
+        o.iter().map(|&v| v as u64).product::<u64>(),
+        f.iter().map(|&v| v as u64).product::<u64>(),
+    );
+    outer - fine + fine * c * c * c
+}
+
+/// Resident memory of a campaign per particle, bytes: fitted to the peak resident set of
+/// `micro-node run` at 6, 10 and 14 particles per diameter (2040, 5972, 13328 particles:
+/// 14.9, 32.1, 62.9 MB; 4.2–4.4 kB a particle over a 6 MB base), rounded up.
+pub const BYTES_PER_PARTICLE: u64 = 4608;
+
+/// The process's resident memory besides the particles, bytes (rounded up).
+pub const BASE_BYTES: u64 = 16 << 20;
+
+/// Estimated resident memory of a campaign of `particles`, bytes.
+pub fn campaign_bytes(particles: u64) -> u64 {
+    BASE_BYTES + particles * BYTES_PER_PARTICLE
 }
 
 impl Sample {
