@@ -286,6 +286,12 @@ impl ClosureTable {
             path: p.clone(),
             cause: e,
         })?;
+        Self::from_bytes(&bytes, &p)
+    }
+
+    /// Reads and validates a table from the bytes of a file; `origin` names it in errors.
+    pub fn from_bytes(bytes: &[u8], origin: &str) -> Result<Self, TableError> {
+        let p = origin.to_string();
         let v: serde_json::Value =
             serde_json::from_slice(&bytes).map_err(|e| TableError::Parse {
                 path: p.clone(),

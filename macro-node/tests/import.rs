@@ -945,3 +945,16 @@ fn k_omega_fields_drive_the_eddies_through_epsilon() {
     assert_eq!(imp.turbulence, macro_node::flow::mesh::Turbulence::Laminar);
     assert_eq!(imp.field.sample([5e-4; 3], 0.0).k, 0.0);
 }
+
+#[test]
+fn fuzzer_findings_are_refused_not_panics() {
+    // fuzz-crash-vtk-xml-182: a cut file whose VTKFile tag has a non-UTF-8 byte where an
+    // attribute's quote should be (the attribute reader sliced inside the character).
+    let d = dir("fuzzed");
+    let f = d.join("cut.vtu");
+    let mut b = b"<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=".to_vec();
+    b.push(0xb3);
+    b.extend_from_slice(b"UInt64\">\n<UnstructuredGrid>\n<Piece NumberOfPoints=\"5\" Number_fCells=\"2\">\n<PointData>\n<DataArray type=\"Float64\" Name=\"U\" NumberOfComponents=\"3\" format=\"ascii\">0 0 -1 0 0 -1 1");
+    std::fs::write(&f, b).unwrap();
+    assert!(vtk::load(&f, &names()).is_err());
+}

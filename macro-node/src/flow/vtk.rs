@@ -239,6 +239,9 @@ fn attribute<'a>(tag: &'a str, name: &str) -> Option<&'a str> {
     let key = format!(" {name}=");
     let at = tag.find(&key)? + key.len();
     let q = tag[at..].chars().next()?;
+    if q != '"' && q != '\'' {
+        return None;
+    }
     let rest = &tag[at + 1..];
     rest.find(q).map(|e| &rest[..e])
 }
@@ -251,6 +254,9 @@ fn without_attribute(tag: &str, name: &str) -> String {
     };
     let v = at + key.len();
     let q = tag[v..].chars().next().unwrap_or('"');
+    if q != '"' && q != '\'' {
+        return tag.to_string();
+    }
     let end = tag[v + 1..].find(q).map_or(tag.len(), |e| v + 2 + e);
     format!("{}{}", &tag[..at], &tag[end..])
 }

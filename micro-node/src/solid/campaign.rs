@@ -435,6 +435,12 @@ fn read_checkpoint(bytes: &[u8]) -> Result<Checkpoint<Sample>, String> {
     Ok(ck)
 }
 
+/// Whether `bytes` are a readable campaign checkpoint of this version (the check a resume
+/// makes before anything else; the fuzzer's entry point).
+pub fn check_checkpoint(bytes: &[u8]) -> Result<(), String> {
+    read_checkpoint(bytes).map(|_| ())
+}
+
 /// A campaign in progress.
 pub struct Campaign {
     spec: Spec,
