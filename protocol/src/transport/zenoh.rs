@@ -78,6 +78,11 @@ impl ZenohOptions {
                 c.insert_json5("mode", r#""peer""#).map_err(|e| bad(&e))?;
                 c.insert_json5("scouting/multicast/enabled", "false")
                     .map_err(|e| bad(&e))?;
+                // open() in peer mode waits this long for its first links (500 ms by
+                // default): the local hub or the given endpoints connect within a few
+                // ms, and presence (liveliness with history) catches later ones.
+                c.insert_json5("scouting/delay", "50")
+                    .map_err(|e| bad(&e))?;
                 c
             }
         };
@@ -190,6 +195,11 @@ impl ZenohTransport {
     }
 }
 
+/// How long a transport's drop waits for zenoh's close (which can hang for seconds
+/// while a connect retry is pending, e.g. the hub's connection to itself): the peers
+/// see the links drop when the process exits anyway.
+const CLOSE_WAIT: Duration = Duration::from_millis(300);
+
 impl Drop for ZenohTransport {
     fn drop(&mut self) {
         // close() can hang on a lossy link (zenoh#2675): bound it.
@@ -198,7 +208,7 @@ impl Drop for ZenohTransport {
             let _ = s.close().wait();
         });
         let t0 = std::time::Instant::now();
-        while !h.is_finished() && t0.elapsed() < Duration::from_secs(2) {
+        while !h.is_finished() && t0.elapsed() < CLOSE_WAIT {
             std::thread::sleep(Duration::from_millis(5));
         }
     }
