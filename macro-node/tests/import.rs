@@ -957,4 +957,28 @@ fn fuzzer_findings_are_refused_not_panics() {
     b.extend_from_slice(b"UInt64\">\n<UnstructuredGrid>\n<Piece NumberOfPoints=\"5\" Number_fCells=\"2\">\n<PointData>\n<DataArray type=\"Float64\" Name=\"U\" NumberOfComponents=\"3\" format=\"ascii\">0 0 -1 0 0 -1 1");
     std::fs::write(&f, b).unwrap();
     assert!(vtk::load(&f, &names()).is_err());
+    // The long run's findings inside vtkio (it panics): an empty ASCII data array, a
+    // piece without Points — refused as malformed files.
+    let m = hex_box([1, 1, 1], [0.0; 3], [1.0; 3]);
+    let good = d.join("good.vtu");
+    write_vtu(&good, &m, &[("U", 3, vec![0.0; 24])], &[], Enc::Ascii);
+    let text = std::fs::read_to_string(&good).unwrap();
+    let empty = text.replacen(
+        &format!("format=\"ascii\">{}</DataArray>", vec!["0e0"; 24].join(" ")),
+        "format=\"ascii\"></DataArray>",
+        1,
+    );
+    assert_ne!(empty, text);
+    let start = text.find("<Points>").unwrap();
+    let end = text.find("</Points>").unwrap() + "</Points>".len();
+    let no_points = format!("{}{}", &text[..start], &text[end..]);
+    for (name, t) in [("empty.vtu", empty), ("nopoints.vtu", no_points)] {
+        let f = d.join(name);
+        std::fs::write(&f, t).unwrap();
+        let e = vtk::load(&f, &names())
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(e.contains("not a readable VTK file"), "{name}: {e}");
+    }
 }

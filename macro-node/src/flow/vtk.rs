@@ -216,6 +216,22 @@ fn piece<P: Clone>(p: Piece<P>, path: &str) -> Result<P, FieldError> {
     }
 }
 
+/// Runs `f`, turning a panic inside it into an error (with the default panic message
+/// silenced while it runs: the import happens before any other thread of the run).
+fn guarded<T>(f: impl FnOnce() -> Result<T, String>) -> Result<T, String> {
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    std::panic::set_hook(hook);
+    r.unwrap_or_else(|_| {
+        Err(
+            "not a readable VTK file: malformed (the VTK reader failed inside; an empty \
+             data array or a piece without points)"
+                .into(),
+        )
+    })
+}
+
 /// Base64 (standard alphabet, padded).
 fn base64(bytes: &[u8]) -> String {
     const T: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
@@ -498,16 +514,24 @@ fn read_vtk(path: &Path) -> Result<Read, FieldError> {
     } else {
         None
     };
-    let mut vtk = match rewritten {
-        Some(b) => vtkio::Vtk::parse_xml(std::io::Cursor::new(b)).map(|mut v| {
-            v.file_path = Some(path.to_path_buf());
-            v
-        }),
-        None => vtkio::Vtk::import(path),
-    }
-    .map_err(|e| bad(&p, format!("not a readable VTK file: {e}")))?;
-    vtk.load_all_pieces()
-        .map_err(|e| bad(&p, format!("its pieces: {e}")))?;
+    // vtkio 0.6.3 panics on some malformed files (an empty ASCII DataArray, a piece
+    // without Points: found by the fuzzer): a panic there is a malformed file, reported as
+    // such (the panic's own message silenced).
+    let parsed = guarded(|| {
+        let mut vtk = match rewritten {
+            Some(b) => vtkio::Vtk::parse_xml(std::io::Cursor::new(b)).map(|mut v| {
+                v.file_path = Some(path.to_path_buf());
+                v
+            }),
+            None => vtkio::Vtk::import(path),
+        }
+        .map_err(|e| format!("not a readable VTK file: {e}"))?;
+        vtk.load_all_pieces()
+            .map_err(|e| format!("its pieces: {e}"))?;
+        Ok(vtk)
+    })
+    .map_err(|e| bad(&p, e))?;
+    let vtk = parsed;
     match vtk.data {
         DataSet::ImageData {
             origin,

@@ -12,8 +12,8 @@
 //!
 //! `cargo run --release -p erosion-tests --bin fuzz -- [--per-target N] [--seed S] [--only NAME]`
 //! (N: mutants of the envelope, default 100000; the scene, table and MCAP targets get
-//! N / 5, the campaign checkpoint N / 20, the file-based run checkpoint and VTK targets
-//! N / 100 each).
+//! N / 5, the campaign checkpoint and the VTK targets N / 20, the run checkpoint log
+//! N / 100).
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
