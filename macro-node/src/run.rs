@@ -184,7 +184,7 @@ impl Setup {
             "imported" => {
                 let path = std::path::PathBuf::from(f.file.as_deref().unwrap_or_default());
                 let names = FieldNames {
-                    velocity: f.velocity.clone().unwrap_or_else(|| "U".into()),
+                    velocity: f.velocity.clone().unwrap_or_default(),
                     volume_fraction: f.volume_fraction.clone(),
                     pressure: f.pressure.clone().unwrap_or_else(|| "p".into()),
                 };

@@ -774,7 +774,14 @@ fn a_legacy_structured_grid_keeps_the_trilinear_lookup() {
     }
     let f = d.join("grid.vtk");
     std::fs::write(&f, vtk).unwrap();
-    let imp = vtk::load(&f, &names()).unwrap();
+    // Named "U" in the scene: refused, the file's vector is "velocity".
+    assert!(vtk::load(&f, &names()).is_err());
+    // Not named: the file's only vector.
+    let default = FieldNames {
+        velocity: String::new(),
+        ..names()
+    };
+    let imp = vtk::load(&f, &default).unwrap();
     assert!(
         imp.description.contains("rectilinear"),
         "{}",

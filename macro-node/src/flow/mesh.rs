@@ -104,7 +104,8 @@ impl MeshData {
 /// Which arrays carry what.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FieldNames {
-    /// Velocity (3 components), m/s.
+    /// Velocity (3 components), m/s; empty: `U`, else `velocity`, else the file's only
+    /// 3-component array.
     pub velocity: String,
     /// Liquid volume fraction (VOF), dimensionless; none: single phase.
     pub volume_fraction: Option<String>,

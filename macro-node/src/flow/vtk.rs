@@ -93,11 +93,16 @@ pub fn load(path: &Path, names: &FieldNames) -> Result<Imported, FieldError> {
     })
 }
 
-/// The velocity array's name: the scene's, else `U`, else `velocity`, else the only
-/// 3-component array.
+/// The velocity array's name: the scene's when it names one (strictly), else `U`, else
+/// `velocity`, else the only 3-component array.
 fn resolved(point: &[Array], cell: &[Array], names: &FieldNames) -> FieldNames {
     let mut n = names.clone();
     let all = || point.iter().chain(cell);
+    if n.velocity.is_empty() {
+        n.velocity = "U".into();
+    } else {
+        return n;
+    }
     if !all().any(|a| a.name == n.velocity) {
         let three: Vec<&Array> = all().filter(|a| a.components == 3).collect();
         if let Some(a) = ["U", "velocity"]
