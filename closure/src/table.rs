@@ -293,7 +293,7 @@ impl ClosureTable {
     pub fn from_bytes(bytes: &[u8], origin: &str) -> Result<Self, TableError> {
         let p = origin.to_string();
         let v: serde_json::Value =
-            serde_json::from_slice(&bytes).map_err(|e| TableError::Parse {
+            serde_json::from_slice(bytes).map_err(|e| TableError::Parse {
                 path: p.clone(),
                 reason: e.to_string(),
             })?;

@@ -1,7 +1,8 @@
 //! Recorder ingest benchmark: a `recorder record` process records small messages
 //! published at a fixed rate by this process; the file is then read back and every
 //! message counted (the recorder also counts sequence gaps). Run:
-//! `cargo bench -p recorder --bench ingest` (rates: `-- 100000 200000`).
+//! `cargo bench -p recorder --bench ingest` (rates: `-- 100000 200000`; messages per run:
+//! `--total N`, default 2 s at the rate).
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -89,21 +90,27 @@ fn run(kind: TransportKind, rate: f64, total: u64) {
 }
 
 fn main() {
-    let rates: Vec<f64> = std::env::args()
-        .skip(1)
-        .filter_map(|a| a.parse().ok())
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let total: Option<u64> = args
+        .iter()
+        .position(|a| a == "--total")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|v| v.parse().ok());
+    let rates: Vec<f64> = args
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| !(*i > 0 && args[i - 1] == "--total"))
+        .filter_map(|(_, a)| a.parse().ok())
         .collect();
     let rates = if rates.is_empty() {
         vec![100_000.0, 200_000.0]
     } else {
         rates
     };
-    println!(
-        "recorder ingest: small messages published at a fixed rate for 2 s, counted in the file"
-    );
+    println!("recorder ingest: small messages published at a fixed rate, counted in the file");
     for kind in [TransportKind::Iceoryx2, TransportKind::Zenoh] {
         for &rate in &rates {
-            run(kind, rate, (rate * 2.0) as u64);
+            run(kind, rate, total.unwrap_or((rate * 2.0) as u64));
         }
     }
 }

@@ -22,8 +22,10 @@ use std::time::{Duration, Instant};
 use protocol::rng::Rng;
 
 #[path = "../../../protocol/tests/common/mod.rs"]
-#[allow(dead_code)]
 mod common;
+
+/// A decoder under test: any result is fine, a panic or a hang is not.
+type Decoder = Box<dyn Fn(&[u8])>;
 
 struct Target {
     name: &'static str,
@@ -32,7 +34,7 @@ struct Target {
     crc_tail: Option<usize>,
     /// Inputs per mutant count unit (file-based targets are slower).
     share: f64,
-    run: Box<dyn Fn(&[u8])>,
+    run: Decoder,
 }
 
 fn mutate(rng: &mut Rng, seeds: &[Vec<u8>]) -> Vec<u8> {
