@@ -226,15 +226,6 @@ fn recorded_table(path: &Path, target: &str, sediment: &str) -> Result<(ClosureT
 const RUN_FILES: &[&str] = &[
     "scene.toml",
     "run.json",
-    "checkpoint-transport.log",
-    "checkpoint-transport.bin",
-    "checkpoint-transport.tmp",
-    "checkpoint-pass1.log",
-    "checkpoint-pass1.bin",
-    "checkpoint-pass1.tmp",
-    "checkpoint-pass2.log",
-    "checkpoint-pass2.bin",
-    "checkpoint-pass2.tmp",
     "closure-table.json",
     "closure-table.tmp-write",
     "traffic.mcap",
@@ -329,6 +320,22 @@ fn has_checkpoint(dir: &Path) -> bool {
     CHECKPOINTS.iter().any(|f| dir.join(f).exists())
 }
 
+/// Removes the passes' checkpoint files from `dir` (a fresh run, or a complete one).
+fn remove_checkpoints(dir: &Path) -> Result<()> {
+    for f in CHECKPOINTS {
+        let p = dir.join(f);
+        if p.exists() {
+            std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// Every file a run may write in its folder: its outputs and its checkpoints.
+fn own_files() -> Vec<&'static str> {
+    RUN_FILES.iter().chain(CHECKPOINTS).copied().collect()
+}
+
 pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
     let t0 = Instant::now();
     let (resuming, shown_scene) = match a.resume.clone() {
@@ -411,7 +418,7 @@ pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
         (_, Some(("table", f))) => inputs.push(("table:", resolve(f, &scene_dir))),
         _ => {}
     }
-    for own in RUN_FILES {
+    for own in own_files() {
         for (flag, input) in &inputs {
             protocol::files::distinct(flag, input, "-o", &a.out().join(own))?;
         }
@@ -427,15 +434,10 @@ pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
             );
         }
     } else {
-        protocol::files::run_folder(a.out(), RUN_FILES, a.force)?;
+        protocol::files::run_folder(a.out(), &own_files(), a.force)?;
         std::fs::create_dir_all(a.out())
             .with_context(|| format!("creating {}", a.out().display()))?;
-        for f in CHECKPOINTS {
-            let p = a.out().join(f);
-            if p.exists() {
-                std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
-            }
-        }
+        remove_checkpoints(a.out())?;
         let record = RunRecord {
             scene: shown_scene.clone(),
             scene_path: a.scene_path().to_path_buf(),
@@ -632,10 +634,7 @@ pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
             )
         }),
         turbulence: match &setup.import {
-            Some((_, t)) => serde_json::to_value(t)?
-                .as_str()
-                .unwrap_or_default()
-                .to_string(),
+            Some((_, t)) => t.name().into(),
             None if scene.fluid.intensity > 0.0 => "model".into(),
             None => "laminar".into(),
         },
@@ -648,12 +647,7 @@ pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
         &serde_json::to_string_pretty(&summary)?,
     )?;
     // Complete: the checkpoints are spent.
-    for f in CHECKPOINTS {
-        let p = a.out().join(f);
-        if p.exists() {
-            std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
-        }
-    }
+    remove_checkpoints(a.out())?;
     println!(
         "run: {} sediments, {} impacts, global erosion rate {:.4} mg/kg ({}), {:.1} s; outputs in {}",
         summary.sediments_injected,

@@ -21,11 +21,7 @@
 //! order of the faces' warp) are closed by accepting the candidate tetrahedron whose
 //! worst barycentric coordinate is least negative when it is above −[`GAP_TOLERANCE`].
 
-use super::{FieldError, FlowSample};
-
-/// Values carried per point: velocity (3), Du/Dt (3), vorticity (3), k, ε, liquid
-/// fraction.
-const NV: usize = 12;
+use super::{FieldError, FlowSample, POINT_VALUES as NV, derive, sample_of};
 
 /// Barycentric coordinate below which a point is outside a tetrahedron even as the
 /// closest candidate (a gap between non-matching face splits).
@@ -111,6 +107,35 @@ pub struct FieldNames {
     pub volume_fraction: Option<String>,
     /// Static pressure above the ambient, Pa (optional: carried for the plate-load check).
     pub pressure: String,
+}
+
+impl Turbulence {
+    /// What the file's `k`, `epsilon` and `omega` arrays (point values) give: the kind and
+    /// ε (from ω: ε = β* k ω, β* = 0.09); k without either is refused.
+    pub fn of(
+        k: Option<&[f64]>,
+        epsilon: Option<&[f64]>,
+        omega: Option<&[f64]>,
+    ) -> Result<(Self, Option<Vec<f64>>), String> {
+        match (k, epsilon, omega) {
+            (None, _, _) => Ok((Turbulence::Laminar, None)),
+            (Some(_), Some(e), _) => Ok((Turbulence::KEpsilon, Some(e.to_vec()))),
+            (Some(k), None, Some(w)) => Ok((
+                Turbulence::KOmega,
+                Some(k.iter().zip(w).map(|(k, w)| 0.09 * k * w).collect()),
+            )),
+            (Some(_), None, None) => Err("a k array but neither epsilon nor omega".into()),
+        }
+    }
+
+    /// Its name in `summary.json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Turbulence::KEpsilon => "k-epsilon",
+            Turbulence::KOmega => "k-omega",
+            Turbulence::Laminar => "laminar",
+        }
+    }
 }
 
 /// Turbulence the imported field carries.
@@ -382,7 +407,10 @@ impl Unstructured {
         if tets.is_empty() {
             return Err(bad("every cell is degenerate (zero volume)".into()));
         }
-        let volume = |t: &Tet| 1.0 / (6.0 * det(t.inv).abs());
+        let volumes: Vec<f64> = tets
+            .iter()
+            .map(|t| 1.0 / (6.0 * det(t.inv).abs()))
+            .collect();
         // Values at the points: point data as given, else cell data averaged by volume.
         let find = |name: &str, comps: usize| -> Result<Option<Vec<f64>>, FieldError> {
             if let Some(a) = mesh.point_data.iter().find(|a| a.name == name) {
@@ -407,8 +435,7 @@ impl Unstructured {
             }
             let mut sum = vec![0.0; comps * np];
             let mut w = vec![0.0; np];
-            for (t, &c) in tets.iter().zip(&tet_cell) {
-                let vol = volume(t);
+            for ((t, &c), &vol) in tets.iter().zip(&tet_cell).zip(&volumes) {
                 for &v in &t.v {
                     w[v as usize] += vol;
                     for k in 0..comps {
@@ -460,17 +487,12 @@ impl Unstructured {
         };
         let pressure = find(&names.pressure, 1)?;
         let k = find("k", 1)?;
-        let (turbulence, eps) = match (&k, find("epsilon", 1)?, find("omega", 1)?) {
-            (None, _, _) => (Turbulence::Laminar, None),
-            (Some(_), Some(e), _) => (Turbulence::KEpsilon, Some(e)),
-            (Some(k), None, Some(w)) => (
-                Turbulence::KOmega,
-                Some(k.iter().zip(&w).map(|(k, w)| 0.09 * k * w).collect()),
-            ),
-            (Some(_), None, None) => {
-                return Err(bad("a k array but neither epsilon nor omega".into()));
-            }
-        };
+        let (turbulence, eps) = Turbulence::of(
+            k.as_deref(),
+            find("epsilon", 1)?.as_deref(),
+            find("omega", 1)?.as_deref(),
+        )
+        .map_err(bad)?;
         let mut values = vec![[0.0f64; NV]; np];
         for (i, v) in values.iter_mut().enumerate() {
             v[..3].copy_from_slice(&u[3 * i..3 * i + 3]);
@@ -484,7 +506,7 @@ impl Unstructured {
         // ∇u per tetrahedron, averaged at the points by volume.
         let mut grad = vec![[[0.0f64; 3]; 3]; np];
         let mut w = vec![0.0f64; np];
-        for t in &tets {
+        for (t, &vol) in tets.iter().zip(&volumes) {
             let u0 = &values[t.v[0] as usize];
             let du: [[f64; 3]; 3] = std::array::from_fn(|i| {
                 let ui = &values[t.v[i + 1] as usize];
@@ -494,7 +516,6 @@ impl Unstructured {
             let g: [[f64; 3]; 3] = std::array::from_fn(|c| {
                 std::array::from_fn(|d| (0..3).map(|i| du[i][c] * t.inv[i][d]).sum())
             });
-            let vol = volume(t);
             for &v in &t.v {
                 w[v as usize] += vol;
                 for c in 0..3 {
@@ -510,12 +531,7 @@ impl Unstructured {
             }
             let g: [[f64; 3]; 3] =
                 std::array::from_fn(|c| std::array::from_fn(|d| grad[i][c][d] / w[i]));
-            for c in 0..3 {
-                v[3 + c] = g[c][0] * v[0] + g[c][1] * v[1] + g[c][2] * v[2];
-            }
-            v[6] = g[2][1] - g[1][2];
-            v[7] = g[0][2] - g[2][0];
-            v[8] = g[1][0] - g[0][1];
+            derive(v, &g);
         }
         let bins = Bins::build(&mesh.points, &tets);
         Ok(Self {
@@ -605,13 +621,6 @@ impl super::FlowField for Unstructured {
                 *vi += c * pi;
             }
         }
-        FlowSample {
-            velocity: [v[0], v[1], v[2]],
-            acceleration: [v[3], v[4], v[5]],
-            vorticity: [v[6], v[7], v[8]],
-            k: v[9],
-            epsilon: v[10],
-            liquid_fraction: v[11],
-        }
+        sample_of(&v)
     }
 }

@@ -44,6 +44,33 @@ impl Default for FlowSample {
     }
 }
 
+/// Values an imported field carries per point, in this order: velocity (3), Du/Dt (3),
+/// vorticity (3), k, ε, liquid fraction.
+pub(crate) const POINT_VALUES: usize = 12;
+
+/// The sample that interpolated point values (in [`POINT_VALUES`] order) stand for.
+pub(crate) fn sample_of(v: &[f64; POINT_VALUES]) -> FlowSample {
+    FlowSample {
+        velocity: [v[0], v[1], v[2]],
+        acceleration: [v[3], v[4], v[5]],
+        vorticity: [v[6], v[7], v[8]],
+        k: v[9],
+        epsilon: v[10],
+        liquid_fraction: v[11],
+    }
+}
+
+/// Fills a point's Du/Dt = (∇u)·u and ω = ∇ × u from its velocity gradient
+/// `g[c][d] = ∂u_c/∂x_d` (a steady field).
+pub(crate) fn derive(v: &mut [f64; POINT_VALUES], g: &[[f64; 3]; 3]) {
+    for c in 0..3 {
+        v[3 + c] = g[c][0] * v[0] + g[c][1] * v[1] + g[c][2] * v[2];
+    }
+    v[6] = g[2][1] - g[1][2];
+    v[7] = g[0][2] - g[2][0];
+    v[8] = g[1][0] - g[0][1];
+}
+
 /// A flow field.
 pub trait FlowField: Send + Sync {
     /// The flow at position `x` (m) and time `t` (s).
@@ -508,7 +535,7 @@ pub fn plate_load(
 pub struct Gridded {
     axes: [Vec<f64>; 3],
     /// Per node: velocity, acceleration, vorticity, k, ε, liquid fraction.
-    nodes: Vec<[f64; 12]>,
+    nodes: Vec<[f64; POINT_VALUES]>,
     /// Whether k and ε were given.
     turbulent: bool,
 }
@@ -624,7 +651,7 @@ impl Gridded {
             ));
         }
         let at = |d: usize, v: f64| axes[d].partition_point(|&a| a < v);
-        let mut nodes = vec![[f64::NAN; 12]; pts.len()];
+        let mut nodes = vec![[f64::NAN; POINT_VALUES]; pts.len()];
         for (x, v) in &pts {
             let i = (at(0, x[0]) * n[1] + at(1, x[1])) * n[2] + at(2, x[2]);
             if !nodes[i][0].is_nan() {
@@ -667,7 +694,7 @@ impl Gridded {
     ) -> Self {
         let dims = [axes[0].len(), axes[1].len(), axes[2].len()];
         let n = dims[0] * dims[1] * dims[2];
-        let mut nodes = vec![[0.0f64; 12]; n];
+        let mut nodes = vec![[0.0f64; POINT_VALUES]; n];
         for iz in 0..dims[2] {
             for iy in 0..dims[1] {
                 for ix in 0..dims[0] {
@@ -740,14 +767,7 @@ impl Gridded {
                     let i = [i0, i1, i2];
                     let g: [[f64; 3]; 3] =
                         std::array::from_fn(|c| std::array::from_fn(|d| self.gradient(i, c, d)));
-                    let u = &self.nodes[self.index(i)];
-                    let o = &mut out[self.index(i)];
-                    for c in 0..3 {
-                        o[3 + c] = u[0] * g[c][0] + u[1] * g[c][1] + u[2] * g[c][2];
-                    }
-                    o[6] = g[2][1] - g[1][2];
-                    o[7] = g[0][2] - g[2][0];
-                    o[8] = g[1][0] - g[0][1];
+                    derive(&mut out[self.index(i)], &g);
                 }
             }
         }
@@ -769,7 +789,7 @@ impl FlowField for Gridded {
                 .min(a.len() - 2);
             cell[d] = (i, (x[d] - a[i]) / (a[i + 1] - a[i]));
         }
-        let mut v = [0.0f64; 12];
+        let mut v = [0.0f64; POINT_VALUES];
         for corner in 0..8usize {
             let b = [corner & 1, (corner >> 1) & 1, (corner >> 2) & 1];
             let w: f64 = (0..3)
@@ -790,14 +810,7 @@ impl FlowField for Gridded {
                 *vi += w * ni;
             }
         }
-        FlowSample {
-            velocity: [v[0], v[1], v[2]],
-            acceleration: [v[3], v[4], v[5]],
-            vorticity: [v[6], v[7], v[8]],
-            k: v[9],
-            epsilon: v[10],
-            liquid_fraction: v[11],
-        }
+        sample_of(&v)
     }
 }
 

@@ -734,18 +734,8 @@ fn grid(
         )
     })?;
     let k = get("k", 1)?;
-    let (turbulence, eps): (Turbulence, Option<Vec<f64>>) =
-        match (k, get("epsilon", 1)?, get("omega", 1)?) {
-            (None, _, _) => (Turbulence::Laminar, None),
-            (Some(_), Some(e), _) => (Turbulence::KEpsilon, Some(e.to_vec())),
-            (Some(k), None, Some(w)) => (
-                Turbulence::KOmega,
-                Some(k.iter().zip(w).map(|(k, w)| 0.09 * k * w).collect()),
-            ),
-            (Some(_), None, None) => {
-                return Err(bad(path, "a k array but neither epsilon nor omega".into()));
-            }
-        };
+    let (turbulence, eps) =
+        Turbulence::of(k, get("epsilon", 1)?, get("omega", 1)?).map_err(|e| bad(path, e))?;
     let alpha = match &names.volume_fraction {
         Some(a) => Some(get(a, 1)?.ok_or_else(|| {
             bad(
