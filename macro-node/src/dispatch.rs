@@ -15,13 +15,24 @@
 //! 5. Unassigned requests go to the least loaded live node, at most
 //!    [`DispatchOptions::max_in_flight`] per node (default 1), so that nodes spawned
 //!    later get work.
+//!
+//! Discovery: over zenoh the dispatcher declares a presence token
+//! ([`Topics::dispatcher_alive`]); every micro-node that sees one appear sends a
+//! heartbeat at once, and the micro-nodes' own tokens (with history) tell the dispatcher
+//! which nodes exist before their heartbeats come. For at most
+//! [`DispatchOptions::discovery_grace`] after start, nothing is assigned while a node
+//! whose token is known has not sent its status yet, so a sweep that starts beside
+//! running nodes spreads over all of them instead of going to the first one heard.
+//! Over iceoryx2, heartbeats are kept as history and arrive with the subscription.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use protocol::envelope::{self, Stamper};
-use protocol::transport::{PresenceWatcher, Publisher, Subscriber, Transport, TransportError};
+use protocol::transport::{
+    PresenceWatcher, Publisher, Subscriber, Token, Transport, TransportError,
+};
 use protocol::{
     ClosureRequest, ClosureResponse, Fidelity, ImpactCondition, MaterialCard, Message, NodeState,
     NodeStatus, RejectCounts, RunPhase, RunStatus, SedimentCard, Topics,
@@ -43,6 +54,9 @@ pub struct DispatchOptions {
     pub max_in_flight: usize,
     /// Largest payload accepted, bytes.
     pub max_payload: usize,
+    /// After start, how long assignment waits for the status of a node whose presence
+    /// token is known (zenoh) but whose heartbeat has not arrived yet.
+    pub discovery_grace: Duration,
 }
 
 impl Default for DispatchOptions {
@@ -52,6 +66,7 @@ impl Default for DispatchOptions {
             ack_timeout: Duration::from_millis(3000),
             max_in_flight: 1,
             max_payload: envelope::DEFAULT_MAX_SIZE,
+            discovery_grace: Duration::from_millis(250),
         }
     }
 }
@@ -120,6 +135,14 @@ pub struct Dispatcher {
     pool: Option<WorkerPool>,
     phase: RunPhase,
     presence: Option<Box<dyn PresenceWatcher>>,
+    /// Nodes whose presence token is known but whose status has not arrived, and when
+    /// the token was seen.
+    announced: BTreeMap<String, Instant>,
+    started: Instant,
+    /// Every node ever registered, with the time from start to its first status.
+    joins: BTreeMap<String, Duration>,
+    // Our own presence token: micro-nodes heartbeat at once when it appears.
+    _token: Option<Box<dyn Token>>,
 }
 
 impl Dispatcher {
@@ -138,6 +161,8 @@ impl Dispatcher {
             Stamper::new(),
         );
         let presence = transport.watch_presence(&topics.all_alive())?;
+        // Declared after the status subscription, so the heartbeats it prompts find it.
+        let token = transport.declare_presence(&topics.dispatcher_alive(run_id)?)?;
         Ok(Self {
             transport,
             topics,
@@ -157,6 +182,10 @@ impl Dispatcher {
             pool,
             phase: RunPhase::Starting,
             presence,
+            announced: BTreeMap::new(),
+            started: Instant::now(),
+            joins: BTreeMap::new(),
+            _token: token,
         })
     }
 
@@ -207,6 +236,18 @@ impl Dispatcher {
         self.nodes.len()
     }
 
+    /// Nodes whose presence token is known but whose status has not arrived yet.
+    pub fn nodes_announced(&self) -> usize {
+        self.announced.len()
+    }
+
+    /// Every micro-node registered so far, with the time from this dispatcher's start
+    /// to its first status: for nodes that were up before the dispatcher, how long
+    /// discovery took.
+    pub fn joins(&self) -> &BTreeMap<String, Duration> {
+        &self.joins
+    }
+
     /// What happened so far.
     pub fn stats(&self) -> &DispatchStats {
         &self.stats
@@ -254,11 +295,22 @@ impl Dispatcher {
         let mut lost = Vec::new();
         if let Some(w) = &mut self.presence {
             while let Some(p) = w.try_recv() {
-                if !p.alive {
-                    // erosion/<ns>/micro/<node>/alive
-                    if let Some(node) = p.key.split('/').nth(3) {
-                        lost.push(node.to_string());
+                // erosion/<ns>/micro/<node>/alive
+                let Some(node) = p.key.split('/').nth(3) else {
+                    continue;
+                };
+                tracing::debug!(
+                    "presence token {}: {}",
+                    p.key,
+                    if p.alive { "alive" } else { "lost" }
+                );
+                if p.alive {
+                    if !self.nodes.contains_key(node) {
+                        self.announced.insert(node.to_string(), Instant::now());
                     }
+                } else {
+                    self.announced.remove(node);
+                    lost.push(node.to_string());
                 }
             }
         }
@@ -284,12 +336,16 @@ impl Dispatcher {
                 }
             };
             if st.state == NodeState::Stopping {
+                self.announced.remove(&st.node_id);
                 self.forget_node(&st.node_id.clone(), "stopping");
                 continue;
             }
             if let Some(pool) = &mut self.pool {
                 pool.seen(&st.node_id);
             }
+            self.announced.remove(&st.node_id);
+            let since_start = self.started.elapsed();
+            self.joins.entry(st.node_id.clone()).or_insert(since_start);
             let entry = self.nodes.entry(st.node_id.clone()).or_insert_with(|| {
                 tracing::info!(
                     "micro-node {} joined (host {}, pid {})",
@@ -426,6 +482,10 @@ impl Dispatcher {
     }
 
     fn assign(&mut self) -> Result<(), DispatchError> {
+        // A node we know exists but have not heard from yet: wait for it, briefly.
+        if self.discovering() {
+            return Ok(());
+        }
         let unassigned: Vec<u64> = self
             .pending
             .iter()
@@ -462,7 +522,16 @@ impl Dispatcher {
         Ok(())
     }
 
+    /// Whether assignment is holding back for a node whose token came before its status.
+    fn discovering(&self) -> bool {
+        !self.announced.is_empty() && self.started.elapsed() < self.opts.discovery_grace
+    }
+
     fn grow_pool(&mut self) -> Result<(), DispatchError> {
+        // A node known to exist will take the work: spawning one now would be waste.
+        if self.discovering() {
+            return Ok(());
+        }
         let waiting = self
             .pending
             .values()

@@ -32,14 +32,7 @@ enum Cmd {
 
 fn main() {
     protocol::cli::quiet_broken_pipe();
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| protocol::cli::DEFAULT_LOG_FILTER.into()),
-        )
-        .with_ansi(protocol::cli::stderr_is_terminal())
-        .with_writer(std::io::stderr)
-        .init();
+    protocol::cli::init_logging(protocol::cli::DEFAULT_LOG_FILTER);
     let cli = Cli::parse();
     let r = match cli.cmd {
         Cmd::Closure(c) => commands::closure::run(c),

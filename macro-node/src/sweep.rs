@@ -59,6 +59,11 @@ pub struct SweepOutcome {
     pub unanswered: usize,
     /// Wall time, s.
     pub wall_time: f64,
+    /// Answers by the micro-node that gave them.
+    pub served_by: std::collections::BTreeMap<String, usize>,
+    /// Every micro-node the dispatcher registered, with the time from its start to the
+    /// node's first status, s.
+    pub joins: std::collections::BTreeMap<String, f64>,
 }
 
 /// Sweep failure.
@@ -147,7 +152,17 @@ pub fn run_sweep(
         m.table.save(out)?;
         written = true;
     }
+    let mut served_by = std::collections::BTreeMap::new();
+    for r in answers.values() {
+        *served_by.entry(r.node_id.clone()).or_insert(0) += 1;
+    }
     Ok(SweepOutcome {
+        served_by,
+        joins: d
+            .joins()
+            .iter()
+            .map(|(k, t)| (k.clone(), t.as_secs_f64()))
+            .collect(),
         table: m.table,
         merged: m.merged,
         duplicates: m.duplicates,

@@ -409,11 +409,9 @@ fn serve_cmd(a: ServeArgs) -> Result<i32> {
 
 fn main() {
     protocol::cli::quiet_broken_pipe();
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info,zenoh=warn,zenoh_transport=warn,zenoh::net::runtime::orchestrator=error,zenoh_transport::unicast=off".into()))
-        .with_ansi(protocol::cli::stderr_is_terminal())
-        .with_writer(std::io::stderr)
-        .init();
+    protocol::cli::init_logging(
+        "info,zenoh=warn,zenoh_transport=warn,zenoh::net::runtime::orchestrator=error,zenoh_transport::unicast=off",
+    );
     let cli = Cli::parse();
     let r = match cli.cmd {
         Cmd::Serve(a) => serve_cmd(a),

@@ -251,6 +251,8 @@ pub fn serve(
     // Where the transport has presence tokens (zenoh), a crash is seen by the dispatcher
     // at once instead of after the heartbeat timeout.
     let presence = transport.declare_presence(&topics.alive(node)?)?;
+    // A dispatcher that appears gets a heartbeat at once, not at the next period.
+    let mut dispatchers = transport.watch_presence(&topics.all_dispatchers_alive())?;
     let mut status = Outbox {
         publisher: transport.publisher(&topics.status(node)?)?,
         stamp: Stamper::new(),
@@ -328,7 +330,13 @@ pub fn serve(
             {
                 break StopReason::Idle;
             }
-            if st.changed || last_beat.is_none_or(|t| t.elapsed() >= opts.heartbeat) {
+            let mut greet = false;
+            if let Some(w) = &mut dispatchers {
+                while let Some(p) = w.try_recv() {
+                    greet |= p.alive;
+                }
+            }
+            if greet || st.changed || last_beat.is_none_or(|t| t.elapsed() >= opts.heartbeat) {
                 st.changed = false;
                 let state = if busy {
                     NodeState::Busy
@@ -350,7 +358,8 @@ pub fn serve(
             );
             warned_twin = true;
         }
-        let Some(rx) = requests.recv(Duration::from_millis(50))? else {
+        // 20 ms: the longest a heartbeat that a new dispatcher asks for waits.
+        let Some(rx) = requests.recv(Duration::from_millis(20))? else {
             continue;
         };
         let req = match envelope::decode(&rx.payload, opts.max_payload) {

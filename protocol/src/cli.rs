@@ -40,6 +40,17 @@ impl BusArgs {
         c
     }
 
+    /// [`Self::transport_config`] for a process that comes and goes (a macro-node
+    /// command, a replay): over zenoh it joins the loopback rendezvous without offering
+    /// to host it ([`ZenohOptions::hosts_rendezvous`]).
+    ///
+    /// [`ZenohOptions::hosts_rendezvous`]: crate::transport::ZenohOptions::hosts_rendezvous
+    pub fn client_config(&self, node_name: &str) -> TransportConfig {
+        let mut c = self.transport_config(node_name);
+        c.zenoh.hosts_rendezvous = false;
+        c
+    }
+
     /// The topics of the namespace, after checking every bus flag: an invalid namespace,
     /// zenoh flags given to the iceoryx2 transport (they would be ignored), or an
     /// endpoint zenoh cannot use.
@@ -161,6 +172,75 @@ pub fn check_endpoint(e: &str) -> Result<(), String> {
 /// loopback rendezvous port refusing a second listener, a process meeting itself).
 pub const DEFAULT_LOG_FILTER: &str =
     "warn,zenoh::net::runtime::orchestrator=error,zenoh_transport::unicast=off";
+
+/// Installs the binaries' logger on stderr: `RUST_LOG` if set, else `default_filter`,
+/// with colour only on a terminal, and without the one error zenoh 1.10 logs while this
+/// process closes its own session ([`ZenohCloseNoise`]).
+pub fn init_logging(default_filter: &str) {
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| default_filter.into());
+    let fmt = tracing_subscriber::fmt::layer()
+        .with_ansi(stderr_is_terminal())
+        .with_writer(std::io::stderr);
+    let _ = tracing_subscriber::registry()
+        .with(filter)
+        .with(tracing_subscriber::Layer::with_filter(fmt, ZenohCloseNoise))
+        .try_init();
+}
+
+/// Drops exactly one zenoh 1.10 log line, and only once this process has begun closing a
+/// zenoh session: `ERROR zenoh::api::session: Received Data for unknown key_expr: Remote
+/// resource N not found`. Measured cause (stop 23): while our session closes, its links
+/// to the peers go down and the routing tables hand the session the withdrawal of each
+/// peer's presence token, keyed on a resource the closing session has already forgotten
+/// — one line per peer, 20 ms into the close, after all work is done. Nothing is lost
+/// (the tokens are of peers this process is leaving). The same text at any other time
+/// is logged.
+#[derive(Debug, Clone, Copy)]
+pub struct ZenohCloseNoise;
+
+impl ZenohCloseNoise {
+    /// Whether an event with this target and message is the close noise.
+    pub fn is_noise(target: &str, message: &str) -> bool {
+        target == "zenoh::api::session"
+            && message.starts_with("Received Data for unknown key_expr: Remote resource ")
+            && crate::transport::zenoh_session_closing()
+    }
+}
+
+impl<S> tracing_subscriber::layer::Filter<S> for ZenohCloseNoise {
+    fn enabled(
+        &self,
+        _meta: &tracing::Metadata<'_>,
+        _cx: &tracing_subscriber::layer::Context<'_, S>,
+    ) -> bool {
+        true
+    }
+
+    fn event_enabled(
+        &self,
+        event: &tracing::Event<'_>,
+        _cx: &tracing_subscriber::layer::Context<'_, S>,
+    ) -> bool {
+        let target = event.metadata().target();
+        if target != "zenoh::api::session" {
+            return true;
+        }
+        struct Message(String);
+        impl tracing::field::Visit for Message {
+            fn record_debug(&mut self, f: &tracing::field::Field, v: &dyn std::fmt::Debug) {
+                if f.name() == "message" {
+                    self.0 = format!("{v:?}");
+                }
+            }
+        }
+        let mut m = Message(String::new());
+        event.record(&mut m);
+        !Self::is_noise(target, &m.0)
+    }
+}
 
 /// A flag value the CLI cannot use.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

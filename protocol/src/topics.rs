@@ -85,6 +85,20 @@ impl Topics {
         format!("{ROOT}/{}/micro/*/alive", self.ns)
     }
 
+    /// `erosion/<ns>/macro/<run>/alive`: the presence token of one run's dispatcher
+    /// (zenoh liveliness; not a topic). Micro-nodes that see one appear send a heartbeat
+    /// at once, so a dispatcher that starts knows every live node within milliseconds
+    /// instead of at their next 1 Hz heartbeat.
+    pub fn dispatcher_alive(&self, run: &str) -> Result<String, NameError> {
+        check_name("run id", run)?;
+        Ok(format!("{ROOT}/{}/macro/{run}/alive", self.ns))
+    }
+
+    /// `erosion/<ns>/macro/*/alive`: presence tokens of every dispatcher.
+    pub fn all_dispatchers_alive(&self) -> String {
+        format!("{ROOT}/{}/macro/*/alive", self.ns)
+    }
+
     /// `erosion/<ns>/closure/response`: every closure response.
     pub fn response(&self) -> String {
         format!("{ROOT}/{}/closure/response", self.ns)
@@ -156,6 +170,17 @@ mod tests {
             Some(MessageKind::ClosureRequest)
         );
         assert_eq!(kind_of("erosion/lab/other"), None);
+        // Presence tokens are not topics: no message kind, so recorders ignore them.
+        assert_eq!(t.alive("n1").unwrap(), "erosion/lab/micro/n1/alive");
+        assert_eq!(
+            t.dispatcher_alive("r").unwrap(),
+            "erosion/lab/macro/r/alive"
+        );
+        assert!(matches(
+            &t.all_dispatchers_alive(),
+            "erosion/lab/macro/r/alive"
+        ));
+        assert_eq!(kind_of(&t.dispatcher_alive("r").unwrap()), None);
     }
 
     #[test]

@@ -350,7 +350,7 @@ fn replay(
         .collect();
     msgs.sort_by_key(|m| m.log_time);
     let transport =
-        protocol::transport::open(&bus.transport_config(&format!("replay-{}", std::process::id())))
+        protocol::transport::open(&bus.client_config(&format!("replay-{}", std::process::id())))
             .with_context(|| format!("opening the {} transport", bus.transport))?;
     let mut pubs = BTreeMap::new();
     for m in &msgs {
@@ -434,14 +434,7 @@ fn export_cmd(file: PathBuf, output: PathBuf, format: Format) -> Result<i32> {
 
 fn main() {
     protocol::cli::quiet_broken_pipe();
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| protocol::cli::DEFAULT_LOG_FILTER.into()),
-        )
-        .with_ansi(protocol::cli::stderr_is_terminal())
-        .with_writer(std::io::stderr)
-        .init();
+    protocol::cli::init_logging(protocol::cli::DEFAULT_LOG_FILTER);
     let r = match Cli::parse().cmd {
         Cmd::Record { bus, output, force } => record(bus, output, force),
         Cmd::Info { file, json } => info(file, json),

@@ -346,6 +346,62 @@ fn sweep_spawns_workers_on_demand(kind: TransportKind) {
     assert_eq!(merged["samples"].as_array().unwrap().len(), 24);
 }
 
+/// Two nodes up before the sweep starts share its requests: the dispatcher knows both
+/// before it assigns the first (the defect: over zenoh one node got all 24 of a sweep,
+/// the other being learnt of only at its next 1 Hz heartbeat).
+fn sweep_spreads_over_nodes_already_running(kind: TransportKind) {
+    let n = ns("spread");
+    let dir = tempdir("spread");
+    let topics = protocol::Topics::new(&n).unwrap();
+    let _m1 = micro(kind, &n, "m1", &[]);
+    let _m2 = micro(kind, &n, "m2", &[]);
+    // Wait until both serve (their heartbeats reach an observer), then a period more,
+    // so that the sweep starts between two heartbeats.
+    let bus = endpoint(kind);
+    let mut beats = bus.subscriber(&topics.all_status()).unwrap();
+    let mut up = BTreeSet::new();
+    let t0 = Instant::now();
+    while up.len() < 2 {
+        assert!(t0.elapsed() < LIMIT, "nodes never came up: {up:?}");
+        if let Some(rx) = beats.recv(Duration::from_millis(100)).unwrap()
+            && let Ok((_, Message::NodeStatus(st))) = envelope::decode(&rx.payload, 1 << 20)
+        {
+            up.insert(st.node_id);
+        }
+    }
+    std::thread::sleep(Duration::from_millis(1300));
+    let table = dir.join("table.json");
+    let out = sweep(kind, &n, &table, &["--no-spawn"]);
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(out.status.success(), "sweep failed: {stdout}");
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("served by: "))
+        .unwrap_or_else(|| panic!("no served-by line: {stdout}"));
+    let count = |node: &str| -> usize {
+        line.split([':', ',', ';'])
+            .map(str::trim)
+            .find_map(|w| w.strip_prefix(&format!("{node} ")))
+            .and_then(|k| k.parse().ok())
+            .unwrap_or(0)
+    };
+    // Least-loaded assignment, one request in flight per node: 9 each when both are
+    // known from the start; at least 6 each leaves room for a node that answers slower.
+    assert!(count("m1") >= 6 && count("m2") >= 6, "{line}");
+    assert_eq!(count("m1") + count("m2"), 18, "{line}");
+    // Both known before their next periodic heartbeat (1 s) could have told it.
+    for node in ["m1", "m2"] {
+        let ms: f64 = line
+            .split(&format!("{node} at "))
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .and_then(|x| x.parse().ok())
+            .unwrap_or_else(|| panic!("no join time of {node}: {line}"));
+        assert!(ms < 900.0, "{node} known only after {ms} ms: {line}");
+    }
+    assert_table_matches_run(&table, 18);
+}
+
 fn killed_node_request_is_reassigned(kind: TransportKind) {
     let n = ns("kill");
     let dir = tempdir("kill");
@@ -886,6 +942,7 @@ macro_rules! over_both_transports {
 over_both_transports!(
     sweep_with_hand_launched_nodes_and_recording,
     sweep_spawns_workers_on_demand,
+    sweep_spreads_over_nodes_already_running,
     killed_node_request_is_reassigned,
     terminated_node_answers_interrupted_and_exits_0,
     duplicate_node_id_is_refused,

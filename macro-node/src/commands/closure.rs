@@ -295,7 +295,7 @@ pub(crate) fn dispatcher(
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(sig, stop.clone()).context("installing signal handlers")?;
     }
-    let transport = protocol::transport::open(&a.bus.transport_config(&format!("macro-{run_id}")))
+    let transport = protocol::transport::open(&a.bus.client_config(&format!("macro-{run_id}")))
         .with_context(|| format!("opening the {} transport", a.bus.transport))?;
     let pool = if a.no_spawn {
         None
@@ -413,6 +413,29 @@ fn sweep(a: SweepArgs) -> Result<i32> {
         stats.reassignments,
         stats.resends,
         stats.ignored_responses
+    );
+    let by: Vec<String> = outcome
+        .served_by
+        .iter()
+        .map(|(n, k)| format!("{n} {k}"))
+        .collect();
+    let joins: Vec<String> = outcome
+        .joins
+        .iter()
+        .map(|(n, t)| format!("{n} at {:.1} ms", 1e3 * t))
+        .collect();
+    println!(
+        "served by: {}; micro-nodes known: {}",
+        if by.is_empty() {
+            "none".into()
+        } else {
+            by.join(", ")
+        },
+        if joins.is_empty() {
+            "none".into()
+        } else {
+            joins.join(", ")
+        }
     );
     for f in &outcome.failures {
         if let Some(e) = &f.failure {

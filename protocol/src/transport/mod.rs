@@ -28,7 +28,7 @@ use std::time::Duration;
 
 pub use self::iceoryx2::{Iceoryx2Qos, Iceoryx2Transport};
 pub use self::memory::MemoryBus;
-pub use self::zenoh::{ZenohOptions, ZenohTransport};
+pub use self::zenoh::{ZenohOptions, ZenohTransport, zenoh_session_closing};
 
 /// Which backend.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

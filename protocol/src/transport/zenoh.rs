@@ -39,6 +39,13 @@ pub struct ZenohOptions {
     pub rendezvous_port: u16,
     /// How long a receive polls before it sleeps: speed against CPU, as for iceoryx2.
     pub spin_before_wait: Duration,
+    /// Whether this process offers to host the loopback rendezvous: it keeps trying to
+    /// listen on its port, so that it takes over when the host dies. Servers (micro-nodes,
+    /// the recorder) do; clients that come and go (macro-node commands, a replay) only
+    /// join it, which also lets their close finish in milliseconds — zenoh 1.10's close
+    /// waits for a pending listen retry (its task is not abortable), so a joining process
+    /// that kept one took the whole close bound (300 ms) to exit.
+    pub hosts_rendezvous: bool,
 }
 
 impl Default for ZenohOptions {
@@ -49,6 +56,7 @@ impl Default for ZenohOptions {
             config_file: None,
             rendezvous_port: 17447,
             spin_before_wait: Duration::from_micros(50),
+            hosts_rendezvous: true,
         }
     }
 }
@@ -101,11 +109,12 @@ impl ZenohOptions {
             }
         } else if self.config_file.is_none() {
             let hub = format!("tcp/127.0.0.1:{}", self.rendezvous_port);
-            c.insert_json5(
-                "listen/endpoints",
-                &json(&["tcp/127.0.0.1:0".into(), hub.clone()]),
-            )
-            .map_err(|e| bad(&e))?;
+            let mut listen = vec!["tcp/127.0.0.1:0".to_string()];
+            if self.hosts_rendezvous {
+                listen.push(hub.clone());
+            }
+            c.insert_json5("listen/endpoints", &json(&listen))
+                .map_err(|e| bad(&e))?;
             c.insert_json5("listen/timeout_ms", "-1")
                 .map_err(|e| bad(&e))?;
             c.insert_json5("listen/exit_on_failure", "false")
@@ -200,9 +209,19 @@ impl ZenohTransport {
 /// see the links drop when the process exits anyway.
 const CLOSE_WAIT: Duration = Duration::from_millis(300);
 
+static CLOSING: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Whether this process has begun closing a zenoh session (see
+/// [`crate::cli::ZenohCloseNoise`]).
+pub fn zenoh_session_closing() -> bool {
+    CLOSING.load(std::sync::atomic::Ordering::Relaxed)
+}
+
 impl Drop for ZenohTransport {
     fn drop(&mut self) {
+        CLOSING.store(true, std::sync::atomic::Ordering::Relaxed);
         // close() can hang on a lossy link (zenoh#2675): bound it.
+        tracing::debug!("closing the zenoh session");
         let s = self.session.clone();
         let h = std::thread::spawn(move || {
             let _ = s.close().wait();
@@ -211,6 +230,11 @@ impl Drop for ZenohTransport {
         while !h.is_finished() && t0.elapsed() < CLOSE_WAIT {
             std::thread::sleep(Duration::from_millis(5));
         }
+        tracing::debug!(
+            "zenoh close: {:?} (finished: {})",
+            t0.elapsed(),
+            h.is_finished()
+        );
     }
 }
 
@@ -396,6 +420,27 @@ impl Transport for ZenohTransport {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_the_close_noise_is_filtered_and_only_once_closing() {
+        let line =
+            "Received Data for unknown key_expr: Remote resource 2 not found at /x/session.rs:299.";
+        // A session opened (a port of its own, so it meets nobody) and closed.
+        let t = ZenohTransport::open(&ZenohOptions {
+            rendezvous_port: 17_990,
+            ..Default::default()
+        })
+        .unwrap();
+        drop(t);
+        assert!(zenoh_session_closing());
+        use crate::cli::ZenohCloseNoise as N;
+        assert!(N::is_noise("zenoh::api::session", line));
+        assert!(!N::is_noise(
+            "zenoh::api::session",
+            "Received Data for unknown expr_id: 2"
+        ));
+        assert!(!N::is_noise("zenoh::net::routing", line));
+    }
 
     #[test]
     fn a_bad_config_file_reads_without_zenoh_internals() {
