@@ -346,6 +346,23 @@ fn sweep_spawns_workers_on_demand(kind: TransportKind) {
     assert_eq!(merged["samples"].as_array().unwrap().len(), 24);
 }
 
+/// Waits until `count` micro-nodes of the namespace serve (their heartbeats reach an
+/// observer).
+fn wait_until_serving(kind: TransportKind, topics: &protocol::Topics, count: usize) {
+    let bus = endpoint(kind);
+    let mut beats = bus.subscriber(&topics.all_status()).unwrap();
+    let mut up = BTreeSet::new();
+    let t0 = Instant::now();
+    while up.len() < count {
+        assert!(t0.elapsed() < LIMIT, "nodes never came up: {up:?}");
+        if let Some(rx) = beats.recv(Duration::from_millis(100)).unwrap()
+            && let Ok((_, Message::NodeStatus(st))) = envelope::decode(&rx.payload, 1 << 20)
+        {
+            up.insert(st.node_id);
+        }
+    }
+}
+
 /// Two nodes up before the sweep starts share its requests: the dispatcher knows both
 /// before it assigns the first (the defect: over zenoh one node got all 24 of a sweep,
 /// the other being learnt of only at its next 1 Hz heartbeat).
@@ -355,20 +372,8 @@ fn sweep_spreads_over_nodes_already_running(kind: TransportKind) {
     let topics = protocol::Topics::new(&n).unwrap();
     let _m1 = micro(kind, &n, "m1", &[]);
     let _m2 = micro(kind, &n, "m2", &[]);
-    // Wait until both serve (their heartbeats reach an observer), then a period more,
-    // so that the sweep starts between two heartbeats.
-    let bus = endpoint(kind);
-    let mut beats = bus.subscriber(&topics.all_status()).unwrap();
-    let mut up = BTreeSet::new();
-    let t0 = Instant::now();
-    while up.len() < 2 {
-        assert!(t0.elapsed() < LIMIT, "nodes never came up: {up:?}");
-        if let Some(rx) = beats.recv(Duration::from_millis(100)).unwrap()
-            && let Ok((_, Message::NodeStatus(st))) = envelope::decode(&rx.payload, 1 << 20)
-        {
-            up.insert(st.node_id);
-        }
-    }
+    // Both serving, then a period more, so that the sweep starts between two heartbeats.
+    wait_until_serving(kind, &topics, 2);
     std::thread::sleep(Duration::from_millis(1300));
     let table = dir.join("table.json");
     let out = sweep(kind, &n, &table, &["--no-spawn"]);
@@ -400,6 +405,65 @@ fn sweep_spreads_over_nodes_already_running(kind: TransportKind) {
         assert!(ms < 900.0, "{node} known only after {ms} ms: {line}");
     }
     assert_table_matches_run(&table, 18);
+}
+
+/// 1,000 queued requests over eight micro-nodes: each answered once, the work spread,
+/// the dispatcher's memory bounded (it holds the requests and answers, ~6 kB each).
+fn thousand_requests_over_eight_nodes(kind: TransportKind) {
+    let n = ns("load");
+    let dir = tempdir("load");
+    let nodes: Vec<Proc> = (1..=8)
+        .map(|i| micro(kind, &n, &format!("n{i}"), &[]))
+        .collect();
+    wait_until_serving(kind, &protocol::Topics::new(&n).unwrap(), 8);
+    let list = |a: f64, b: f64| -> String {
+        (0..10)
+            .map(|i| format!("{:.4e}", a + (b - a) * i as f64 / 9.0))
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    let (speeds, angles, diameters) = (list(2.0, 100.0), list(5.0, 90.0), list(2e-5, 5e-4));
+    let table = dir.join("table.json");
+    let out = run(
+        "macro-node",
+        &sweep_args(
+            kind,
+            &n,
+            [&speeds, &angles, &diameters],
+            &table,
+            &["--no-spawn"],
+        ),
+        LIMIT,
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(out.status.success(), "sweep failed: {stdout}");
+    assert!(
+        stdout.contains("1000 sample(s) merged") && stdout.contains("0 duplicate(s)"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("0 failure(s), 0 unanswered"), "{stdout}");
+    let t: Value = serde_json::from_slice(&std::fs::read(&table).unwrap()).unwrap();
+    let samples = t["samples"].as_array().unwrap();
+    let conditions: BTreeSet<String> = samples.iter().map(|x| x["condition"].to_string()).collect();
+    assert_eq!(conditions.len(), 1000, "one sample per request");
+    let mut by_node: BTreeMap<String, usize> = BTreeMap::new();
+    for x in samples {
+        *by_node
+            .entry(x["provenance"]["node_id"].as_str().unwrap().to_string())
+            .or_insert(0) += 1;
+    }
+    // A fair share is 125 (measured 124–126); a node that answers slower gets fewer.
+    assert_eq!(by_node.len(), 8, "every node served: {by_node:?}");
+    assert!(by_node.values().all(|&k| k >= 60), "{by_node:?}");
+    let mib: f64 = stdout
+        .split("peak memory ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|x| x.parse().ok())
+        .unwrap_or_else(|| panic!("no peak memory: {stdout}"));
+    // Measured 21.6 MiB (zenoh) and 88.9 MiB (iceoryx2, its shared-memory segments).
+    assert!(mib < 256.0, "dispatcher peak memory {mib} MiB");
+    drop(nodes);
 }
 
 fn killed_node_request_is_reassigned(kind: TransportKind) {
@@ -943,6 +1007,7 @@ over_both_transports!(
     sweep_with_hand_launched_nodes_and_recording,
     sweep_spawns_workers_on_demand,
     sweep_spreads_over_nodes_already_running,
+    thousand_requests_over_eight_nodes,
     killed_node_request_is_reassigned,
     terminated_node_answers_interrupted_and_exits_0,
     duplicate_node_id_is_refused,

@@ -425,7 +425,7 @@ fn sweep(a: SweepArgs) -> Result<i32> {
         .map(|(n, t)| format!("{n} at {:.1} ms", 1e3 * t))
         .collect();
     println!(
-        "served by: {}; micro-nodes known: {}",
+        "served by: {}; micro-nodes known: {}; peak memory {}",
         if by.is_empty() {
             "none".into()
         } else {
@@ -435,6 +435,10 @@ fn sweep(a: SweepArgs) -> Result<i32> {
             "none".into()
         } else {
             joins.join(", ")
+        },
+        match peak_resident_bytes() {
+            Some(b) => format!("{:.1} MiB", b as f64 / (1u64 << 20) as f64),
+            None => "unknown".into(),
         }
     );
     for f in &outcome.failures {
@@ -447,6 +451,14 @@ fn sweep(a: SweepArgs) -> Result<i32> {
     } else {
         1
     })
+}
+
+/// This process's peak resident memory (Linux `VmHWM`), bytes; `None` elsewhere.
+fn peak_resident_bytes() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
 }
 
 /// How long a query waits for a first micro-node to appear (once one serves, it waits for
