@@ -46,6 +46,9 @@ pub struct ZenohOptions {
     /// waits for a pending listen retry (its task is not abortable), so a joining process
     /// that kept one took the whole close bound (300 ms) to exit.
     pub hosts_rendezvous: bool,
+    /// Send each publication at once instead of letting zenoh batch it with the next
+    /// ones: latency against burst throughput (README, transport table).
+    pub express: bool,
 }
 
 impl Default for ZenohOptions {
@@ -57,6 +60,7 @@ impl Default for ZenohOptions {
             rendezvous_port: 17447,
             spin_before_wait: Duration::from_micros(50),
             hosts_rendezvous: true,
+            express: false,
         }
     }
 }
@@ -173,6 +177,7 @@ pub(crate) fn plain_config_error(raw: &str) -> String {
 pub struct ZenohTransport {
     session: zenoh::Session,
     spin: Duration,
+    express: bool,
     // Owns the multi-thread runtime zenoh runs on; dropped last.
     _rt: tokio::runtime::Runtime,
 }
@@ -199,6 +204,7 @@ impl ZenohTransport {
         Ok(Self {
             session,
             spin: opts.spin_before_wait,
+            express: opts.express,
             _rt: rt,
         })
     }
@@ -243,6 +249,7 @@ impl Drop for ZenohTransport {
 /// declaration does, and zenoh 1.10 then drops the sample ("Remote resource not found").
 struct ZPublisher {
     topic: String,
+    express: bool,
     key: zenoh::key_expr::KeyExpr<'static>,
     session: zenoh::Session,
 }
@@ -259,6 +266,7 @@ impl Publisher for ZPublisher {
         self.session
             .put(&self.key, payload.to_vec())
             .congestion_control(CongestionControl::Block)
+            .express(self.express)
             .wait()
             .map_err(|e| TransportError::Send {
                 backend: BACKEND,
@@ -352,6 +360,7 @@ impl Transport for ZenohTransport {
         })?;
         Ok(Box::new(ZPublisher {
             topic: topic.to_string(),
+            express: self.express,
             key: ke,
             session: self.session.clone(),
         }))
