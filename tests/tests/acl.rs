@@ -142,10 +142,31 @@ fn deployment() {
         ..Default::default()
     })
     .unwrap();
-    let mut a = vec!["serve".to_string()];
-    a.extend(bus_args(&n, &role("micro"), port));
-    a.extend(["--node-id".to_string(), "m1".to_string()]);
-    let _m1 = Proc::start("micro-node", &a);
+    let nodes: Vec<Proc> = ["m1", "m2"]
+        .iter()
+        .map(|id| {
+            let mut a = vec!["serve".to_string()];
+            a.extend(bus_args(&n, &role("micro"), port));
+            a.extend(["--node-id".to_string(), id.to_string()]);
+            Proc::start("micro-node", &a)
+        })
+        .collect();
+    // Both serving (their heartbeats reach the recorder's role), then past a heartbeat.
+    {
+        let watcher = client(&role("recorder"), port);
+        let mut beats = watcher.subscriber(&topics.all_status()).unwrap();
+        let mut up = std::collections::BTreeSet::new();
+        let t0 = Instant::now();
+        while up.len() < 2 {
+            assert!(t0.elapsed() < LIMIT, "nodes never came up: {up:?}");
+            if let Some(rx) = beats.recv(Duration::from_millis(100)).unwrap()
+                && let Ok((_, Message::NodeStatus(st))) = envelope::decode(&rx.payload, 1 << 20)
+            {
+                up.insert(st.node_id);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(1300));
+    }
 
     // The macro role works end to end: a sweep through the router.
     let table = dir.join("table.json");
@@ -176,6 +197,24 @@ fn deployment() {
     );
     let t: serde_json::Value = serde_json::from_slice(&std::fs::read(&table).unwrap()).unwrap();
     assert_eq!(t["samples"].as_array().unwrap().len(), 4);
+    // Discovery through the router: both nodes known before a periodic heartbeat, so
+    // the four requests went to both.
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("served by: "))
+        .unwrap_or_else(|| panic!("{stdout}"));
+    assert!(line.contains("m1 2") && line.contains("m2 2"), "{line}");
+    for node in ["m1", "m2"] {
+        let ms: f64 = line
+            .split(&format!("{node} at "))
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .and_then(|x| x.parse().ok())
+            .unwrap_or_else(|| panic!("{line}"));
+        assert!(ms < 900.0, "{node} known after {ms} ms: {line}");
+    }
+    eprintln!("through the router: {line}");
 
     // Without credentials, or with a wrong password, the router refuses the session.
     for (who, f) in [
@@ -241,6 +280,7 @@ fn deployment() {
             "a response published as {who}"
         );
     }
+    drop(nodes);
 }
 
 #[test]
