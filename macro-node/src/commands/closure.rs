@@ -624,7 +624,7 @@ fn refine(a: RefineArgs) -> Result<i32> {
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let (outcome, run_id) = refine_over_pool(
+    let (outcome, run_id, _) = refine_over_pool(
         &a.pool.nodes,
         "refine",
         &refiner,
@@ -704,7 +704,11 @@ pub(crate) fn refine_over_pool(
     limit: Option<Duration>,
     save_to: &Path,
     progress: &mut dyn FnMut(&closure::table::ClosureTable, Option<&closure::refine::Estimate>),
-) -> Result<(macro_node::refine::DriveOutcome, String)> {
+) -> Result<(
+    macro_node::refine::DriveOutcome,
+    String,
+    macro_node::dispatch::DispatchStats,
+)> {
     use macro_node::refine::{DispatchSampler, drive};
     let (mut d, run_id, stop) = dispatcher(nodes, prefix)?;
     let mut last_save: Option<Instant> = None;
@@ -735,5 +739,5 @@ pub(crate) fn refine_over_pool(
         .with_context(|| format!("refining the closure ({run_id})"))?
     };
     d.shutdown();
-    Ok((outcome, run_id))
+    Ok((outcome, run_id, d.stats().clone()))
 }

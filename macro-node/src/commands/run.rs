@@ -86,6 +86,9 @@ struct Summary {
     closure_samples_requested: u64,
     closure_samples: usize,
     refinement: Option<macro_node::refine::DriveOutcome>,
+    /// An adaptive run: what the dispatcher did (re-assignments, re-sends, nodes lost) —
+    /// the faults it rode through.
+    dispatch: Option<macro_node::dispatch::DispatchStats>,
     passes: u8,
     provisional_rebounds: usize,
     run_id: Option<String>,
@@ -500,6 +503,7 @@ pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
         anyhow::Ok((setup, r))
     };
     let (mut refinement, mut run_id, mut provisional) = (None, None, 0usize);
+    let mut dispatch = None;
     // (set in the dynamic branch below)
     let (setup, result, table) = match source {
         Source::Fixed(closure, table) => {
@@ -518,8 +522,9 @@ pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
                 }
                 _ => {
                     bar.set_message("refining the closure");
-                    let (t, outcome, id) = refine_for(&scene, &r1.ledger, &a)?;
+                    let (t, outcome, id, stats) = refine_for(&scene, &r1.ledger, &a)?;
                     refinement = Some(outcome);
+                    dispatch = Some(stats);
                     run_id = Some(id);
                     t
                 }
@@ -612,6 +617,7 @@ pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
         closure_samples_requested: refinement.as_ref().map_or(0, |o| o.runs as u64),
         closure_samples: table.as_ref().map_or(0, |t| t.samples.len()),
         refinement,
+        dispatch,
         passes: a.passes,
         provisional_rebounds: provisional,
         run_id,
@@ -764,7 +770,12 @@ fn refine_for(
     scene: &Scene,
     ledger: &[LedgerEntry],
     a: &RunArgs,
-) -> Result<(ClosureTable, macro_node::refine::DriveOutcome, String)> {
+) -> Result<(
+    ClosureTable,
+    macro_node::refine::DriveOutcome,
+    String,
+    macro_node::dispatch::DispatchStats,
+)> {
     use closure::refine::{Impact, Lattice, RefineOptions, Refiner};
     let impacts: Vec<Impact> = ledger
         .iter()
@@ -817,7 +828,7 @@ fn refine_for(
     };
     let limit = closure_limit(a.closure_timeout)?;
     let mut table = ClosureTable::new(&target.name, &sediment.name);
-    let (outcome, run_id) = super::closure::refine_over_pool(
+    let (outcome, run_id, dispatch) = super::closure::refine_over_pool(
         &a.nodes,
         "run",
         &refiner,
@@ -835,7 +846,7 @@ fn refine_for(
             outcome.stopped
         );
     }
-    Ok((table, outcome, run_id))
+    Ok((table, outcome, run_id, dispatch))
 }
 
 fn wall_csv(w: &[WallStats]) -> String {

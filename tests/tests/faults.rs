@@ -1,0 +1,180 @@
+//! Faults during real work over zenoh through a router: the router is SIGKILLed while a
+//! coupled adaptive run waits on micro-node answers, and restarted on the same port; the
+//! run finishes with the physics of the fault-free run, bit for bit.
+#![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use erosion_tests::*;
+
+const LIMIT: Duration = Duration::from_secs(240);
+
+fn s(v: &[&str]) -> Vec<String> {
+    v.iter().map(|x| x.to_string()).collect()
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn router_config(dir: &Path, port: u16) -> PathBuf {
+    let f = dir.join("router.json5");
+    std::fs::write(
+        &f,
+        format!(
+            r#"{{ mode: "router", listen: {{ endpoints: ["tcp/127.0.0.1:{port}"] }},
+                 scouting: {{ multicast: {{ enabled: false }} }} }}"#
+        ),
+    )
+    .unwrap();
+    f
+}
+
+fn start_router(config: &Path) -> Proc {
+    Proc::start("router", &[config.display().to_string()])
+}
+
+/// Client mode, as `deploy/`'s roles: every message goes through the router (in peer
+/// mode the processes mesh directly once the router has introduced them, and its death
+/// changes nothing — measured: 0 re-sends, 0 nodes lost).
+fn bus(ns: &str, port: u16, dir: &Path) -> Vec<String> {
+    let client = dir.join("client.json5");
+    std::fs::write(
+        &client,
+        r#"{ mode: "client", scouting: { multicast: { enabled: false } } }"#,
+    )
+    .unwrap();
+    s(&[
+        "--transport",
+        "zenoh",
+        "--ns",
+        ns,
+        "--zenoh-config",
+        &client.display().to_string(),
+        "--zenoh-connect",
+        &format!("tcp/127.0.0.1:{port}"),
+    ])
+}
+
+/// One adaptive run through the router at `port` with two hand-launched micro-nodes
+/// (each answer held 300 ms, so that the run waits on the bus); `fault` runs beside it.
+fn adaptive_run(
+    dir: &Path,
+    tag: &str,
+    port: u16,
+    fault: impl FnOnce(&mut Proc, &mut Proc) -> Option<Proc>,
+) -> PathBuf {
+    let config = router_config(dir, port);
+    let mut router = start_router(&config);
+    let n = ns(tag);
+    let nodes: Vec<Proc> = ["m1", "m2"]
+        .iter()
+        .map(|id| {
+            let mut a = s(&["serve", "--node-id", id, "--test-delay-ms", "300"]);
+            a.extend(bus(&n, port, dir));
+            Proc::start("micro-node", &a)
+        })
+        .collect();
+    let out = dir.join(tag);
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/jet_analytic.toml");
+    let mut args = s(&[
+        "run",
+        scene,
+        "--closure",
+        "adaptive",
+        "--sediments",
+        "300",
+        "--passes",
+        "2",
+        "--no-spawn",
+        "-o",
+    ]);
+    args.push(out.display().to_string());
+    args.extend(bus(&n, port, dir));
+    let mut run = Proc::start("macro-node", &args);
+    let restarted = fault(&mut router, &mut run);
+    assert_eq!(
+        run.wait_exit(LIMIT),
+        Some(0),
+        "the {tag} run finishes with status 0"
+    );
+    drop(nodes);
+    drop(restarted);
+    out
+}
+
+fn router_killed_and_restarted() {
+    let dir = tempdir("faults");
+    let clean = adaptive_run(&dir, "clean", free_port(), |_, _| None);
+    let port = free_port();
+    let config = router_config(&dir, port);
+    let faulty = adaptive_run(&dir, "faulty", port, |router, run| {
+        // Into the refinement: the transport pass and the first requests take ~2 s.
+        std::thread::sleep(Duration::from_millis(2500));
+        assert!(run.alive(), "the run is still going when the router dies");
+        router.kill9();
+        std::thread::sleep(Duration::from_millis(1500));
+        Some(start_router(&config))
+    });
+    for f in ["ledger.csv", "profile.csv", "closure-table-values.json"] {
+        let (a, b) = (clean.join(f), faulty.join(f));
+        if f.ends_with("values.json") {
+            // The table without its provenance (node ids, wall times, request ids).
+            let values = |p: &Path| -> Vec<serde_json::Value> {
+                let t: serde_json::Value = serde_json::from_slice(
+                    &std::fs::read(p.parent().unwrap().join("closure-table.json")).unwrap(),
+                )
+                .unwrap();
+                t["samples"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| serde_json::json!([x["condition"], x["values"]]))
+                    .collect()
+            };
+            assert_eq!(values(&a), values(&b), "closure table values differ");
+            continue;
+        }
+        assert_eq!(
+            std::fs::read(&a).unwrap(),
+            std::fs::read(&b).unwrap(),
+            "{f} differs after the router was killed"
+        );
+    }
+    let sum = |d: &Path| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(d.join("summary.json")).unwrap()).unwrap()
+    };
+    let (a, b) = (sum(&clean), sum(&faulty));
+    // The outage was felt: requests re-sent or moved, or nodes lost and found again.
+    let d = &b["dispatch"];
+    let felt = ["reassignments", "resends", "nodes_lost"]
+        .iter()
+        .map(|k| d[*k].as_u64().unwrap())
+        .sum::<u64>();
+    assert!(felt > 0, "the router's death changed nothing: {d}");
+    eprintln!("clean: {}\nfaulty: {d}", a["dispatch"]);
+    for k in [
+        "global_erosion_rate_mg_per_kg",
+        "eroded_mass_kg",
+        "impacts",
+        "closure_samples",
+        "closure_samples_requested",
+        "extrapolated_impacts",
+    ] {
+        assert_eq!(a[k], b[k], "summary {k}: {} against {}", a[k], b[k]);
+    }
+}
+
+#[test]
+fn router_killed_during_an_adaptive_run() {
+    watchdog(
+        LIMIT * 3,
+        "router_killed_during_an_adaptive_run",
+        router_killed_and_restarted,
+    );
+}
