@@ -42,13 +42,7 @@ fn start_router(config: &Path) -> Proc {
 /// Client mode, as `deploy/`'s roles: every message goes through the router (in peer
 /// mode the processes mesh directly once the router has introduced them, and its death
 /// changes nothing — measured: 0 re-sends, 0 nodes lost).
-fn bus(ns: &str, port: u16, dir: &Path) -> Vec<String> {
-    let client = dir.join("client.json5");
-    std::fs::write(
-        &client,
-        r#"{ mode: "client", scouting: { multicast: { enabled: false } } }"#,
-    )
-    .unwrap();
+fn bus(ns: &str, port: u16, client: &Path) -> Vec<String> {
     s(&[
         "--transport",
         "zenoh",
@@ -72,11 +66,19 @@ fn adaptive_run(
     let config = router_config(dir, port);
     let mut router = start_router(&config);
     let n = ns(tag);
+    // Written once, before any process reads it (rewriting it while a process starts
+    // lets that process read an empty file).
+    let client = dir.join(format!("client-{tag}.json5"));
+    std::fs::write(
+        &client,
+        r#"{ mode: "client", scouting: { multicast: { enabled: false } } }"#,
+    )
+    .unwrap();
     let nodes: Vec<Proc> = ["m1", "m2"]
         .iter()
         .map(|id| {
             let mut a = s(&["serve", "--node-id", id, "--test-delay-ms", "300"]);
-            a.extend(bus(&n, port, dir));
+            a.extend(bus(&n, port, &client));
             Proc::start("micro-node", &a)
         })
         .collect();
@@ -95,7 +97,7 @@ fn adaptive_run(
         "-o",
     ]);
     args.push(out.display().to_string());
-    args.extend(bus(&n, port, dir));
+    args.extend(bus(&n, port, &client));
     let mut run = Proc::start("macro-node", &args);
     let restarted = fault(&mut router, &mut run);
     assert_eq!(
