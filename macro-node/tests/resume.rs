@@ -145,6 +145,8 @@ fn a_killed_run_of_independent_tracks_resumes_to_the_same_result() {
 
 #[test]
 fn a_killed_colliding_run_resumes_from_its_snapshot_to_the_same_result() {
+    // 15,000 sediments: 6.0 s on this machine idle, three snapshot periods (5,000 took
+    // 1.8 s, under one, and finished before its first snapshot could be killed).
     let d = dir("together");
     let s = scene(&d, true);
     let (whole, cut) = (d.join("whole"), d.join("cut"));
@@ -155,7 +157,7 @@ fn a_killed_colliding_run_resumes_from_its_snapshot_to_the_same_result() {
         "-o",
         whole.to_str().unwrap(),
         "--sediments",
-        "5000",
+        "15000",
     ]);
     let killed = kill_when(
         &[
@@ -164,7 +166,7 @@ fn a_killed_colliding_run_resumes_from_its_snapshot_to_the_same_result() {
             "-o",
             cut.to_str().unwrap(),
             "--sediments",
-            "5000",
+            "15000",
         ],
         &cut,
         |o| o.join("checkpoint-transport.bin").exists(),
