@@ -191,3 +191,52 @@ pub fn tempdir(tag: &str) -> PathBuf {
 
 /// Both real transports.
 pub const TRANSPORTS: [TransportKind; 2] = [TransportKind::Iceoryx2, TransportKind::Zenoh];
+
+/// Waits up to `limit` until `count` micro-nodes heartbeat on `bus` (namespace of
+/// `topics`).
+pub fn wait_until_serving(
+    bus: &dyn Transport,
+    topics: &protocol::Topics,
+    count: usize,
+    limit: Duration,
+) {
+    use protocol::{Message, envelope};
+    let mut beats = bus
+        .subscriber(&topics.all_status())
+        .expect("status subscriber");
+    let mut up = std::collections::BTreeSet::new();
+    let t0 = Instant::now();
+    while up.len() < count {
+        assert!(t0.elapsed() < limit, "nodes never came up: {up:?}");
+        if let Some(rx) = beats.recv(Duration::from_millis(100)).expect("recv")
+            && let Ok((_, Message::NodeStatus(st))) = envelope::decode(&rx.payload, 1 << 20)
+        {
+            up.insert(st.node_id);
+        }
+    }
+}
+
+/// A loopback TCP port free at the time of the call.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free port")
+        .port()
+}
+
+/// A sweep's `served by: …; micro-nodes known: …` line, from its stdout.
+pub fn served_line(stdout: &str) -> &str {
+    stdout
+        .lines()
+        .find(|l| l.starts_with("served by: "))
+        .unwrap_or_else(|| panic!("no served-by line: {stdout}"))
+}
+
+/// From a [`served_line`]: when `node` became known, ms after the dispatcher started.
+pub fn known_after_ms(line: &str, node: &str) -> f64 {
+    line.split(&format!("{node} at "))
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|x| x.parse().ok())
+        .unwrap_or_else(|| panic!("no join time of {node}: {line}"))
+}

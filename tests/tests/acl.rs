@@ -124,14 +124,6 @@ fn responses_of(sub: &mut dyn Subscriber, run: &str, wait: Duration) -> Vec<Clos
     got
 }
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
 fn deployment() {
     let dir = tempdir("acl");
     let port = free_port();
@@ -152,21 +144,8 @@ fn deployment() {
         })
         .collect();
     // Both serving (their heartbeats reach the recorder's role), then past a heartbeat.
-    {
-        let watcher = client(&role("recorder"), port);
-        let mut beats = watcher.subscriber(&topics.all_status()).unwrap();
-        let mut up = std::collections::BTreeSet::new();
-        let t0 = Instant::now();
-        while up.len() < 2 {
-            assert!(t0.elapsed() < LIMIT, "nodes never came up: {up:?}");
-            if let Some(rx) = beats.recv(Duration::from_millis(100)).unwrap()
-                && let Ok((_, Message::NodeStatus(st))) = envelope::decode(&rx.payload, 1 << 20)
-            {
-                up.insert(st.node_id);
-            }
-        }
-        std::thread::sleep(Duration::from_millis(1300));
-    }
+    wait_until_serving(&client(&role("recorder"), port), &topics, 2, LIMIT);
+    std::thread::sleep(Duration::from_millis(1300));
 
     // The macro role works end to end: a sweep through the router.
     let table = dir.join("table.json");
@@ -200,18 +179,10 @@ fn deployment() {
     // Discovery through the router: both nodes known before a periodic heartbeat, so
     // the four requests went to both.
     let stdout = String::from_utf8_lossy(&out.stdout).to_string();
-    let line = stdout
-        .lines()
-        .find(|l| l.starts_with("served by: "))
-        .unwrap_or_else(|| panic!("{stdout}"));
+    let line = served_line(&stdout);
     assert!(line.contains("m1 2") && line.contains("m2 2"), "{line}");
     for node in ["m1", "m2"] {
-        let ms: f64 = line
-            .split(&format!("{node} at "))
-            .nth(1)
-            .and_then(|r| r.split(' ').next())
-            .and_then(|x| x.parse().ok())
-            .unwrap_or_else(|| panic!("{line}"));
+        let ms = known_after_ms(line, node);
         assert!(ms < 900.0, "{node} known after {ms} ms: {line}");
     }
     eprintln!("through the router: {line}");

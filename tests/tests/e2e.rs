@@ -346,23 +346,6 @@ fn sweep_spawns_workers_on_demand(kind: TransportKind) {
     assert_eq!(merged["samples"].as_array().unwrap().len(), 24);
 }
 
-/// Waits until `count` micro-nodes of the namespace serve (their heartbeats reach an
-/// observer).
-fn wait_until_serving(kind: TransportKind, topics: &protocol::Topics, count: usize) {
-    let bus = endpoint(kind);
-    let mut beats = bus.subscriber(&topics.all_status()).unwrap();
-    let mut up = BTreeSet::new();
-    let t0 = Instant::now();
-    while up.len() < count {
-        assert!(t0.elapsed() < LIMIT, "nodes never came up: {up:?}");
-        if let Some(rx) = beats.recv(Duration::from_millis(100)).unwrap()
-            && let Ok((_, Message::NodeStatus(st))) = envelope::decode(&rx.payload, 1 << 20)
-        {
-            up.insert(st.node_id);
-        }
-    }
-}
-
 /// Two nodes up before the sweep starts share its requests: the dispatcher knows both
 /// before it assigns the first (the defect: over zenoh one node got all 24 of a sweep,
 /// the other being learnt of only at its next 1 Hz heartbeat).
@@ -373,16 +356,13 @@ fn sweep_spreads_over_nodes_already_running(kind: TransportKind) {
     let _m1 = micro(kind, &n, "m1", &[]);
     let _m2 = micro(kind, &n, "m2", &[]);
     // Both serving, then a period more, so that the sweep starts between two heartbeats.
-    wait_until_serving(kind, &topics, 2);
+    wait_until_serving(endpoint(kind).as_ref(), &topics, 2, LIMIT);
     std::thread::sleep(Duration::from_millis(1300));
     let table = dir.join("table.json");
     let out = sweep(kind, &n, &table, &["--no-spawn"]);
     let stdout = String::from_utf8_lossy(&out.stdout).to_string();
     assert!(out.status.success(), "sweep failed: {stdout}");
-    let line = stdout
-        .lines()
-        .find(|l| l.starts_with("served by: "))
-        .unwrap_or_else(|| panic!("no served-by line: {stdout}"));
+    let line = served_line(&stdout);
     let count = |node: &str| -> usize {
         line.split([':', ',', ';'])
             .map(str::trim)
@@ -396,12 +376,7 @@ fn sweep_spreads_over_nodes_already_running(kind: TransportKind) {
     assert_eq!(count("m1") + count("m2"), 18, "{line}");
     // Both known before their next periodic heartbeat (1 s) could have told it.
     for node in ["m1", "m2"] {
-        let ms: f64 = line
-            .split(&format!("{node} at "))
-            .nth(1)
-            .and_then(|r| r.split(' ').next())
-            .and_then(|x| x.parse().ok())
-            .unwrap_or_else(|| panic!("no join time of {node}: {line}"));
+        let ms = known_after_ms(line, node);
         assert!(ms < 900.0, "{node} known only after {ms} ms: {line}");
     }
     assert_table_matches_run(&table, 18);
@@ -415,7 +390,12 @@ fn thousand_requests_over_eight_nodes(kind: TransportKind) {
     let nodes: Vec<Proc> = (1..=8)
         .map(|i| micro(kind, &n, &format!("n{i}"), &[]))
         .collect();
-    wait_until_serving(kind, &protocol::Topics::new(&n).unwrap(), 8);
+    wait_until_serving(
+        endpoint(kind).as_ref(),
+        &protocol::Topics::new(&n).unwrap(),
+        8,
+        LIMIT,
+    );
     let list = |a: f64, b: f64| -> String {
         (0..10)
             .map(|i| format!("{:.4e}", a + (b - a) * i as f64 / 9.0))
