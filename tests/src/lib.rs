@@ -224,6 +224,20 @@ pub fn free_port() -> u16 {
         .port()
 }
 
+/// Waits until something accepts connections on loopback `port` (a router process just
+/// started: a client that joins before it listens fails at once, as it should).
+pub fn wait_listening(port: u16, limit: Duration) {
+    let t0 = std::time::Instant::now();
+    let addr = std::net::SocketAddr::from(([127, 0, 0, 1], port));
+    while std::net::TcpStream::connect_timeout(&addr, Duration::from_millis(100)).is_err() {
+        assert!(
+            t0.elapsed() < limit,
+            "nothing listens on port {port} after {limit:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 /// A sweep's `served by: …; micro-nodes known: …` line, from its stdout.
 pub fn served_line(stdout: &str) -> &str {
     stdout

@@ -27,8 +27,13 @@ fn router_config(dir: &Path, port: u16) -> PathBuf {
     f
 }
 
-fn start_router(config: &Path) -> Proc {
-    Proc::start("router", &[config.display().to_string()])
+fn start_router(config: &Path, port: u16) -> Proc {
+    let r = Proc::start("router", &[config.display().to_string()]);
+    // The micro-nodes would wait for it (servers retry), but the macro run is a client
+    // and fails at once: start nothing before it listens (CI once started the nodes
+    // first, and client-mode servers then gave up — fixed in the transport too).
+    wait_listening(port, LIMIT);
+    r
 }
 
 /// Client mode, as `deploy/`'s roles: every message goes through the router (in peer
@@ -56,7 +61,7 @@ fn adaptive_run(
     fault: impl FnOnce(&mut Proc, &mut Proc) -> Option<Proc>,
 ) -> PathBuf {
     let config = router_config(dir, port);
-    let mut router = start_router(&config);
+    let mut router = start_router(&config, port);
     let n = ns(tag);
     // Written once, before any process reads it (rewriting it while a process starts
     // lets that process read an empty file).
@@ -113,7 +118,7 @@ fn router_killed_and_restarted() {
         assert!(run.alive(), "the run is still going when the router dies");
         router.kill9();
         std::thread::sleep(Duration::from_millis(1500));
-        Some(start_router(&config))
+        Some(start_router(&config, port))
     });
     let sum = |d: &Path| -> serde_json::Value {
         serde_json::from_slice(&std::fs::read(d.join("summary.json")).unwrap()).unwrap()

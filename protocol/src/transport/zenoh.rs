@@ -44,7 +44,9 @@ pub struct ZenohOptions {
     /// the recorder) do; clients that come and go (macro-node commands, a replay) only
     /// join it, which also lets their close finish in milliseconds — zenoh 1.10's close
     /// waits for a pending listen retry (its task is not abortable), so a joining process
-    /// that kept one took the whole close bound (300 ms) to exit.
+    /// that kept one took the whole close bound (300 ms) to exit. A server also waits
+    /// for its connect endpoints (a router started after it), where a joining client
+    /// fails at once with the endpoint named.
     pub hosts_rendezvous: bool,
     /// Send each publication at once instead of letting zenoh batch it with the next
     /// ones: latency against burst throughput (README, transport table).
@@ -139,6 +141,25 @@ impl ZenohOptions {
                 r#"{ period_init_ms: 200, period_max_ms: 1000, period_increase_factor: 2 }"#,
             )
             .map_err(|e| bad(&e))?;
+        }
+        if self.hosts_rendezvous {
+            // A server waits for its endpoints: zenoh's client mode gives up at once when
+            // the router is not listening yet (its default connect timeout is 0 and
+            // exit_on_failure true), so a micro-node started a moment before its router
+            // exited (measured on CI: "Unable to connect to any of [tcp/…]" and a run left
+            // waiting for nodes). Only keys the user's file leaves unset are changed.
+            for (key, value) in [
+                ("connect/timeout_ms", "-1"),
+                ("connect/exit_on_failure", "false"),
+                (
+                    "connect/retry",
+                    r#"{ period_init_ms: 200, period_max_ms: 1000, period_increase_factor: 2 }"#,
+                ),
+            ] {
+                if c.get_json(key).is_ok_and(|v| v == "null") {
+                    c.insert_json5(key, value).map_err(|e| bad(&e))?;
+                }
+            }
         }
         Ok(c)
     }
@@ -449,6 +470,60 @@ mod tests {
             "Received Data for unknown expr_id: 2"
         ));
         assert!(!N::is_noise("zenoh::net::routing", line));
+    }
+
+    #[test]
+    fn a_server_waits_for_a_router_started_after_it() {
+        let port = {
+            let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+            l.local_addr().unwrap().port()
+        };
+        let dir = std::env::temp_dir().join(format!("zwait-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let client = dir.join("client.json5");
+        std::fs::write(
+            &client,
+            r#"{ mode: "client", scouting: { multicast: { enabled: false } } }"#,
+        )
+        .unwrap();
+        let opts = |server: bool| ZenohOptions {
+            config_file: Some(client.clone()),
+            connect: vec![format!("tcp/127.0.0.1:{port}")],
+            hosts_rendezvous: server,
+            ..Default::default()
+        };
+        // A joining client fails at once and names the endpoint.
+        let e = ZenohTransport::open(&opts(false))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains(&port.to_string()), "{e}");
+        // A server waits; the router comes 600 ms later.
+        let t0 = std::time::Instant::now();
+        let o = opts(true);
+        let server = std::thread::spawn(move || ZenohTransport::open(&o).map(|_| t0.elapsed()));
+        std::thread::sleep(Duration::from_millis(600));
+        assert!(
+            !server.is_finished(),
+            "the server gave up before the router came"
+        );
+        let router = dir.join("router.json5");
+        std::fs::write(
+            &router,
+            format!(
+                r#"{{ mode: "router", listen: {{ endpoints: ["tcp/127.0.0.1:{port}"] }},
+                     scouting: {{ multicast: {{ enabled: false }} }} }}"#
+            ),
+        )
+        .unwrap();
+        let _r = ZenohTransport::open(&ZenohOptions {
+            config_file: Some(router),
+            ..Default::default()
+        })
+        .unwrap();
+        let waited = server.join().unwrap().unwrap();
+        // Retries every 200 ms to 1 s: connected within 2 s of the router.
+        assert!(waited < Duration::from_millis(2600), "{waited:?}");
     }
 
     #[test]
