@@ -265,6 +265,39 @@ pub struct RefineOptions {
     /// total by less than 2 % of its best value (a failed region that no neighbour can
     /// make up for, or a lattice refined to its finest level where it matters).
     pub stall_after: usize,
+    /// When answers are merged and the next samples planned: speed against
+    /// reproducibility.
+    #[serde(default)]
+    pub merge: MergeOrder,
+}
+
+/// When the refinement merges answers and plans its next samples.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MergeOrder {
+    /// In rounds: a batch is planned, every answer of it awaited, and the answers merged
+    /// in the order they were requested before the next batch is planned. The samples
+    /// chosen, the table and the run's result depend only on the conditions, never on
+    /// which micro-node answered first (an outage, a slow node or a restart changes
+    /// nothing) — but a round waits for its slowest sample while the other nodes idle.
+    #[default]
+    Rounds,
+    /// As they arrive: every answer is merged at once and its freed slot planned anew,
+    /// which keeps every node busy; the samples chosen then depend on arrival order
+    /// (measured: 51 samples against 50 after a router outage, rate 1.38877 against
+    /// 1.38926 mg/kg).
+    Arrival,
+}
+
+impl std::str::FromStr for MergeOrder {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "rounds" => Ok(Self::Rounds),
+            "arrival" => Ok(Self::Arrival),
+            _ => Err(format!("unknown merge order {s:?} (rounds or arrival)")),
+        }
+    }
 }
 
 impl Default for RefineOptions {
@@ -276,6 +309,7 @@ impl Default for RefineOptions {
             cost_exponent: 1.0,
             policy: Extrapolation::PowerLaw,
             stall_after: 24,
+            merge: MergeOrder::Rounds,
         }
     }
 }

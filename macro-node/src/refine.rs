@@ -1,14 +1,15 @@
 //! The refinement driver: plans samples with [`closure::refine::Refiner`], submits them
 //! to a [`Sampler`] (the dispatcher and its micro-nodes, or an in-process truth in the
-//! study), merges answers as they arrive (idempotent: a duplicate or late answer changes
-//! nothing), re-evaluates the ledger's total, and stops when its estimated error is under
-//! the tolerance, the budget of micro runs is spent, or the lattice has nothing left.
+//! study), merges answers in rounds or as they arrive ([`MergeOrder`]; idempotent: a
+//! duplicate or late answer changes nothing), re-evaluates the ledger's total, and stops
+//! when its estimated error is under the tolerance, the budget of micro runs is spent, or
+//! the lattice has nothing left.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use closure::interp::{InterpError, Interpolator, QueryError};
-use closure::refine::{Estimate, Impact, Refiner, estimate};
+use closure::refine::{Estimate, Impact, MergeOrder, Refiner, estimate};
 use closure::table::{ClosureTable, Sample, TableError};
 use protocol::{Fidelity, ImpactCondition, MaterialCard, RunPhase, SedimentCard};
 use serde::Serialize;
@@ -118,6 +119,8 @@ pub fn drive(
         history: Vec::new(),
     };
     let mut dirty = true;
+    // Rounds: the batch in flight in request order, and its answers held until whole.
+    let (mut round, mut held): (Vec<ImpactCondition>, Vec<Answered>) = (Vec::new(), Vec::new());
     let mut interp: Option<Interpolator> = None;
     let (mut best, mut since_best, mut merged_at_best) = (f64::INFINITY, 0usize, 0usize);
     loop {
@@ -166,13 +169,17 @@ pub fn drive(
             .max(1)
             .saturating_sub(pending.len())
             .min(opts.budget.saturating_sub(out.runs));
-        if room > 0 {
+        // In rounds, the next batch is planned only once the last one is merged whole.
+        let between_rounds = opts.merge == MergeOrder::Arrival || pending.is_empty();
+        if room > 0 && between_rounds {
+            round.clear();
             let mut skip = pending.clone();
             skip.extend(failed.iter().copied());
             let plan = refiner.plan(table, interp.as_ref(), impacts, &skip);
             for c in plan.into_iter().take(room) {
                 sampler.submit(c.condition)?;
                 pending.push(c.condition);
+                round.push(c.condition);
                 out.runs += 1;
                 out.cost += c.cost;
             }
@@ -185,18 +192,41 @@ pub fn drive(
             };
             break;
         }
-        dirty |= merge(
-            sampler.poll(Duration::from_millis(200))?,
-            &mut pending,
-            &mut failed,
-            table,
-            &mut out,
-        );
+        let answers = sampler.poll(Duration::from_millis(200))?;
+        match opts.merge {
+            MergeOrder::Arrival => {
+                dirty |= merge(answers, &mut pending, &mut failed, table, &mut out);
+            }
+            MergeOrder::Rounds => {
+                held.extend(answers);
+                let answered = |c: &ImpactCondition| held.iter().any(|a| condition(a) == *c);
+                if pending.iter().all(answered) {
+                    // The round is whole: merge it in the order it was requested (a
+                    // duplicate or late answer sorts last and is skipped).
+                    let rank = |a: &Answered| {
+                        round
+                            .iter()
+                            .position(|c| *c == condition(a))
+                            .unwrap_or(usize::MAX)
+                    };
+                    let mut batch = std::mem::take(&mut held);
+                    batch.sort_by_key(rank);
+                    dirty |= merge(batch, &mut pending, &mut failed, table, &mut out);
+                }
+            }
+        }
+    }
+    if !held.is_empty() {
+        // Stopped inside a round (a timeout or a signal): its answers so far count.
+        held.sort_by_key(|a| round.iter().position(|c| *c == condition(a)));
+        merge(held, &mut pending, &mut failed, table, &mut out);
     }
     if drain && !matches!(out.stopped, StopReason::Timeout | StopReason::Stopped) {
         // Answers still on their way are merged too, so that the table holds every answer
         // of the run (what a recording of it replays).
         let t1 = Instant::now();
+        // (In rounds nothing is pending here: every stop but a timeout or a signal comes
+        // between rounds.)
         while !pending.is_empty() && !stop.load(Ordering::Relaxed) && t1.elapsed() < DRAIN_LIMIT {
             merge(
                 sampler.poll(Duration::from_millis(200))?,
@@ -220,6 +250,14 @@ pub fn drive(
 /// Longest wait for answers still on their way when draining.
 pub const DRAIN_LIMIT: Duration = Duration::from_secs(30);
 
+/// The condition an answer is for.
+fn condition(a: &Answered) -> ImpactCondition {
+    match a {
+        Ok(s) => s.condition,
+        Err((c, _)) => *c,
+    }
+}
+
 /// Merges answers into the table; true when something was merged.
 fn merge(
     answers: Vec<Answered>,
@@ -230,10 +268,7 @@ fn merge(
 ) -> bool {
     let mut dirty = false;
     for a in answers {
-        let c = match &a {
-            Ok(s) => s.condition,
-            Err((c, _)) => *c,
-        };
+        let c = condition(&a);
         let Some(pos) = pending.iter().position(|p| *p == c) else {
             continue; // late or duplicated answer
         };

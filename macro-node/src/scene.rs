@@ -181,6 +181,11 @@ pub struct ClosureSection {
     /// (adaptive; default: none).
     #[serde(default)]
     pub min_sample_speed: Option<f64>,
+    /// When the adaptive refinement merges answers: `rounds` (the default: the result
+    /// depends only on the conditions, never on which node answered first) or `arrival`
+    /// (keeps every node busy; the samples chosen depend on arrival order).
+    #[serde(default)]
+    pub merge: closure::refine::MergeOrder,
 }
 
 fn default_fidelity() -> String {

@@ -219,3 +219,111 @@ fn the_study_meets_its_goals_on_both_truths() {
         }
     }
 }
+
+/// A sampler whose answers arrive in a random order: each poll releases a random part
+/// of what it holds, shuffled (seeded).
+struct Shuffled<'a> {
+    inner: study::TruthSampler<'a>,
+    held: Vec<macro_node::refine::Answered>,
+    state: u64,
+}
+
+impl Shuffled<'_> {
+    fn next(&mut self) -> u64 {
+        // SplitMix64.
+        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+}
+
+impl macro_node::refine::Sampler for Shuffled<'_> {
+    fn submit(&mut self, c: ImpactCondition) -> Result<(), macro_node::refine::RefineError> {
+        self.inner.submit(c)
+    }
+    fn poll(
+        &mut self,
+        wait: Duration,
+    ) -> Result<Vec<macro_node::refine::Answered>, macro_node::refine::RefineError> {
+        let mut fresh = self.inner.poll(wait)?;
+        self.held.append(&mut fresh);
+        let n = self.held.len();
+        if n == 0 {
+            return Ok(vec![]);
+        }
+        let take = 1 + (self.next() % n as u64) as usize;
+        let mut out = Vec::with_capacity(take);
+        for _ in 0..take {
+            let i = (self.next() % self.held.len() as u64) as usize;
+            out.push(self.held.swap_remove(i));
+        }
+        Ok(out)
+    }
+}
+
+/// (condition, values) of every sample, in table order; and the outcome's counts.
+fn refine_shuffled(
+    merge: closure::refine::MergeOrder,
+    seed: u64,
+) -> (Vec<String>, usize, StopReason) {
+    let cu = MaterialCard::builtin("copper-c1020").unwrap();
+    let sand = SedimentCard::builtin("silica").unwrap();
+    let truth = study::Truth {
+        kind: TruthKind::SyntheticPeak,
+        target: cu.clone(),
+        sediment: sand.clone(),
+    };
+    let impacts = study::sample_impacts(4000, 3, sand.density);
+    let lattice = Lattice::covering(&impacts, Some(2.0), [5, 7, 5]).unwrap();
+    let refiner = Refiner::new(
+        lattice,
+        RefineOptions {
+            batch: 6,
+            merge,
+            ..RefineOptions::default()
+        },
+    );
+    let mut table = ClosureTable::new(&cu.name, &sand.name);
+    let mut sampler = Shuffled {
+        inner: study::TruthSampler::new(&truth),
+        held: vec![],
+        state: seed,
+    };
+    let never = AtomicBool::new(false);
+    let out = drive(
+        &refiner,
+        &mut table,
+        &impacts,
+        &mut sampler,
+        &never,
+        None,
+        false,
+        &mut |_, _| Ok(()),
+    )
+    .unwrap();
+    let samples = table
+        .samples
+        .iter()
+        .map(|s| format!("{:?} {:?}", s.condition, s.values))
+        .collect();
+    (samples, out.runs, out.stopped)
+}
+
+#[test]
+fn in_rounds_the_samples_do_not_depend_on_the_order_answers_arrive() {
+    use closure::refine::MergeOrder;
+    let first = refine_shuffled(MergeOrder::Rounds, 1);
+    assert_eq!(first.2, StopReason::Tolerance, "{first:?}");
+    for seed in 2..6 {
+        let other = refine_shuffled(MergeOrder::Rounds, seed);
+        assert_eq!(other, first, "answer order {seed} changed the refinement");
+    }
+    // As they arrive, the order decides (this is what `rounds` fixes); how much is
+    // reported, not asserted — any order may happen to give the same samples.
+    let differ = (1..6)
+        .filter(|&s| refine_shuffled(MergeOrder::Arrival, s).0 != first.0)
+        .count();
+    eprintln!("arrival order: {differ} of 5 orders chose other samples than the rounds");
+}

@@ -151,43 +151,30 @@ fn router_killed_and_restarted() {
             assert_eq!(x, y, "a sample's values differ after the router was killed");
         }
     }
-    if ta == tb {
-        // The same samples: the same physics, bit for bit.
-        for f in ["ledger.csv", "profile.csv"] {
-            assert_eq!(
-                std::fs::read(clean.join(f)).unwrap(),
-                std::fs::read(faulty.join(f)).unwrap(),
-                "{f} differs after the router was killed"
-            );
-        }
-        for k in [
-            "global_erosion_rate_mg_per_kg",
-            "eroded_mass_kg",
-            "impacts",
-            "closure_samples",
-            "closure_samples_requested",
-            "extrapolated_impacts",
-        ] {
-            assert_eq!(a[k], b[k], "summary {k}: {} against {}", a[k], b[k]);
-        }
-    } else {
-        // Known defect (measured: 51 samples against 50, rate 1.38877 against 1.38926
-        // mg/kg): the refinement's choice of samples depends on the order its answers
-        // arrive, and an outage reorders them. The rate must still agree within the
-        // scene's refinement tolerance (5 %).
-        let (ra, rb) = (
-            a["global_erosion_rate_mg_per_kg"].as_f64().unwrap(),
-            b["global_erosion_rate_mg_per_kg"].as_f64().unwrap(),
+    // The refinement merges in rounds (the default): the same samples, in the same order,
+    // and the same physics, bit for bit.
+    assert_eq!(
+        ta.len(),
+        tb.len(),
+        "other samples were chosen after the outage"
+    );
+    assert_eq!(ta, tb, "the tables differ after the router was killed");
+    for f in ["ledger.csv", "profile.csv"] {
+        assert_eq!(
+            std::fs::read(clean.join(f)).unwrap(),
+            std::fs::read(faulty.join(f)).unwrap(),
+            "{f} differs after the router was killed"
         );
-        assert!(
-            (ra - rb).abs() <= 0.05 * ra,
-            "rate {rb} against the fault-free {ra} mg/kg"
-        );
-        eprintln!(
-            "other samples after the outage ({} against {}): rate {rb} against {ra} mg/kg",
-            tb.len(),
-            ta.len()
-        );
+    }
+    for k in [
+        "global_erosion_rate_mg_per_kg",
+        "eroded_mass_kg",
+        "impacts",
+        "closure_samples",
+        "closure_samples_requested",
+        "extrapolated_impacts",
+    ] {
+        assert_eq!(a[k], b[k], "summary {k}: {} against {}", a[k], b[k]);
     }
 }
 

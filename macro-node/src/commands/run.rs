@@ -815,6 +815,7 @@ fn refine_for(
             tolerance: scene.closure.tolerance,
             budget: scene.closure.budget,
             batch: super::closure::default_batch(&a.nodes),
+            merge: scene.closure.merge,
             ..RefineOptions::default()
         },
     );

@@ -120,6 +120,11 @@ pub struct RefineKnobs {
         allow_negative_numbers = true
     )]
     pub cost_exponent: f64,
+    /// When answers are merged and the next samples planned: `rounds` (a batch at a time,
+    /// merged in request order: reproducible whoever answers first) or `arrival` (each
+    /// answer at once: every node kept busy, the samples depend on arrival order).
+    #[arg(long, default_value = "rounds", value_name = "ORDER")]
+    pub merge: closure::refine::MergeOrder,
 }
 
 impl RefineKnobs {
@@ -150,6 +155,7 @@ impl RefineKnobs {
             budget: self.budget,
             batch: self.batch.unwrap_or(default_batch).max(1),
             cost_exponent: self.cost_exponent,
+            merge: self.merge,
             ..RefineOptions::default()
         })
     }

@@ -207,6 +207,12 @@ impl ZenohTransport {
     /// Opens a zenoh session with `opts`.
     pub fn open(opts: &ZenohOptions) -> Result<Self, TransportError> {
         let cfg = opts.to_config()?;
+        if opts.hosts_rendezvous && !opts.connect.is_empty() {
+            tracing::info!(
+                "connecting to {} (a server waits until one answers)",
+                opts.connect.join(", ")
+            );
+        }
         let rt = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(2)
             .enable_all()
