@@ -1,5 +1,6 @@
-//! The deployment of `deploy/`: a zenoh router with user/password authentication and
-//! the role ACL of `deploy/router.json5`, run by the test (in-process, the same zenoh as
+//! The deployment of `deploy/`: a zenoh router with TLS (the test-only certificate of
+//! tests/fixtures/tls), user/password authentication and the role ACL of
+//! `deploy/router.json5`, run by the test (in-process, the same zenoh as
 //! `zenohd` 1.10.2), with micro-nodes, a sweep and hostile clients joining it through the
 //! role configs of `deploy/`. Each refusal is checked beside the same action by the role
 //! allowed to do it, so the test fails if the ACL let everything through or nothing.
@@ -22,46 +23,100 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// deploy/router.json5 on a loopback port, its dictionary found from anywhere.
+fn fixture(name: &str) -> String {
+    let f = repo().join("tests/fixtures/tls").join(name);
+    format!("{:?}", f.canonicalize().unwrap().display().to_string())
+}
+
+/// deploy/router.json5 on a loopback port, its dictionary and the test-only certificate
+/// (tests/fixtures/tls) found from anywhere.
 fn router_config(dir: &Path, port: u16) -> PathBuf {
     let text = std::fs::read_to_string(repo().join("deploy/router.json5")).unwrap();
-    assert!(text.contains("tcp/0.0.0.0:7447") && text.contains("\"deploy/users.txt\""));
+    for key in [
+        "tls/0.0.0.0:7447",
+        "\"deploy/users.txt\"",
+        "\"deploy/certs/router.pem\"",
+        "\"deploy/certs/router-key.pem\"",
+    ] {
+        assert!(text.contains(key), "deploy/router.json5 has no {key}");
+    }
     let users = repo().join("deploy/users.txt").canonicalize().unwrap();
     let text = text
-        .replace("tcp/0.0.0.0:7447", &format!("tcp/127.0.0.1:{port}"))
+        .replace("tls/0.0.0.0:7447", &format!("tls/127.0.0.1:{port}"))
         .replace(
             "\"deploy/users.txt\"",
             &format!("{:?}", users.display().to_string()),
+        )
+        .replace("\"deploy/certs/router.pem\"", &fixture("router.pem"))
+        .replace(
+            "\"deploy/certs/router-key.pem\"",
+            &fixture("router-key.pem"),
         );
     let f = dir.join("router.json5");
     std::fs::write(&f, text).unwrap();
     f
 }
 
-/// A config of a client with no credentials at all.
+/// A TLS client trusting the test CA, with no credentials at all.
 fn stranger_config(dir: &Path) -> PathBuf {
     let f = dir.join("stranger.json5");
     std::fs::write(
         &f,
-        r#"{ mode: "client", scouting: { multicast: { enabled: false } } }"#,
+        format!(
+            r#"{{ mode: "client", scouting: {{ multicast: {{ enabled: false }} }},
+                 transport: {{ link: {{ tls: {{ root_ca_certificate: {} }} }} }} }}"#,
+            fixture("ca.pem")
+        ),
     )
     .unwrap();
     f
 }
 
+/// deploy/NAME.json5, trusting the test CA instead of deploy/certs/ca.pem.
 fn role(name: &str) -> PathBuf {
-    repo().join(format!("deploy/{name}.json5"))
+    let text = std::fs::read_to_string(repo().join(format!("deploy/{name}.json5"))).unwrap();
+    assert!(
+        text.contains("\"deploy/certs/ca.pem\""),
+        "deploy/{name}.json5"
+    );
+    let dir = std::env::temp_dir().join(format!("erosion-acl-roles-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join(format!("{name}.json5"));
+    // Written once per role and process, before any child reads it.
+    if !f.exists() {
+        let tmp = dir.join(format!("{name}.json5.tmp"));
+        std::fs::write(
+            &tmp,
+            text.replace("\"deploy/certs/ca.pem\"", &fixture("ca.pem")),
+        )
+        .unwrap();
+        std::fs::rename(&tmp, &f).unwrap();
+    }
+    f
+}
+
+fn endpoint(port: u16) -> String {
+    format!("tls/127.0.0.1:{port}")
+}
+
+fn try_client_at(
+    config: &Path,
+    at: String,
+) -> Result<ZenohTransport, protocol::transport::TransportError> {
+    ZenohTransport::open(&ZenohOptions {
+        config_file: Some(config.to_path_buf()),
+        connect: vec![at],
+        // A one-shot client: it fails at once instead of waiting for the router.
+        hosts_rendezvous: false,
+        ..Default::default()
+    })
 }
 
 fn try_client(
     config: &Path,
     port: u16,
 ) -> Result<ZenohTransport, protocol::transport::TransportError> {
-    ZenohTransport::open(&ZenohOptions {
-        config_file: Some(config.to_path_buf()),
-        connect: vec![format!("tcp/127.0.0.1:{port}")],
-        ..Default::default()
-    })
+    try_client_at(config, endpoint(port))
 }
 
 fn client(config: &Path, port: u16) -> ZenohTransport {
@@ -77,6 +132,50 @@ fn wrong_password(dir: &Path) -> PathBuf {
     f
 }
 
+/// The micro role's config trusting another CA than the one that signed the router.
+fn other_ca(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(role("micro")).unwrap();
+    let f = dir.join("other-ca.json5");
+    std::fs::write(
+        &f,
+        text.replace(&fixture("ca.pem"), &fixture("other-ca.pem")),
+    )
+    .unwrap();
+    f
+}
+
+/// A TCP relay on a port of its own to `port`, keeping every byte both ways: what a
+/// listener on the network between client and router would see.
+fn wiretap(port: u16) -> (u16, std::sync::Arc<std::sync::Mutex<Vec<u8>>>) {
+    use std::io::{Read, Write};
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let tap_port = l.local_addr().unwrap().port();
+    let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let s2 = seen.clone();
+    std::thread::spawn(move || {
+        for c in l.incoming() {
+            let Ok(a) = c else { return };
+            let Ok(b) = std::net::TcpStream::connect(("127.0.0.1", port)) else {
+                return;
+            };
+            for (mut from, mut to) in [(a.try_clone().unwrap(), b.try_clone().unwrap()), (b, a)] {
+                let seen = s2.clone();
+                std::thread::spawn(move || {
+                    let mut buf = [0u8; 16 * 1024];
+                    while let Ok(n) = from.read(&mut buf) {
+                        if n == 0 || to.write_all(&buf[..n]).is_err() {
+                            break;
+                        }
+                        seen.lock().unwrap().extend_from_slice(&buf[..n]);
+                    }
+                    let _ = to.shutdown(std::net::Shutdown::Both);
+                });
+            }
+        }
+    });
+    (tap_port, seen)
+}
+
 fn bus_args(ns: &str, config: &Path, port: u16) -> Vec<String> {
     [
         "--transport",
@@ -86,7 +185,7 @@ fn bus_args(ns: &str, config: &Path, port: u16) -> Vec<String> {
         "--zenoh-config",
         &config.display().to_string(),
         "--zenoh-connect",
-        &format!("tcp/127.0.0.1:{port}"),
+        &endpoint(port),
     ]
     .iter()
     .map(|s| s.to_string())
@@ -187,16 +286,80 @@ fn deployment() {
     }
     eprintln!("through the router: {line}");
 
-    // Without credentials, or with a wrong password, the router refuses the session.
-    for (who, f) in [
-        ("no credentials", stranger_config(&dir)),
-        ("a wrong password", wrong_password(&dir)),
+    // Without credentials, or with a wrong password, the router refuses the session; a
+    // client that does not trust the router's CA refuses the router; plain TCP to the
+    // TLS port gets nowhere.
+    for (who, f, at) in [
+        ("no credentials", stranger_config(&dir), endpoint(port)),
+        ("a wrong password", wrong_password(&dir), endpoint(port)),
+        ("another CA", other_ca(&dir), endpoint(port)),
+        ("plain TCP", role("micro"), format!("tcp/127.0.0.1:{port}")),
     ] {
-        match try_client(&f, port) {
+        match try_client_at(&f, at) {
             Ok(_) => panic!("a client with {who} joined the router"),
             Err(e) => assert!(e.to_string().contains("Unable to connect"), "{who}: {e}"),
         }
     }
+    // On the wire: a session through a relay that keeps every byte carries neither the
+    // password nor a key expression in the clear.
+    let (tap, seen) = wiretap(port);
+    {
+        let c = client(&role("micro"), tap);
+        let mut p = c.publisher(&topics.status("m9").unwrap()).unwrap();
+        p.put(b"on the wire").unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    let bytes = seen.lock().unwrap().clone();
+    assert!(bytes.len() > 1000, "the relay saw {} bytes", bytes.len());
+    let has = |needle: &[u8]| bytes.windows(needle.len()).any(|w| w == needle);
+    for secret in [
+        &b"change-me-micro"[..],
+        b"micro",
+        b"erosion/",
+        b"on the wire",
+    ] {
+        assert!(
+            !has(secret),
+            "{:?} crossed the wire in the clear",
+            String::from_utf8_lossy(secret)
+        );
+    }
+    eprintln!(
+        "{} bytes on the wire, none of them in the clear",
+        bytes.len()
+    );
+    // The control: the same traffic over plain TCP to a router without TLS (nor
+    // authentication) is seen.
+    let plain_port = free_port();
+    let plain = dir.join("plain-router.json5");
+    std::fs::write(
+        &plain,
+        format!(
+            r#"{{ mode: "router", listen: {{ endpoints: ["tcp/127.0.0.1:{plain_port}"] }},
+                 scouting: {{ multicast: {{ enabled: false }} }} }}"#
+        ),
+    )
+    .unwrap();
+    let _plain_router = ZenohTransport::open(&ZenohOptions {
+        config_file: Some(plain),
+        ..Default::default()
+    })
+    .unwrap();
+    let (tap, seen) = wiretap(plain_port);
+    {
+        let c = try_client_at(&stranger_config(&dir), format!("tcp/127.0.0.1:{tap}")).unwrap();
+        let mut p = c.publisher(&topics.status("m9").unwrap()).unwrap();
+        p.put(b"on the wire").unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    let clear = seen.lock().unwrap().clone();
+    let has = |needle: &[u8]| clear.windows(needle.len()).any(|w| w == needle);
+    assert!(
+        has(b"on the wire") && has(b"erosion/"),
+        "the relay cannot see plain traffic ({} bytes)",
+        clear.len()
+    );
+
     // The recorder's role hears the responses.
     let recorder = client(&role("recorder"), port);
     let mut heard = recorder.subscriber(&topics.response()).unwrap();
