@@ -127,12 +127,16 @@ pub fn run_sweep(
         && timeout.is_none_or(|t| t0.elapsed() < t)
     {
         for r in d.poll(Duration::from_millis(200))? {
+            // Said once, when it arrives (the table is re-merged every second).
+            if let Err(e) = ClosureTable::sample_from(&r) {
+                tracing::warn!("request {:#x} not in the table: {e}", r.request_id);
+            }
             answers.insert(r.request_id, r);
             dirty = true;
         }
         progress.update(answers.len(), total, d.nodes_alive());
         if dirty && last_save.elapsed() > Duration::from_secs(1) {
-            let m = merge(&base, &order, &answers);
+            let m = merge(&base, &order, &answers, false);
             if m.merged > 0 {
                 m.table.save(out)?;
                 written = true;
@@ -147,7 +151,7 @@ pub fn run_sweep(
         RunPhase::Failed
     });
     let _ = d.poll(Duration::ZERO)?;
-    let m = merge(&base, &order, &answers);
+    let m = merge(&base, &order, &answers, true);
     if m.merged > 0 {
         m.table.save(out)?;
         written = true;
@@ -180,11 +184,13 @@ struct Merge {
     failures: Vec<ClosureResponse>,
 }
 
-/// `base` with the answers' samples added in grid order.
+/// `base` with the answers' samples added in grid order; `say`: warn of samples the
+/// table refused (the last merge only: the table is re-merged every second).
 fn merge(
     base: &ClosureTable,
     order: &[u64],
     answers: &std::collections::BTreeMap<u64, ClosureResponse>,
+    say: bool,
 ) -> Merge {
     let mut m = Merge {
         table: base.clone(),
@@ -198,7 +204,10 @@ fn merge(
             Ok(true) => m.merged += 1,
             Ok(false) => m.duplicates += 1,
             Err(e) => {
-                tracing::warn!("request {id:#x} not in the table: {e}");
+                if say && ClosureTable::sample_from(r).is_ok() {
+                    // A sample the table refused (a failed answer was said on arrival).
+                    tracing::warn!("request {id:#x} not in the table: {e}");
+                }
                 m.failures.push(r.clone());
             }
         }
