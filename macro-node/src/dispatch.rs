@@ -57,6 +57,9 @@ pub struct DispatchOptions {
     /// After start, how long assignment waits for the status of a node whose presence
     /// token is known (zenoh) but whose heartbeat has not arrived yet.
     pub discovery_grace: Duration,
+    /// With no worker pool, say (once per outage) when requests have waited this long
+    /// with no micro-node known; `None`: the caller says it.
+    pub warn_alone_after: Option<Duration>,
 }
 
 impl Default for DispatchOptions {
@@ -67,6 +70,7 @@ impl Default for DispatchOptions {
             max_in_flight: 1,
             max_payload: envelope::DEFAULT_MAX_SIZE,
             discovery_grace: Duration::from_millis(250),
+            warn_alone_after: Some(Duration::from_secs(5)),
         }
     }
 }
@@ -143,6 +147,8 @@ pub struct Dispatcher {
     joins: BTreeMap<String, Duration>,
     // Our own presence token: micro-nodes heartbeat at once when it appears.
     _token: Option<Box<dyn Token>>,
+    /// Since when requests wait with no node known (no pool), and whether it was said.
+    alone_since: Option<(Instant, bool)>,
 }
 
 impl Dispatcher {
@@ -186,6 +192,7 @@ impl Dispatcher {
             started: Instant::now(),
             joins: BTreeMap::new(),
             _token: token,
+            alone_since: None,
         })
     }
 
@@ -284,6 +291,7 @@ impl Dispatcher {
             self.resend_unacknowledged()?;
             self.assign()?;
             self.grow_pool()?;
+            self.warn_if_alone();
             self.publish_run_status();
             if !done.is_empty() || Instant::now() >= t_end || self.pending.is_empty() {
                 return Ok(done);
@@ -525,6 +533,34 @@ impl Dispatcher {
     /// Whether assignment is holding back for a node whose token came before its status.
     fn discovering(&self) -> bool {
         !self.announced.is_empty() && self.started.elapsed() < self.opts.discovery_grace
+    }
+
+    /// Requests that wait with no micro-node and no pool to start one would wait
+    /// silently forever (a mistyped namespace, nodes on another transport, a router
+    /// they cannot reach): say so once per such outage, naming where the nodes must be.
+    fn warn_if_alone(&mut self) {
+        let Some(after) = self.opts.warn_alone_after else {
+            return;
+        };
+        if self.pool.is_some() || self.pending.is_empty() || self.nodes_alive() > 0 {
+            self.alone_since = None;
+            return;
+        }
+        let (since, said) = self.alone_since.get_or_insert((Instant::now(), false));
+        if !*said && since.elapsed() >= after {
+            *said = true;
+            tracing::warn!(
+                "{} request(s) have waited {:.0} s with no micro-node known on {} ({}): start `micro-node serve` there, or drop --no-spawn; they wait",
+                self.pending.len(),
+                since.elapsed().as_secs_f64(),
+                self.topics.all_status(),
+                if self.joins.is_empty() {
+                    "none has announced itself"
+                } else {
+                    "every node known is lost"
+                }
+            );
+        }
     }
 
     fn grow_pool(&mut self) -> Result<(), DispatchError> {

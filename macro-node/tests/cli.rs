@@ -106,6 +106,44 @@ fn a_sweep_no_node_answers_writes_nothing_and_keeps_what_was_there() {
 }
 
 #[test]
+fn a_sweep_without_nodes_says_where_it_waits() {
+    // --no-spawn on a namespace nobody serves: after 5 s the waiting is said, with the
+    // key expression the nodes must use; within the first second it is not.
+    let d = dir("alone");
+    let ns = format!("alone-{}", std::process::id());
+    let sweep_for = |secs: &str| {
+        run(&[
+            "closure",
+            "sweep",
+            "--no-spawn",
+            "--ns",
+            &ns,
+            "--speeds",
+            "10,20",
+            "--angles",
+            "30",
+            "--diameters",
+            "1e-4",
+            "--timeout",
+            secs,
+            "-o",
+            d.join("t.json").to_str().unwrap(),
+        ])
+    };
+    let said = |o: &std::process::Output| {
+        String::from_utf8_lossy(&o.stderr).contains(&format!(
+            "2 request(s) have waited 5 s with no micro-node known on erosion/{ns}/micro/*/status (none has announced itself)"
+        ))
+    };
+    let long = sweep_for("6");
+    assert_eq!(long.status.code(), Some(1));
+    assert!(said(&long), "{}", String::from_utf8_lossy(&long.stderr));
+    let short = sweep_for("1");
+    assert!(!said(&short), "{}", String::from_utf8_lossy(&short.stderr));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
 fn a_sweep_refuses_an_output_it_would_destroy() {
     let d = dir("refuse");
     let sweep_to = |out: &Path, extra: &[&str]| {

@@ -323,6 +323,12 @@ pub(crate) fn dispatcher(
     }
     let opts = DispatchOptions {
         max_in_flight: a.max_in_flight,
+        // A query says it itself, sooner, and gives up (NODE_WAIT).
+        warn_alone_after: if prefix == "query" {
+            None
+        } else {
+            DispatchOptions::default().warn_alone_after
+        },
         ..DispatchOptions::default()
     };
     let d = Dispatcher::new(transport, a.bus.topics()?, &run_id, opts, pool)?;
