@@ -70,6 +70,26 @@ impl Proc {
         }
     }
 
+    /// Starts `bin` with `args`, its stderr written to `log` (stdout captured).
+    pub fn start_logged(bin_name: &str, args: &[String], log: &std::path::Path) -> Proc {
+        let file = std::fs::File::create(log)
+            .unwrap_or_else(|e| panic!("creating {}: {e}", log.display()));
+        let child = Command::new(bin(bin_name))
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(file)
+            .spawn()
+            .unwrap_or_else(|e| panic!("starting {bin_name}: {e}"));
+        PIDS.lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .push(child.id());
+        Proc {
+            child,
+            name: format!("{bin_name} {}", args.join(" ")),
+        }
+    }
+
     /// Sends SIGTERM.
     pub fn term(&self) {
         signal(self.child.id(), nix::sys::signal::Signal::SIGTERM);

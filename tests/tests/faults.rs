@@ -1,6 +1,8 @@
-//! Faults during real work over zenoh through a router: the router is SIGKILLed while a
-//! coupled adaptive run waits on micro-node answers, and restarted on the same port; the
-//! run finishes with the physics of the fault-free run, bit for bit.
+//! Faults during real work: over zenoh through a router, the router is SIGKILLed while a
+//! coupled adaptive run waits on micro-node answers, and restarted on the same port, and
+//! the run finishes with the physics of the fault-free run, bit for bit; a micro-node is
+//! SIGKILLed in the middle of an FVPM campaign, and another resumes it from the shared
+//! checkpoint directory to the uninterrupted campaign's records, bit for bit.
 #![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
 
 use std::path::{Path, PathBuf};
@@ -184,5 +186,122 @@ fn router_killed_during_an_adaptive_run() {
         LIMIT * 3,
         "router_killed_during_an_adaptive_run",
         router_killed_and_restarted,
+    );
+}
+
+/// FVPM over the bus: the micro-node running a campaign is SIGKILLed mid-campaign; a
+/// second node sharing its checkpoint directory takes the request over and resumes from
+/// the checkpoint; the answer is the uninterrupted campaign's, and the campaign's every
+/// impact record equals the uninterrupted one's bit for bit. (A draft campaign, 4 per
+/// diameter and 30 impacts, answers the typed failure of an incubation not over: no
+/// draft FVPM campaign erodes within seconds — measured, largest damage 0.17 after 30
+/// impacts at 80 m/s — so a coupled adaptive run with FVPM samples is out of a test's
+/// reach.)
+fn fvpm_node_killed_mid_campaign() {
+    use protocol::transport::TransportKind;
+    let kind = TransportKind::Iceoryx2;
+    let dir = tempdir("fvpm-kill");
+    let ck = dir.join("checkpoints");
+    let n = ns("fvpm-kill");
+    let node = |id: &str| {
+        let mut a = s(&["serve", "--node-id", id, "--checkpoint-dir"]);
+        a.push(ck.display().to_string());
+        a.extend(erosion_tests::bus(kind, &n));
+        Proc::start_logged("micro-node", &a, &dir.join(format!("{id}.log")))
+    };
+    let job = s(&[
+        "--speed",
+        "100",
+        "--angle",
+        "90",
+        "--diameter",
+        "1e-4",
+        "--fidelity",
+        "fvpm",
+        "--resolution",
+        "4",
+        "--impacts",
+        "30",
+        "--json",
+    ]);
+    let mut first = node("f1");
+    wait_until_serving(
+        endpoint(kind).as_ref(),
+        &protocol::Topics::new(&n).unwrap(),
+        1,
+        LIMIT,
+    );
+    let mut q = s(&["closure", "query", "--no-spawn"]);
+    q.extend(erosion_tests::bus(kind, &n));
+    q.extend(job.iter().cloned());
+    let query = std::thread::spawn(move || run("macro-node", &q, LIMIT));
+    // Killed a few impacts in (the checkpoint is rewritten after every impact).
+    let t0 = std::time::Instant::now();
+    let file = loop {
+        let found = std::fs::read_dir(&ck)
+            .ok()
+            .and_then(|d| d.filter_map(|e| e.ok()).map(|e| e.path()).next());
+        if let Some(f) = found.filter(|f| f.extension().is_some_and(|x| x == "ckpt")) {
+            break f;
+        }
+        assert!(t0.elapsed() < LIMIT, "no checkpoint in {}", ck.display());
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    std::thread::sleep(Duration::from_millis(800));
+    first.kill9();
+    let _second = node("f2");
+    let out = query.join().unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stdout)));
+    assert_eq!(v["node_id"], "f2", "the second node answered: {v}");
+    let reason = v["failure"]["solver_failed"]["reason"]
+        .as_str()
+        .unwrap_or_else(|| panic!("{v}"))
+        .to_string();
+    let log = std::fs::read_to_string(dir.join("f2.log")).unwrap();
+    let after: u32 = log
+        .split("after impact ")
+        .nth(1)
+        .and_then(|r| r.split(|c: char| !c.is_ascii_digit()).next())
+        .and_then(|k| k.parse().ok())
+        .unwrap_or_else(|| panic!("f2 did not resume: {log}"));
+    assert!((1..30).contains(&after), "resumed after impact {after}");
+    // The uninterrupted campaign, here.
+    let mut local = s(&["run"]);
+    local.extend(job.iter().cloned());
+    let h: serde_json::Value =
+        serde_json::from_slice(&run("micro-node", &local, LIMIT).stdout).unwrap();
+    assert_eq!(
+        h["warning"].as_str().unwrap(),
+        format!("solver failed: {reason}"),
+        "the resumed campaign answers what the uninterrupted one says"
+    );
+    // Its records, from the checkpoint the resumed campaign finished.
+    local.extend(s(&["--checkpoint", &file.display().to_string()]));
+    let r: serde_json::Value =
+        serde_json::from_slice(&run("micro-node", &local, LIMIT).stdout).unwrap();
+    assert_eq!(r["resumed_impacts"], 30);
+    let physics = |v: &serde_json::Value| -> Vec<serde_json::Value> {
+        v["records"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| {
+                let mut x = x.clone();
+                x.as_object_mut().unwrap().remove("wall_time_s");
+                x
+            })
+            .collect()
+    };
+    assert_eq!(physics(&r), physics(&h), "the resumed campaign's records");
+    eprintln!("f1 killed, f2 resumed after impact {after} of 30: {reason}");
+}
+
+#[test]
+fn fvpm_node_killed_mid_campaign_resumes_on_another() {
+    watchdog(
+        LIMIT * 2,
+        "fvpm_node_killed_mid_campaign_resumes_on_another",
+        fvpm_node_killed_mid_campaign,
     );
 }

@@ -761,8 +761,14 @@ pub fn run(
     progress: &dyn Fn(&Campaign),
     cancel: &dyn Fn() -> bool,
 ) -> Result<CampaignResult, CampaignError> {
-    if let Some(p) = checkpoint {
-        c.resume(p)?;
+    if let Some(p) = checkpoint
+        && c.resume(p)?
+    {
+        tracing::info!(
+            "resumed the campaign of {} after impact {}",
+            p.display(),
+            c.records().len()
+        );
     }
     while !c.done() {
         c.impact(cancel)?;
