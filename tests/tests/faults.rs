@@ -1,6 +1,7 @@
-//! Faults during real work: over zenoh through a router, the router is SIGKILLed while a
-//! coupled adaptive run waits on micro-node answers, and restarted on the same port, and
-//! the run finishes with the physics of the fault-free run, bit for bit; a micro-node is
+//! Faults during real work: over zenoh through a router, the router and the run's
+//! recorder are SIGKILLed while a coupled adaptive run waits on micro-node answers, the
+//! router restarted on the same port, and the run finishes with the physics of the
+//! fault-free run, bit for bit, its recording recovered up to the last flush; a micro-node is
 //! SIGKILLed in the middle of an FVPM campaign, and another resumes it from the shared
 //! checkpoint directory to the uninterrupted campaign's records, bit for bit.
 #![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
@@ -27,6 +28,18 @@ fn router_config(dir: &Path, port: u16) -> PathBuf {
     )
     .unwrap();
     f
+}
+
+/// The pid of `parent`'s child process called `name`.
+fn child_named(parent: u32, name: &str) -> Option<u32> {
+    std::fs::read_dir("/proc").ok()?.find_map(|e| {
+        let pid: u32 = e.ok()?.file_name().to_str()?.parse().ok()?;
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+        // pid (comm) state ppid …
+        let (comm, rest) = stat.split_once(") ")?;
+        let ppid: u32 = rest.split_whitespace().nth(1)?.parse().ok()?;
+        (ppid == parent && comm.ends_with(&format!("({name}"))).then_some(pid)
+    })
 }
 
 fn start_router(config: &Path, port: u16) -> Proc {
@@ -97,7 +110,7 @@ fn adaptive_run(
     ]);
     args.push(out.display().to_string());
     args.extend(bus(&n, port, &client));
-    let mut run = Proc::start("macro-node", &args);
+    let mut run = Proc::start_logged("macro-node", &args, &dir.join(format!("{tag}-run.log")));
     let restarted = fault(&mut router, &mut run);
     assert_eq!(
         run.wait_exit(LIMIT),
@@ -118,6 +131,14 @@ fn router_killed_and_restarted() {
         // Into the refinement: the transport pass and the first requests take ~2 s.
         std::thread::sleep(Duration::from_millis(2500));
         assert!(run.alive(), "the run is still going when the router dies");
+        // Its recorder dies too, hard.
+        let recorder =
+            child_named(run.child.id(), "recorder").expect("the adaptive run records its traffic");
+        nix::sys::signal::kill(
+            nix::unistd::Pid::from_raw(recorder as i32),
+            nix::sys::signal::Signal::SIGKILL,
+        )
+        .unwrap();
         router.kill9();
         std::thread::sleep(Duration::from_millis(1500));
         Some(start_router(&config, port))
@@ -126,6 +147,36 @@ fn router_killed_and_restarted() {
         serde_json::from_slice(&std::fs::read(d.join("summary.json")).unwrap()).unwrap()
     };
     let (a, b) = (sum(&clean), sum(&faulty));
+    // The recording: the run says its recorder died, and the file recovers with what
+    // was flushed before.
+    let log = std::fs::read_to_string(dir.join("faulty-run.log")).unwrap();
+    assert!(
+        log.contains("the recorder exited before the end of the run"),
+        "{log}"
+    );
+    let fixed = dir.join("fixed.mcap");
+    let rec = |args: &[&str]| run("recorder", &s(args), LIMIT);
+    let broken = faulty.join("traffic.mcap").display().to_string();
+    let out = rec(&["recover", &broken, "-o", &fixed.display().to_string()]);
+    assert!(
+        out.status.success(),
+        "recover: {}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let count = |f: &str| -> u64 {
+        let out = rec(&["info", f, "--json"]);
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        v["messages"].as_u64().unwrap()
+    };
+    let (kept, whole) = (
+        count(&fixed.display().to_string()),
+        count(&clean.join("traffic.mcap").display().to_string()),
+    );
+    assert!(
+        kept > 0 && kept < whole,
+        "recovered {kept} of {whole} messages"
+    );
+    eprintln!("recorder killed: {kept} messages recovered (the fault-free run recorded {whole})");
     // The outage was felt: requests re-sent or moved, or nodes lost and found again.
     let d = &b["dispatch"];
     let felt = ["reassignments", "resends", "nodes_lost"]

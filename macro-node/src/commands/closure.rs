@@ -222,7 +222,7 @@ fn parse_list(flag: &str, s: &str) -> Result<Vec<f64>> {
 }
 
 /// A `recorder record` child, stopped (and its file finished) on drop.
-pub(crate) struct RecorderChild(Child);
+pub(crate) struct RecorderChild(Child, std::path::PathBuf);
 
 impl RecorderChild {
     /// Starts one when `--record` was given.
@@ -247,7 +247,7 @@ impl RecorderChild {
             .stdin(Stdio::null())
             .spawn()
             .with_context(|| format!("starting {}", exe.display()))?;
-        let mut rc = RecorderChild(child);
+        let mut rc = RecorderChild(child, out.to_path_buf());
         let t0 = Instant::now();
         while !out.exists() {
             if let Some(s) = rc.0.try_wait()? {
@@ -266,6 +266,16 @@ impl RecorderChild {
 
 impl Drop for RecorderChild {
     fn drop(&mut self) {
+        if let Ok(Some(status)) = self.0.try_wait() {
+            // Killed or crashed during the run: the run's results stand; the file holds
+            // what the recorder had flushed, in chunks a reader can recover.
+            eprintln!(
+                "macro-node: the recorder exited before the end of the run ({status}): {} holds what it had written; `recorder recover {} -o FIXED.mcap` rewrites it readable",
+                self.1.display(),
+                self.1.display()
+            );
+            return;
+        }
         let pid = nix::unistd::Pid::from_raw(self.0.id() as i32);
         // Give late messages time to arrive, then ask for a clean finish.
         std::thread::sleep(Duration::from_millis(500));
