@@ -1,6 +1,6 @@
-//! Faults during real work: over zenoh through a router, the router and the run's
-//! recorder are SIGKILLed while a coupled adaptive run waits on micro-node answers, the
-//! router restarted on the same port, and the run finishes with the physics of the
+//! Faults during real work: over zenoh through a router, a micro-node, then the router
+//! and the run's recorder are SIGKILLed while a coupled adaptive run waits on micro-node
+//! answers, the router and the node restarted, and the run finishes with the physics of the
 //! fault-free run, bit for bit, its recording recovered up to the last flush; a micro-node is
 //! SIGKILLed in the middle of an FVPM campaign, and another resumes it from the shared
 //! checkpoint directory to the uninterrupted campaign's records, bit for bit.
@@ -73,7 +73,7 @@ fn adaptive_run(
     dir: &Path,
     tag: &str,
     port: u16,
-    fault: impl FnOnce(&mut Proc, &mut Proc) -> Option<Proc>,
+    fault: impl FnOnce(&mut Proc, &mut Proc, &mut [Proc], &dyn Fn(&str) -> Proc) -> Vec<Proc>,
 ) -> PathBuf {
     let config = router_config(dir, port);
     let mut router = start_router(&config, port);
@@ -86,14 +86,12 @@ fn adaptive_run(
         r#"{ mode: "client", scouting: { multicast: { enabled: false } } }"#,
     )
     .unwrap();
-    let nodes: Vec<Proc> = ["m1", "m2"]
-        .iter()
-        .map(|id| {
-            let mut a = s(&["serve", "--node-id", id, "--test-delay-ms", "300"]);
-            a.extend(bus(&n, port, &client));
-            Proc::start("micro-node", &a)
-        })
-        .collect();
+    let node = |id: &str| {
+        let mut a = s(&["serve", "--node-id", id, "--test-delay-ms", "300"]);
+        a.extend(bus(&n, port, &client));
+        Proc::start("micro-node", &a)
+    };
+    let mut nodes: Vec<Proc> = ["m1", "m2"].iter().map(|id| node(id)).collect();
     let out = dir.join(tag);
     let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/jet_analytic.toml");
     let mut args = s(&[
@@ -111,7 +109,7 @@ fn adaptive_run(
     args.push(out.display().to_string());
     args.extend(bus(&n, port, &client));
     let mut run = Proc::start_logged("macro-node", &args, &dir.join(format!("{tag}-run.log")));
-    let restarted = fault(&mut router, &mut run);
+    let restarted = fault(&mut router, &mut run, &mut nodes, &node);
     assert_eq!(
         run.wait_exit(LIMIT),
         Some(0),
@@ -124,12 +122,16 @@ fn adaptive_run(
 
 fn router_killed_and_restarted() {
     let dir = tempdir("faults");
-    let clean = adaptive_run(&dir, "clean", free_port(), |_, _| None);
+    let clean = adaptive_run(&dir, "clean", free_port(), |_, _, _, _| vec![]);
     let port = free_port();
     let config = router_config(&dir, port);
-    let faulty = adaptive_run(&dir, "faulty", port, |router, run| {
-        // Into the refinement: the transport pass and the first requests take ~2 s.
-        std::thread::sleep(Duration::from_millis(2500));
+    let faulty = adaptive_run(&dir, "faulty", port, |router, run, nodes, node| {
+        // Into the refinement (the transport pass and the first requests take ~2 s), a
+        // micro-node dies while it holds a request (each answer takes it 300 ms) ...
+        std::thread::sleep(Duration::from_millis(2200));
+        nodes[0].kill9();
+        // ... then the router and the run's recorder.
+        std::thread::sleep(Duration::from_millis(300));
         assert!(run.alive(), "the run is still going when the router dies");
         // Its recorder dies too, hard.
         let recorder =
@@ -141,7 +143,10 @@ fn router_killed_and_restarted() {
         .unwrap();
         router.kill9();
         std::thread::sleep(Duration::from_millis(1500));
-        Some(start_router(&config, port))
+        let router = start_router(&config, port);
+        // The killed node comes back under its name.
+        std::thread::sleep(Duration::from_millis(500));
+        vec![router, node("m1")]
     });
     let sum = |d: &Path| -> serde_json::Value {
         serde_json::from_slice(&std::fs::read(d.join("summary.json")).unwrap()).unwrap()
