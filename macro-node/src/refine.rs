@@ -86,8 +86,33 @@ pub struct DriveOutcome {
     pub history: Vec<(usize, f64)>,
 }
 
-/// Called after every merge with the table and the new estimate of the total.
-pub type OnMerge<'a> = dyn FnMut(&ClosureTable, Option<&Estimate>) -> Result<(), RefineError> + 'a;
+/// Called after every merge with the table, the new estimate of the total, and the
+/// driver's state (what a resumed refinement needs besides the table).
+pub type OnMerge<'a> =
+    dyn FnMut(&ClosureTable, Option<&Estimate>, &DriveState) -> Result<(), RefineError> + 'a;
+
+/// The driver's counters after a merge, without the requests still in flight: with the
+/// table of the same moment, `drive` resumed from it continues as the uninterrupted
+/// driver would (in rounds, exactly: a merge ends a round).
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct DriveState {
+    /// Samples requested and answered (merged or failed).
+    pub runs: usize,
+    /// Of which merged.
+    pub merged: usize,
+    /// Of which failed.
+    pub failures: usize,
+    /// Conditions that failed (never asked again).
+    pub failed: Vec<ImpactCondition>,
+    /// Relative cost of the answered runs.
+    pub cost: f64,
+    /// (runs merged, estimated relative error) after each merge.
+    pub history: Vec<(usize, f64)>,
+    /// Best estimated relative error so far (the stall rule), and the merges at it.
+    pub best: f64,
+    /// Samples merged when `best` was reached.
+    pub merged_at_best: usize,
+}
 
 /// Runs the refinement loop on `table` for the ledger `impacts`. `on_merge` is called
 /// after every batch of merged answers (to save the table, show progress). With `drain`,
@@ -102,27 +127,34 @@ pub fn drive(
     stop: &AtomicBool,
     timeout: Option<Duration>,
     drain: bool,
+    resume: Option<&DriveState>,
     on_merge: &mut OnMerge<'_>,
 ) -> Result<DriveOutcome, RefineError> {
     let t0 = Instant::now();
     let opts = refiner.options;
     let mut pending: Vec<ImpactCondition> = Vec::new();
-    let mut failed: Vec<ImpactCondition> = Vec::new();
+    // Σ cost of the requests in `pending`.
+    let mut pending_cost: Vec<f64> = Vec::new();
+    let mut failed: Vec<ImpactCondition> = resume.map(|r| r.failed.clone()).unwrap_or_default();
     let mut out = DriveOutcome {
-        runs: 0,
-        merged: 0,
-        failures: 0,
+        runs: resume.map_or(0, |r| r.runs),
+        merged: resume.map_or(0, |r| r.merged),
+        failures: resume.map_or(0, |r| r.failures),
         abandoned: 0,
-        cost: 0.0,
+        cost: resume.map_or(0.0, |r| r.cost),
         estimate: None,
         stopped: StopReason::Exhausted,
-        history: Vec::new(),
+        history: resume.map(|r| r.history.clone()).unwrap_or_default(),
     };
+    // Resumed: the estimate of this table is already in the history.
+    let mut resumed = resume.is_some();
     let mut dirty = true;
     // Rounds: the batch in flight in request order, and its answers held until whole.
     let (mut round, mut held): (Vec<ImpactCondition>, Vec<Answered>) = (Vec::new(), Vec::new());
     let mut interp: Option<Interpolator> = None;
-    let (mut best, mut since_best, mut merged_at_best) = (f64::INFINITY, 0usize, 0usize);
+    let (mut best, mut merged_at_best) =
+        resume.map_or((f64::INFINITY, 0), |r| (r.best, r.merged_at_best));
+    let mut since_best = out.merged - merged_at_best.min(out.merged);
     loop {
         if dirty {
             interp = if table.samples.is_empty() {
@@ -134,7 +166,9 @@ pub fn drive(
                 .as_ref()
                 .map(|i| estimate(i, impacts, opts.policy, opts.tolerance))
                 .transpose()?;
-            if let Some(e) = &out.estimate {
+            if let Some(e) = &out.estimate
+                && !resumed
+            {
                 out.history.push((out.merged, e.relative_error));
                 if e.relative_error < 0.98 * best {
                     best = e.relative_error;
@@ -142,7 +176,18 @@ pub fn drive(
                 }
                 since_best = out.merged - merged_at_best;
             }
-            on_merge(table, out.estimate.as_ref())?;
+            resumed = false;
+            let state = DriveState {
+                runs: out.runs - pending.len(),
+                merged: out.merged,
+                failures: out.failures,
+                failed: failed.clone(),
+                cost: out.cost - pending_cost.iter().sum::<f64>(),
+                history: out.history.clone(),
+                best,
+                merged_at_best,
+            };
+            on_merge(table, out.estimate.as_ref(), &state)?;
             dirty = false;
         }
         if out
@@ -179,6 +224,7 @@ pub fn drive(
             for c in plan.into_iter().take(room) {
                 sampler.submit(c.condition)?;
                 pending.push(c.condition);
+                pending_cost.push(c.cost);
                 round.push(c.condition);
                 out.runs += 1;
                 out.cost += c.cost;
@@ -195,7 +241,14 @@ pub fn drive(
         let answers = sampler.poll(Duration::from_millis(200))?;
         match opts.merge {
             MergeOrder::Arrival => {
-                dirty |= merge(answers, &mut pending, &mut failed, table, &mut out);
+                dirty |= merge(
+                    answers,
+                    &mut pending,
+                    &mut pending_cost,
+                    &mut failed,
+                    table,
+                    &mut out,
+                );
             }
             MergeOrder::Rounds => {
                 held.extend(answers);
@@ -211,7 +264,14 @@ pub fn drive(
                     };
                     let mut batch = std::mem::take(&mut held);
                     batch.sort_by_key(rank);
-                    dirty |= merge(batch, &mut pending, &mut failed, table, &mut out);
+                    dirty |= merge(
+                        batch,
+                        &mut pending,
+                        &mut pending_cost,
+                        &mut failed,
+                        table,
+                        &mut out,
+                    );
                 }
             }
         }
@@ -219,7 +279,14 @@ pub fn drive(
     if !held.is_empty() {
         // Stopped inside a round (a timeout or a signal): its answers so far count.
         held.sort_by_key(|a| round.iter().position(|c| *c == condition(a)));
-        merge(held, &mut pending, &mut failed, table, &mut out);
+        merge(
+            held,
+            &mut pending,
+            &mut pending_cost,
+            &mut failed,
+            table,
+            &mut out,
+        );
     }
     if drain && !matches!(out.stopped, StopReason::Timeout | StopReason::Stopped) {
         // Answers still on their way are merged too, so that the table holds every answer
@@ -231,6 +298,7 @@ pub fn drive(
             merge(
                 sampler.poll(Duration::from_millis(200))?,
                 &mut pending,
+                &mut pending_cost,
                 &mut failed,
                 table,
                 &mut out,
@@ -262,6 +330,7 @@ fn condition(a: &Answered) -> ImpactCondition {
 fn merge(
     answers: Vec<Answered>,
     pending: &mut Vec<ImpactCondition>,
+    pending_cost: &mut Vec<f64>,
     failed: &mut Vec<ImpactCondition>,
     table: &mut ClosureTable,
     out: &mut DriveOutcome,
@@ -273,6 +342,7 @@ fn merge(
             continue; // late or duplicated answer
         };
         pending.swap_remove(pos);
+        pending_cost.swap_remove(pos);
         match a
             .map_err(|(_, e)| e)
             .and_then(|s| table.insert(s).map_err(|e| e.to_string()))

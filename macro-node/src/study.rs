@@ -315,7 +315,8 @@ pub fn adaptive(
         &stop,
         None,
         false,
-        &mut |_, _| Ok(()),
+        None,
+        &mut |_, _, _| Ok(()),
     )?;
     let truth = true_total(&o.truth, impacts);
     let est = out.estimate.expect("at least one sample");

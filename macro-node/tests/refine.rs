@@ -121,7 +121,8 @@ fn refine_over_bus(ns: &str, fail_nth: usize) -> (DriveOutcome, ClosureTable, us
             &never,
             Some(Duration::from_secs(60)),
             false,
-            &mut |_, _| {
+            None,
+            &mut |_, _, _| {
                 merges += 1;
                 Ok(())
             },
@@ -300,7 +301,8 @@ fn refine_shuffled(
         &never,
         None,
         false,
-        &mut |_, _| Ok(()),
+        None,
+        &mut |_, _, _| Ok(()),
     )
     .unwrap();
     let samples = table

@@ -37,6 +37,11 @@ enum Cmd {
         /// Replace an existing output file.
         #[arg(long)]
         force: bool,
+        /// Stop, finishing the file, when the process that started it dies (SIGKILL
+        /// included; Linux's parent-death signal) — what `macro-node` asks of the recorder
+        /// it starts, so that none outlives a killed run.
+        #[arg(long = "exit-with-parent")]
+        exit_with_parent: bool,
     },
     /// Topics, counts, time span and decode errors of a recording.
     Info {
@@ -111,12 +116,21 @@ fn damaged(rec: &reader::Recording) -> i32 {
 /// it (and counted), so a damaged or odd time stamp never stalls a replay.
 const MAX_REPLAY_GAP: f64 = 10.0;
 
-fn record(bus: BusArgs, output: PathBuf, force: bool) -> Result<i32> {
+fn record(bus: BusArgs, output: PathBuf, force: bool, exit_with_parent: bool) -> Result<i32> {
     protocol::files::fresh("-o", &output, force)?;
     let topics = bus.topics()?;
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(sig, stop.clone()).context("installing signal handlers")?;
+    }
+    if exit_with_parent {
+        let parent = nix::unistd::getppid();
+        nix::sys::prctl::set_pdeathsig(nix::sys::signal::Signal::SIGTERM)
+            .context("asking for the parent-death signal")?;
+        // The parent may have died before the request took effect.
+        if nix::unistd::getppid() != parent {
+            stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
     }
     let name = format!("recorder-{}", std::process::id());
     let transport = protocol::transport::open(&bus.transport_config(&name))
@@ -436,7 +450,12 @@ fn main() {
     protocol::cli::quiet_broken_pipe();
     protocol::cli::init_logging(protocol::cli::DEFAULT_LOG_FILTER);
     let r = match Cli::parse().cmd {
-        Cmd::Record { bus, output, force } => record(bus, output, force),
+        Cmd::Record {
+            bus,
+            output,
+            force,
+            exit_with_parent,
+        } => record(bus, output, force, exit_with_parent),
         Cmd::Info { file, json } => info(file, json),
         Cmd::Recover { file, output } => recover(file, output),
         Cmd::Replay {

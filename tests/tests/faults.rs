@@ -361,3 +361,147 @@ fn fvpm_node_killed_mid_campaign_resumes_on_another() {
         fvpm_node_killed_mid_campaign,
     );
 }
+
+/// An adaptive run SIGKILLed in the middle of its refinement, then `macro-node run
+/// --resume DIR`: the refinement goes on from its last merged round
+/// (`checkpoint-refine.json`), and the CSVs, the closure table and summary.json's numbers
+/// equal the uninterrupted run's; the killed run's recorder finished its file (it stops
+/// with its parent), and the resumed part is recorded beside it.
+fn adaptive_run_killed_and_resumed() {
+    use protocol::transport::TransportKind;
+    let kind = TransportKind::Iceoryx2;
+    let dir = tempdir("adaptive-resume");
+    let n = ns("adaptive-resume");
+    let _nodes: Vec<Proc> = ["m1", "m2"]
+        .iter()
+        .map(|id| {
+            let mut a = s(&["serve", "--node-id", id, "--test-delay-ms", "300"]);
+            a.extend(erosion_tests::bus(kind, &n));
+            Proc::start("micro-node", &a)
+        })
+        .collect();
+    wait_until_serving(
+        endpoint(kind).as_ref(),
+        &protocol::Topics::new(&n).unwrap(),
+        2,
+        LIMIT,
+    );
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/jet_analytic.toml");
+    let args = |out: &Path| {
+        let mut a = s(&[
+            "run",
+            scene,
+            "--closure",
+            "adaptive",
+            "--sediments",
+            "300",
+            "--passes",
+            "2",
+            "--no-spawn",
+            "-o",
+        ]);
+        a.push(out.display().to_string());
+        a.extend(erosion_tests::bus(kind, &n));
+        a
+    };
+    let clean = dir.join("clean");
+    assert!(run("macro-node", &args(&clean), LIMIT).status.success());
+    // Killed once two rounds are merged (of about a dozen).
+    let cut = dir.join("cut");
+    let mut p = Proc::start("macro-node", &args(&cut));
+    let ck = cut.join("checkpoint-refine.json");
+    let t0 = std::time::Instant::now();
+    let merged = |f: &Path| -> u64 {
+        std::fs::read(f)
+            .ok()
+            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+            .and_then(|v| v["state"]["merged"].as_u64())
+            .unwrap_or(0)
+    };
+    while merged(&ck) < 8 {
+        assert!(p.alive(), "the run ended before its second round");
+        assert!(t0.elapsed() < LIMIT, "no refinement checkpoint");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let recorder = child_named(p.child.id(), "recorder").expect("the run records");
+    p.kill9();
+    let at_kill = merged(&ck);
+    // Its recorder stops with it and finishes the file.
+    let t1 = std::time::Instant::now();
+    while std::path::Path::new(&format!("/proc/{recorder}")).exists() {
+        assert!(t1.elapsed() < LIMIT, "the recorder outlived the killed run");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let info = |f: &Path| -> serde_json::Value {
+        let out = run(
+            "recorder",
+            &s(&["info", &f.display().to_string(), "--json"]),
+            LIMIT,
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    assert_eq!(info(&cut.join("traffic.mcap"))["finished"], true);
+    let mut r = s(&["run", "--resume", &cut.display().to_string(), "--no-spawn"]);
+    r.extend(erosion_tests::bus(kind, &n));
+    let out = run("macro-node", &r, LIMIT);
+    let said = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(out.status.success(), "resume: {said}");
+    assert!(
+        said.contains(&format!(
+            "the refinement resumes after {at_kill} merged sample(s)"
+        )),
+        "{said}"
+    );
+    assert!(
+        info(&cut.join("traffic-resumed-1.mcap"))["messages"]
+            .as_u64()
+            .unwrap()
+            > 0
+    );
+    for f in ["ledger.csv", "profile.csv", "wall.csv"] {
+        assert_eq!(
+            std::fs::read(clean.join(f)).unwrap(),
+            std::fs::read(cut.join(f)).unwrap(),
+            "{f} differs after the resume"
+        );
+    }
+    let json = |d: &Path, f: &str| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(d.join(f)).unwrap()).unwrap()
+    };
+    let values = |d: &Path| -> Vec<serde_json::Value> {
+        json(d, "closure-table.json")["samples"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| serde_json::json!([x["condition"], x["values"]]))
+            .collect()
+    };
+    assert_eq!(values(&clean), values(&cut), "the closure tables");
+    let (a, b) = (json(&clean, "summary.json"), json(&cut, "summary.json"));
+    let skip = [
+        "wall_time_s",
+        "transport_wall_time_s",
+        "sediment_steps_per_second",
+        "dispatch",
+        "run_id",
+    ];
+    for (k, v) in a.as_object().unwrap() {
+        if !skip.contains(&k.as_str()) {
+            assert_eq!(Some(v), b.get(k), "summary.json {k}");
+        }
+    }
+    assert!(!ck.exists(), "the refinement checkpoint is spent");
+    eprintln!(
+        "killed after {at_kill} merged samples; resumed to {} samples, {} mg/kg, as the uninterrupted run",
+        b["closure_samples"], b["global_erosion_rate_mg_per_kg"]
+    );
+}
+
+#[test]
+fn an_adaptive_run_killed_mid_refinement_resumes_to_the_same_result() {
+    watchdog(
+        LIMIT * 2,
+        "an_adaptive_run_killed_mid_refinement_resumes_to_the_same_result",
+        adaptive_run_killed_and_resumed,
+    );
+}

@@ -241,6 +241,7 @@ impl RecorderChild {
         let child = Command::new(&exe)
             .arg("record")
             .args(bus.to_args())
+            .arg("--exit-with-parent")
             .arg("--force")
             .arg("-o")
             .arg(out)
@@ -649,6 +650,7 @@ fn refine(a: RefineArgs) -> Result<i32> {
         (target, sediment, fid),
         limit,
         &a.output,
+        None,
         &mut |t, e| {
             bar.set_position(t.samples.len() as u64);
             if let Some(e) = e {
@@ -702,6 +704,72 @@ pub(crate) fn default_batch(nodes: &NodeArgs) -> usize {
     4 * nodes.max_local_micro.unwrap_or(cores).max(1)
 }
 
+/// What a killed adaptive run needs to resume its refinement: the table and the
+/// driver's state after the last merge (a whole round), for the run of `key`.
+#[derive(serde::Serialize, serde::Deserialize)]
+pub(crate) struct RefineCheckpoint {
+    /// Format of this file.
+    pub format: u32,
+    /// The run it belongs to (scene, seed, sediments, the first pass's ledger).
+    pub key: u64,
+    /// The table after the last merge.
+    pub table: closure::table::ClosureTable,
+    /// The driver's counters then.
+    pub state: macro_node::refine::DriveState,
+}
+
+impl RefineCheckpoint {
+    const FORMAT: u32 = 1;
+
+    /// Writes it through a temporary file and a rename (a kill mid-write leaves the
+    /// previous one whole).
+    fn save(
+        path: &Path,
+        key: u64,
+        table: &closure::table::ClosureTable,
+        state: &macro_node::refine::DriveState,
+    ) -> Result<(), macro_node::refine::RefineError> {
+        let c = RefineCheckpoint {
+            format: Self::FORMAT,
+            key,
+            table: table.clone(),
+            state: state.clone(),
+        };
+        let io = |e: std::io::Error| {
+            macro_node::refine::RefineError::Table(closure::table::TableError::Io {
+                path: path.display().to_string(),
+                cause: e,
+            })
+        };
+        let tmp = path.with_extension("tmp");
+        let bytes = serde_json::to_vec(&c).map_err(|e| io(std::io::Error::other(e)))?;
+        std::fs::write(&tmp, bytes).map_err(io)?;
+        std::fs::rename(&tmp, path).map_err(io)
+    }
+
+    /// The checkpoint at `path` if there is one for the run of `key`; one of another run
+    /// or one that cannot be read is an error naming the file.
+    pub(crate) fn load(path: &Path, key: u64) -> Result<Option<Self>> {
+        let bytes = match std::fs::read(path) {
+            Ok(b) => b,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
+        };
+        let c: Self = serde_json::from_slice(&bytes)
+            .with_context(|| format!("{}: not a refinement checkpoint", path.display()))?;
+        if c.format != Self::FORMAT || c.key != key {
+            bail!(
+                "{}: the refinement checkpoint of another run (format {}, key {:016x}; this run's {:016x})",
+                path.display(),
+                c.format,
+                c.key,
+                key
+            );
+        }
+        Ok(Some(c))
+    }
+}
+
 /// Runs the refinement driver over the micro-node pool (answers in flight drained),
 /// saving the table to `save_to` after the first merge and then at most once a second;
 /// `progress` sees every merge. Returns the outcome and the run id.
@@ -719,6 +787,7 @@ pub(crate) fn refine_over_pool(
     ),
     limit: Option<Duration>,
     save_to: &Path,
+    checkpoint: Option<(&Path, u64, Option<&macro_node::refine::DriveState>)>,
     progress: &mut dyn FnMut(&closure::table::ClosureTable, Option<&closure::refine::Estimate>),
 ) -> Result<(
     macro_node::refine::DriveOutcome,
@@ -727,6 +796,7 @@ pub(crate) fn refine_over_pool(
 )> {
     use macro_node::refine::{DispatchSampler, drive};
     let (mut d, run_id, stop) = dispatcher(nodes, prefix)?;
+    let resume = checkpoint.and_then(|(_, _, r)| r);
     let mut last_save: Option<Instant> = None;
     let outcome = {
         let mut sampler = DispatchSampler {
@@ -743,8 +813,12 @@ pub(crate) fn refine_over_pool(
             &stop,
             limit,
             true,
-            &mut |t, e| {
+            resume,
+            &mut |t, e, state| {
                 progress(t, e);
+                if let Some((path, key, _)) = checkpoint {
+                    RefineCheckpoint::save(path, key, t, state)?;
+                }
                 if last_save.is_none_or(|l| l.elapsed() > Duration::from_secs(1)) {
                     t.save(save_to)?;
                     last_save = Some(Instant::now());

@@ -232,6 +232,17 @@ const RUN_FILES: &[&str] = &[
     "closure-table.json",
     "closure-table.tmp-write",
     "traffic.mcap",
+    // A resumed adaptive run records what it exchanges after the resume on its own,
+    // keeping what was recorded before.
+    "traffic-resumed-1.mcap",
+    "traffic-resumed-2.mcap",
+    "traffic-resumed-3.mcap",
+    "traffic-resumed-4.mcap",
+    "traffic-resumed-5.mcap",
+    "traffic-resumed-6.mcap",
+    "traffic-resumed-7.mcap",
+    "traffic-resumed-8.mcap",
+    "traffic-resumed-9.mcap",
     "ledger.csv",
     "profile.csv",
     "profile.svg",
@@ -317,6 +328,8 @@ const CHECKPOINTS: &[&str] = &[
     "checkpoint-pass2.log",
     "checkpoint-pass2.bin",
     "checkpoint-pass2.tmp",
+    "checkpoint-refine.json",
+    "checkpoint-refine.tmp",
 ];
 
 fn has_checkpoint(dir: &Path) -> bool {
@@ -398,13 +411,6 @@ pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
         &scene.target.material,
         &scene.sediment.material,
     )?;
-    if resuming && matches!(source, Source::Adaptive) {
-        bail!(
-            "--resume {}: an adaptive run is not resumable yet (its refinement over \
-             micro-nodes is not checkpointed, only its transport passes); run it again",
-            a.out().display()
-        );
-    }
     if let Source::Recorded(p) = &source
         && !p.exists()
     {
@@ -819,16 +825,48 @@ fn refine_for(
             ..RefineOptions::default()
         },
     );
-    let recorder = if a.no_record {
+    // A resumed run keeps the recording of the run before it and records on in the
+    // first traffic-resumed-K.mcap free (K ≤ 9; past that, not at all).
+    let recording = if a.no_record {
         None
+    } else if a.resume.is_none() || !a.out().join("traffic.mcap").exists() {
+        Some(a.out().join("traffic.mcap"))
     } else {
-        Some(super::closure::RecorderChild::start(
-            &a.nodes.bus,
-            &a.out().join("traffic.mcap"),
-        )?)
+        let free = (1..=9)
+            .map(|k| a.out().join(format!("traffic-resumed-{k}.mcap")))
+            .find(|p| !p.exists());
+        if free.is_none() {
+            eprintln!("macro-node: resumed 9 times already: this part of the run is not recorded");
+        }
+        free
     };
+    let recorder = recording
+        .map(|f| super::closure::RecorderChild::start(&a.nodes.bus, &f))
+        .transpose()?;
     let limit = closure_limit(a.closure_timeout)?;
-    let mut table = ClosureTable::new(&target.name, &sediment.name);
+    // The refinement resumes from its last merge (a whole round) after a kill: the run of
+    // this scene, seed and sediment count whose first pass made this very ledger.
+    let key = macro_node::resume::key(&[
+        toml::to_string(scene)
+            .context("serialising the scene")?
+            .as_bytes(),
+        &a.seed.to_le_bytes(),
+        &(scene.sediment.count as u64).to_le_bytes(),
+        ledger_csv(ledger).as_bytes(),
+        b"refine",
+    ]);
+    let ck_path = a.out().join("checkpoint-refine.json");
+    let resumed = super::closure::RefineCheckpoint::load(&ck_path, key)?;
+    let mut table = match &resumed {
+        Some(c) => {
+            println!(
+                "run: the refinement resumes after {} merged sample(s) ({} requested)",
+                c.state.merged, c.state.runs
+            );
+            c.table.clone()
+        }
+        None => ClosureTable::new(&target.name, &sediment.name),
+    };
     let (outcome, run_id, dispatch) = super::closure::refine_over_pool(
         &a.nodes,
         "run",
@@ -838,6 +876,7 @@ fn refine_for(
         (target, sediment, fidelity),
         limit,
         &a.out().join("closure-table.json"),
+        Some((&ck_path, key, resumed.as_ref().map(|c| &c.state))),
         &mut |_, _| {},
     )?;
     drop(recorder);
