@@ -554,10 +554,12 @@ impl Dispatcher {
                 self.pending.len(),
                 since.elapsed().as_secs_f64(),
                 self.topics.all_status(),
-                if self.joins.is_empty() {
-                    "none has announced itself"
-                } else {
+                if !self.joins.is_empty() {
                     "every node known is lost"
+                } else if !self.announced.is_empty() {
+                    "a node's presence token is known, but no heartbeat came"
+                } else {
+                    "none has announced itself"
                 }
             );
         }

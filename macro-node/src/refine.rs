@@ -48,7 +48,7 @@ pub enum RefineError {
 }
 
 /// Why the driver stopped.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum StopReason {
     /// Estimated error of the total under the tolerance.
@@ -66,7 +66,7 @@ pub enum StopReason {
 }
 
 /// How a refinement ended.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct DriveOutcome {
     /// Samples requested.
     pub runs: usize,
@@ -108,8 +108,9 @@ pub struct DriveState {
     pub cost: f64,
     /// (runs merged, estimated relative error) after each merge.
     pub history: Vec<(usize, f64)>,
-    /// Best estimated relative error so far (the stall rule), and the merges at it.
-    pub best: f64,
+    /// Best estimated relative error so far (the stall rule; none before a first
+    /// estimate).
+    pub best: Option<f64>,
     /// Samples merged when `best` was reached.
     pub merged_at_best: usize,
 }
@@ -152,10 +153,34 @@ pub fn drive(
     // Rounds: the batch in flight in request order, and its answers held until whole.
     let (mut round, mut held): (Vec<ImpactCondition>, Vec<Answered>) = (Vec::new(), Vec::new());
     let mut interp: Option<Interpolator> = None;
-    let (mut best, mut merged_at_best) =
-        resume.map_or((f64::INFINITY, 0), |r| (r.best, r.merged_at_best));
+    let (mut best, mut merged_at_best) = resume.map_or((f64::INFINITY, 0), |r| {
+        (r.best.unwrap_or(f64::INFINITY), r.merged_at_best)
+    });
+    // A round that only failed changes no estimate but must be saved (its failures are
+    // never asked again).
+    let mut save = false;
     let mut since_best = out.merged - merged_at_best.min(out.merged);
+    let state_of = |out: &DriveOutcome,
+                    pending: &[ImpactCondition],
+                    pending_cost: &[f64],
+                    failed: &[ImpactCondition],
+                    best: f64,
+                    merged_at_best: usize| DriveState {
+        runs: out.runs - pending.len(),
+        merged: out.merged,
+        failures: out.failures,
+        failed: failed.to_vec(),
+        cost: out.cost - pending_cost.iter().sum::<f64>(),
+        history: out.history.clone(),
+        best: best.is_finite().then_some(best),
+        merged_at_best,
+    };
     loop {
+        if save && !dirty {
+            let state = state_of(&out, &pending, &pending_cost, &failed, best, merged_at_best);
+            on_merge(table, out.estimate.as_ref(), &state)?;
+        }
+        save = false;
         if dirty {
             interp = if table.samples.is_empty() {
                 None
@@ -177,16 +202,7 @@ pub fn drive(
                 since_best = out.merged - merged_at_best;
             }
             resumed = false;
-            let state = DriveState {
-                runs: out.runs - pending.len(),
-                merged: out.merged,
-                failures: out.failures,
-                failed: failed.clone(),
-                cost: out.cost - pending_cost.iter().sum::<f64>(),
-                history: out.history.clone(),
-                best,
-                merged_at_best,
-            };
+            let state = state_of(&out, &pending, &pending_cost, &failed, best, merged_at_best);
             on_merge(table, out.estimate.as_ref(), &state)?;
             dirty = false;
         }
@@ -239,6 +255,7 @@ pub fn drive(
             break;
         }
         let answers = sampler.poll(Duration::from_millis(200))?;
+        let failures_before = out.failures;
         match opts.merge {
             MergeOrder::Arrival => {
                 dirty |= merge(
@@ -275,7 +292,9 @@ pub fn drive(
                 }
             }
         }
+        save |= out.failures != failures_before;
     }
+    let (merged_before, failures_before) = (out.merged, out.failures);
     if !held.is_empty() {
         // Stopped inside a round (a timeout or a signal): its answers so far count.
         held.sort_by_key(|a| round.iter().position(|c| *c == condition(a)));
@@ -304,12 +323,18 @@ pub fn drive(
                 &mut out,
             );
         }
+    }
+    if (out.merged, out.failures) != (merged_before, failures_before) {
+        // Answers merged after the loop (a partial round, the drain): the estimate of
+        // the table as it is, and the table saved with it.
         if let Some(i) = (out.merged > 0)
             .then(|| Interpolator::new(table))
             .transpose()?
         {
             out.estimate = Some(estimate(&i, impacts, opts.policy, opts.tolerance)?);
         }
+        let state = state_of(&out, &pending, &pending_cost, &failed, best, merged_at_best);
+        on_merge(table, out.estimate.as_ref(), &state)?;
     }
     out.abandoned = pending.len();
     Ok(out)

@@ -302,7 +302,14 @@ fn refine_shuffled(
         None,
         false,
         None,
-        &mut |_, _, _| Ok(()),
+        &mut |_, _, state| {
+            // Every state a checkpoint would hold reads back as written (the first,
+            // before any estimate, included).
+            let text = serde_json::to_string(state).unwrap();
+            let back: macro_node::refine::DriveState = serde_json::from_str(&text).unwrap();
+            assert_eq!(&back, state);
+            Ok(())
+        },
     )
     .unwrap();
     let samples = table

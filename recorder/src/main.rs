@@ -127,8 +127,9 @@ fn record(bus: BusArgs, output: PathBuf, force: bool, exit_with_parent: bool) ->
         let parent = nix::unistd::getppid();
         nix::sys::prctl::set_pdeathsig(nix::sys::signal::Signal::SIGTERM)
             .context("asking for the parent-death signal")?;
-        // The parent may have died before the request took effect.
-        if nix::unistd::getppid() != parent {
+        // The parent may have died before the request took effect (an orphan's parent
+        // is init or a subreaper).
+        if nix::unistd::getppid() != parent || parent.as_raw() == 1 {
             stop.store(true, std::sync::atomic::Ordering::Relaxed);
         }
     }
@@ -136,6 +137,15 @@ fn record(bus: BusArgs, output: PathBuf, force: bool, exit_with_parent: bool) ->
     let transport = protocol::transport::open(&bus.transport_config(&name))
         .with_context(|| format!("opening the {} transport", bus.transport))?;
     let mut sub = transport.subscriber(&topics.all()).context("subscribing")?;
+    if stop.load(std::sync::atomic::Ordering::Relaxed) {
+        // Stopped while it connected (a signal, or the parent's death while a router was
+        // unreachable): the output is not touched.
+        eprintln!(
+            "recorder: stopped before recording; {} left as it was",
+            output.display()
+        );
+        return Ok(0);
+    }
     let mut rec = McapRecorder::create(&output, topics.ns(), &bus.transport.to_string())?;
     eprintln!(
         "recorder: recording {} ({}) to {}",

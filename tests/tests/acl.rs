@@ -79,8 +79,14 @@ fn role(name: &str) -> PathBuf {
         text.contains("\"deploy/certs/ca.pem\""),
         "deploy/{name}.json5"
     );
-    let dir = std::env::temp_dir().join(format!("erosion-acl-roles-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    // A folder of this process's own (a pid may be reused: the first use clears it).
+    static DIR: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    let dir = DIR.get_or_init(|| {
+        let d = std::env::temp_dir().join(format!("erosion-acl-roles-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    });
     let f = dir.join(format!("{name}.json5"));
     // Written once per role and process, before any child reads it.
     if !f.exists() {

@@ -125,17 +125,30 @@ fn router_killed_and_restarted() {
     let clean = adaptive_run(&dir, "clean", free_port(), |_, _, _, _| vec![]);
     let port = free_port();
     let config = router_config(&dir, port);
+    let faulty_dir = dir.join("faulty");
     let faulty = adaptive_run(&dir, "faulty", port, |router, run, nodes, node| {
-        // Into the refinement (the transport pass and the first requests take ~2 s), a
+        // Into the refinement (its first round merged, and the recorder past a flush), a
         // micro-node dies while it holds a request (each answer takes it 300 ms) ...
-        std::thread::sleep(Duration::from_millis(2200));
+        let t0 = std::time::Instant::now();
+        let ck = faulty_dir.join("checkpoint-refine.json");
+        let recorder = loop {
+            let merged = std::fs::read(&ck)
+                .ok()
+                .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+                .and_then(|v| v["state"]["merged"].as_u64())
+                .unwrap_or(0);
+            if let Some(r) = child_named(run.child.id(), "recorder").filter(|_| merged > 0) {
+                break r;
+            }
+            assert!(run.alive(), "the run ended before its first round");
+            assert!(t0.elapsed() < LIMIT, "no refinement round in {LIMIT:?}");
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        std::thread::sleep(Duration::from_millis(600));
         nodes[0].kill9();
-        // ... then the router and the run's recorder.
+        // ... then the router and the run's recorder, hard.
         std::thread::sleep(Duration::from_millis(300));
         assert!(run.alive(), "the run is still going when the router dies");
-        // Its recorder dies too, hard.
-        let recorder =
-            child_named(run.child.id(), "recorder").expect("the adaptive run records its traffic");
         nix::sys::signal::kill(
             nix::unistd::Pid::from_raw(recorder as i32),
             nix::sys::signal::Signal::SIGKILL,
@@ -303,7 +316,17 @@ fn fvpm_node_killed_mid_campaign() {
         assert!(t0.elapsed() < LIMIT, "no checkpoint in {}", ck.display());
         std::thread::sleep(Duration::from_millis(20));
     };
-    std::thread::sleep(Duration::from_millis(800));
+    // Killed once the checkpoint has been rewritten twice more (two impacts past it).
+    let stamp = |f: &Path| std::fs::metadata(f).and_then(|m| m.modified()).ok();
+    let mut seen = vec![stamp(&file)];
+    while seen.len() < 3 {
+        let now = stamp(&file);
+        if now.is_some() && !seen.contains(&now) {
+            seen.push(now);
+        }
+        assert!(t0.elapsed() < LIMIT, "the checkpoint is not rewritten");
+        std::thread::sleep(Duration::from_millis(5));
+    }
     first.kill9();
     let _second = node("f2");
     let out = query.join().unwrap();
@@ -428,7 +451,14 @@ fn adaptive_run_killed_and_resumed() {
     let at_kill = merged(&ck);
     // Its recorder stops with it and finishes the file.
     let t1 = std::time::Instant::now();
-    while std::path::Path::new(&format!("/proc/{recorder}")).exists() {
+    // Gone, or a zombie nobody reaps yet (state Z).
+    let running = |pid: u32| {
+        std::fs::read_to_string(format!("/proc/{pid}/stat"))
+            .ok()
+            .and_then(|st| st.rsplit_once(") ").map(|(_, r)| !r.starts_with('Z')))
+            .unwrap_or(false)
+    };
+    while running(recorder) {
         assert!(t1.elapsed() < LIMIT, "the recorder outlived the killed run");
         std::thread::sleep(Duration::from_millis(20));
     }

@@ -716,25 +716,21 @@ pub(crate) struct RefineCheckpoint {
     pub table: closure::table::ClosureTable,
     /// The driver's counters then.
     pub state: macro_node::refine::DriveState,
+    /// The refinement's settings (a resume plans with these, whatever its flags or
+    /// cores would choose now).
+    pub options: closure::refine::RefineOptions,
+    /// Set once the refinement has ended: how, and its run id (a run killed after it,
+    /// in its last pass, does not refine again).
+    pub done: Option<(macro_node::refine::DriveOutcome, String)>,
 }
 
 impl RefineCheckpoint {
-    const FORMAT: u32 = 1;
+    pub(crate) const FORMAT: u32 = 1;
 
     /// Writes it through a temporary file and a rename (a kill mid-write leaves the
     /// previous one whole).
-    fn save(
-        path: &Path,
-        key: u64,
-        table: &closure::table::ClosureTable,
-        state: &macro_node::refine::DriveState,
-    ) -> Result<(), macro_node::refine::RefineError> {
-        let c = RefineCheckpoint {
-            format: Self::FORMAT,
-            key,
-            table: table.clone(),
-            state: state.clone(),
-        };
+    pub(crate) fn save(&self, path: &Path) -> Result<(), macro_node::refine::RefineError> {
+        let c = self;
         let io = |e: std::io::Error| {
             macro_node::refine::RefineError::Table(closure::table::TableError::Io {
                 path: path.display().to_string(),
@@ -817,7 +813,15 @@ pub(crate) fn refine_over_pool(
             &mut |t, e, state| {
                 progress(t, e);
                 if let Some((path, key, _)) = checkpoint {
-                    RefineCheckpoint::save(path, key, t, state)?;
+                    RefineCheckpoint {
+                        format: RefineCheckpoint::FORMAT,
+                        key,
+                        table: t.clone(),
+                        state: state.clone(),
+                        options: refiner.options,
+                        done: None,
+                    }
+                    .save(path)?;
                 }
                 if last_save.is_none_or(|l| l.elapsed() > Duration::from_secs(1)) {
                     t.save(save_to)?;

@@ -478,6 +478,9 @@ pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
     let transport_time = std::cell::Cell::new(0.0);
     let transport_steps = std::cell::Cell::new(0u64);
     let scene_text = toml::to_string(&scene).context("serialising the scene")?;
+    // What else a pass's result depends on: the refined table, for the pass after a
+    // refinement (a checkpoint of a pass run with another table is not resumed).
+    let pass_key = std::cell::RefCell::new(Vec::<u8>::new());
     let transport = |closure: Closure, pass: &str, label: &str| {
         bar.reset();
         bar.set_message(pass.to_string());
@@ -492,6 +495,7 @@ pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
             &(a.tracks as u64).to_le_bytes(),
             label.as_bytes(),
             &table_bytes,
+            &pass_key.borrow(),
         ]);
         let ck = macro_node::resume::Checkpointer::new(a.out(), label, key);
         let setup = Setup::new(scene.clone(), closure, a.seed)?;
@@ -545,6 +549,8 @@ pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
                     .then(c.diameter.total_cmp(&d.diameter))
             });
             table.save(&a.out().join("closure-table.json"))?;
+            *pass_key.borrow_mut() =
+                serde_json::to_vec(&table.samples).context("serialising the table")?;
             let (closure, table) =
                 table_closure(table, "the refined closure table", scene.closure.tolerance)?;
             if a.passes == 2 {
@@ -815,16 +821,60 @@ fn refine_for(
     // Grazing film impacts reach angles near 0°, where ln E falls without bound: samples
     // start at MIN_SAMPLE_ANGLE and shallower impacts are served clamped (and flagged).
     lattice.lo[1] = lattice.lo[1].max(MIN_SAMPLE_ANGLE).min(lattice.hi[1]);
+    // The refinement resumes from its last merge (a whole round) after a kill: the run of
+    // this scene, seed and sediment count whose first pass made this very ledger.
+    let key = macro_node::resume::key(&[
+        toml::to_string(scene)
+            .context("serialising the scene")?
+            .as_bytes(),
+        &a.seed.to_le_bytes(),
+        &(scene.sediment.count as u64).to_le_bytes(),
+        ledger_csv(ledger).as_bytes(),
+        b"refine",
+    ]);
+    let ck_path = a.out().join("checkpoint-refine.json");
+    let resumed = super::closure::RefineCheckpoint::load(&ck_path, key)?;
+    let mut table = match &resumed {
+        Some(c) => {
+            if c.done.is_none() {
+                println!(
+                    "run: the refinement resumes after {} merged sample(s) ({} requested)",
+                    c.state.merged, c.state.runs
+                );
+            }
+            c.table.clone()
+        }
+        None => ClosureTable::new(&target.name, &sediment.name),
+    };
     let refiner = Refiner::new(
         lattice,
-        RefineOptions {
-            tolerance: scene.closure.tolerance,
-            budget: scene.closure.budget,
-            batch: super::closure::default_batch(&a.nodes),
-            merge: scene.closure.merge,
-            ..RefineOptions::default()
+        match &resumed {
+            // As the killed run planned, whatever the flags or cores would choose now.
+            Some(c) => c.options,
+            None => RefineOptions {
+                tolerance: scene.closure.tolerance,
+                budget: scene.closure.budget,
+                batch: super::closure::default_batch(&a.nodes),
+                merge: scene.closure.merge,
+                ..RefineOptions::default()
+            },
         },
     );
+    if let Some(c) = &resumed
+        && let Some((outcome, run_id)) = &c.done
+    {
+        // Killed in its last pass: the refinement is over.
+        println!(
+            "run: the refinement ended before the kill ({} sample(s)); not refining again",
+            c.table.samples.len()
+        );
+        return Ok((
+            c.table.clone(),
+            outcome.clone(),
+            run_id.clone(),
+            macro_node::dispatch::DispatchStats::default(),
+        ));
+    }
     // A resumed run keeps the recording of the run before it and records on in the
     // first traffic-resumed-K.mcap free (K ≤ 9; past that, not at all).
     let recording = if a.no_record {
@@ -844,29 +894,6 @@ fn refine_for(
         .map(|f| super::closure::RecorderChild::start(&a.nodes.bus, &f))
         .transpose()?;
     let limit = closure_limit(a.closure_timeout)?;
-    // The refinement resumes from its last merge (a whole round) after a kill: the run of
-    // this scene, seed and sediment count whose first pass made this very ledger.
-    let key = macro_node::resume::key(&[
-        toml::to_string(scene)
-            .context("serialising the scene")?
-            .as_bytes(),
-        &a.seed.to_le_bytes(),
-        &(scene.sediment.count as u64).to_le_bytes(),
-        ledger_csv(ledger).as_bytes(),
-        b"refine",
-    ]);
-    let ck_path = a.out().join("checkpoint-refine.json");
-    let resumed = super::closure::RefineCheckpoint::load(&ck_path, key)?;
-    let mut table = match &resumed {
-        Some(c) => {
-            println!(
-                "run: the refinement resumes after {} merged sample(s) ({} requested)",
-                c.state.merged, c.state.runs
-            );
-            c.table.clone()
-        }
-        None => ClosureTable::new(&target.name, &sediment.name),
-    };
     let (outcome, run_id, dispatch) = super::closure::refine_over_pool(
         &a.nodes,
         "run",
@@ -880,6 +907,12 @@ fn refine_for(
         &mut |_, _| {},
     )?;
     drop(recorder);
+    // Marked done, so that a kill in the last pass does not refine again.
+    if let Some(mut c) = super::closure::RefineCheckpoint::load(&ck_path, key)? {
+        c.table = table.clone();
+        c.done = Some((outcome.clone(), run_id.clone()));
+        c.save(&ck_path)?;
+    }
     if table.samples.is_empty() {
         bail!(
             "refinement {run_id} ended {:?} without a single closure sample (no micro-node answered; see --no-spawn, --closure-timeout)",
