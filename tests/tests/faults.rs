@@ -521,6 +521,34 @@ fn adaptive_run_killed_and_resumed() {
         }
     }
     assert!(!ck.exists(), "the refinement checkpoint is spent");
+    // Its recording, in two parts, replays the run.
+    let again = dir.join("again");
+    let replay = s(&[
+        "run",
+        scene,
+        "--closure",
+        &format!("mcap:{}", cut.join("traffic.mcap").display()),
+        "--sediments",
+        "300",
+        "--passes",
+        "2",
+        "-o",
+        &again.display().to_string(),
+    ]);
+    let out = run("macro-node", &replay, LIMIT);
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("reading it with its 1 later part(s)"),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    assert!(out.status.success());
+    for f in ["ledger.csv", "profile.csv"] {
+        assert_eq!(
+            std::fs::read(clean.join(f)).unwrap(),
+            std::fs::read(again.join(f)).unwrap(),
+            "{f} differs when replayed from the two recordings"
+        );
+    }
     eprintln!(
         "killed after {at_kill} merged samples; resumed to {} samples, {} mg/kg, as the uninterrupted run",
         b["closure_samples"], b["global_erosion_rate_mg_per_kg"]

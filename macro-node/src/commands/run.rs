@@ -185,8 +185,39 @@ fn source_of(
     bail!("closure source {source:?}: expected correlation, table:FILE, adaptive or mcap:FILE")
 }
 
-/// The successful closure responses of the last run recorded in `path` for the pair.
+/// The successful closure responses of the last run recorded in `path` for the pair;
+/// for a run's `traffic.mcap` followed by `traffic-resumed-K.mcap` parts (a killed and
+/// resumed adaptive run), the union over the parts, whose run ids are joined with `+`
+/// (a closure is a function of its condition: a sample asked again after the resume
+/// has the same values).
 fn recorded_table(path: &Path, target: &str, sediment: &str) -> Result<(ClosureTable, String)> {
+    let (mut table, mut id) = recorded_part(path, target, sediment)?;
+    if path.file_name().is_some_and(|n| n == "traffic.mcap") {
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let parts: Vec<PathBuf> = (1..=9)
+            .map(|k| dir.join(format!("traffic-resumed-{k}.mcap")))
+            .take_while(|p| p.exists())
+            .collect();
+        if !parts.is_empty() {
+            println!(
+                "run: {} is the recording of a resumed run: reading it with its {} later part(s)",
+                path.display(),
+                parts.len()
+            );
+        }
+        for p in parts {
+            let (t, i) = recorded_part(&p, target, sediment)?;
+            for s in t.samples {
+                table.insert(s)?;
+            }
+            id = format!("{id}+{i}");
+        }
+    }
+    Ok((table, id))
+}
+
+/// [`recorded_table`] of one file.
+fn recorded_part(path: &Path, target: &str, sediment: &str) -> Result<(ClosureTable, String)> {
     let rec =
         recorder::reader::read(path).with_context(|| format!("reading {}", path.display()))?;
     if let Some(d) = rec.damage() {
