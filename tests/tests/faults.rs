@@ -471,11 +471,17 @@ fn adaptive_run_killed_and_resumed() {
         serde_json::from_slice(&out.stdout).unwrap()
     };
     assert_eq!(info(&cut.join("traffic.mcap"))["finished"], true);
-    let mut r = s(&["run", "--resume", &cut.display().to_string(), "--no-spawn"]);
-    r.extend(erosion_tests::bus(kind, &n));
+    // Bare: the bus flags (iceoryx2, the namespace, --no-spawn) come from DIR/run.json.
+    let r = s(&["run", "--resume", &cut.display().to_string()]);
     let out = run("macro-node", &r, LIMIT);
     let said = String::from_utf8_lossy(&out.stdout).to_string();
     assert!(out.status.success(), "resume: {said}");
+    assert!(
+        said.contains(&format!(
+            "resuming with the killed run's bus flags: --transport iceoryx2 --ns {n}"
+        )) && said.contains("--no-spawn"),
+        "{said}"
+    );
     assert!(
         said.contains(&format!(
             "the refinement resumes after {at_kill} merged sample(s)"

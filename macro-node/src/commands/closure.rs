@@ -61,6 +61,79 @@ pub struct NodeArgs {
     pub(crate) worker_args: Vec<String>,
 }
 
+impl NodeArgs {
+    /// These flags as a command line (the run id left out): what a resumed run reuses.
+    pub(crate) fn to_args(&self) -> Vec<String> {
+        let mut a = vec![
+            "--transport".to_string(),
+            self.bus.transport.to_string(),
+            "--ns".into(),
+            self.bus.ns.clone(),
+        ];
+        let mut flag = |f: &str, v: String| {
+            a.push(f.into());
+            a.push(v);
+        };
+        for c in &self.bus.zenoh_connect {
+            flag("--zenoh-connect", c.clone());
+        }
+        for l in &self.bus.zenoh_listen {
+            flag("--zenoh-listen", l.clone());
+        }
+        if let Some(f) = &self.bus.zenoh_config {
+            let f = std::path::absolute(f).unwrap_or_else(|_| f.clone());
+            flag("--zenoh-config", f.display().to_string());
+        }
+        if let Some(n) = self.max_local_micro {
+            flag("--max-local-micro", n.to_string());
+        }
+        if let Some(b) = &self.micro_bin {
+            let b = std::path::absolute(b).unwrap_or_else(|_| b.clone());
+            flag("--micro-bin", b.display().to_string());
+        }
+        flag("--worker-idle-exit", self.worker_idle_exit.to_string());
+        flag("--max-in-flight", self.max_in_flight.to_string());
+        for w in &self.worker_args {
+            flag("--worker-arg", w.clone());
+        }
+        if self.no_spawn {
+            a.push("--no-spawn".into());
+        }
+        a
+    }
+
+    /// Parses flags written by [`NodeArgs::to_args`].
+    pub(crate) fn from_args(args: &[String]) -> Result<Self> {
+        #[derive(clap::Parser)]
+        struct Only {
+            #[command(flatten)]
+            nodes: NodeArgs,
+        }
+        use clap::Parser;
+        Ok(
+            Only::try_parse_from(std::iter::once("resume".to_string()).chain(args.iter().cloned()))
+                .map_err(|e| anyhow::anyhow!("{e}"))?
+                .nodes,
+        )
+    }
+
+    /// The long flags of these arguments (to tell whether a command line gave any).
+    pub(crate) const FLAGS: &'static [&'static str] = &[
+        "--transport",
+        "--ns",
+        "--zenoh-connect",
+        "--zenoh-listen",
+        "--zenoh-config",
+        "--no-spawn",
+        "--max-local-micro",
+        "--micro-bin",
+        "--worker-idle-exit",
+        "--max-in-flight",
+        "--run-id",
+        "--worker-arg",
+    ];
+}
+
 #[derive(clap::Args)]
 pub struct PoolArgs {
     #[command(flatten)]

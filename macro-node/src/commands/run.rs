@@ -308,6 +308,9 @@ struct RunRecord {
     sediments: Option<usize>,
     passes: u8,
     tracks: usize,
+    /// The bus and micro-node flags (a resume without any reuses them).
+    #[serde(default)]
+    nodes: Option<Vec<String>>,
 }
 
 impl RunArgs {
@@ -345,6 +348,21 @@ fn resume_args(a: &mut RunArgs, dir: &Path) -> Result<Option<String>> {
     a.passes = r.passes;
     a.tracks = r.tracks;
     a.force = false;
+    // Where the samples are computed: as the killed run said, unless this command line
+    // says otherwise.
+    let given = std::env::args().any(|x| {
+        super::closure::NodeArgs::FLAGS
+            .iter()
+            .any(|f| x == *f || x.starts_with(&format!("{f}=")))
+    });
+    if let (false, Some(n)) = (given, &r.nodes) {
+        a.nodes = super::closure::NodeArgs::from_args(n)
+            .with_context(|| format!("{}: its bus flags", path.display()))?;
+        println!(
+            "run: resuming with the killed run's bus flags: {}",
+            n.join(" ")
+        );
+    }
     Ok(Some(r.scene))
 }
 
@@ -487,6 +505,7 @@ pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
             sediments: a.sediments,
             passes: a.passes,
             tracks: a.tracks,
+            nodes: Some(a.nodes.to_args()),
         };
         write(
             &a.out().join("run.json"),
