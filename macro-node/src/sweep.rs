@@ -150,7 +150,10 @@ pub fn run_sweep(
     } else {
         RunPhase::Failed
     });
-    let _ = d.poll(Duration::ZERO)?;
+    // Publishes the final run status; an answer that came with it counts too.
+    for r in d.poll(Duration::ZERO)? {
+        answers.insert(r.request_id, r);
+    }
     let m = merge(&base, &order, &answers, true);
     if m.merged > 0 {
         m.table.save(out)?;
