@@ -274,9 +274,8 @@ impl ClosureTable {
         let mut doc = serde_json::to_value(self).map_err(parse)?;
         stamp(&mut doc);
         let json = serde_json::to_vec_pretty(&doc).map_err(parse)?;
-        let tmp = path.with_extension("tmp-write");
-        std::fs::write(&tmp, json).map_err(io)?;
-        std::fs::rename(&tmp, path).map_err(io)
+        protocol::files::replace_atomically(path, &path.with_extension("tmp-write"), &json)
+            .map_err(io)
     }
 
     /// Reads and validates a table file.

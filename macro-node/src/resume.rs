@@ -263,10 +263,7 @@ impl Checkpointer {
         out.extend(self.key.to_le_bytes());
         out.extend(crc32fast::hash(&body).to_le_bytes());
         out.extend(&body);
-        std::fs::File::create(&tmp)
-            .and_then(|mut f| f.write_all(&out).and_then(|_| f.sync_all()))
-            .map_err(io(&tmp))?;
-        std::fs::rename(&tmp, &path).map_err(io(&path))?;
+        protocol::files::replace_atomically(&path, &tmp, &out).map_err(io(&path))?;
         *self.last_snapshot.lock().expect("lock") = Instant::now();
         Ok(())
     }

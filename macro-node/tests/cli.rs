@@ -111,24 +111,15 @@ fn a_sweep_without_nodes_says_where_it_waits() {
     // key expression the nodes must use; within the first second it is not.
     let d = dir("alone");
     let ns = format!("alone-{}", std::process::id());
+    let t = d.join("t.json");
     let sweep_for = |secs: &str| {
-        run(&[
-            "closure",
-            "sweep",
-            "--no-spawn",
-            "--ns",
-            &ns,
-            "--speeds",
+        run(&sweep(
             "10,20",
-            "--angles",
             "30",
-            "--diameters",
             "1e-4",
-            "--timeout",
-            secs,
-            "-o",
-            d.join("t.json").to_str().unwrap(),
-        ])
+            &["--no-spawn", "--ns", &ns, "--timeout", secs],
+            t.to_str().unwrap(),
+        ))
     };
     let said = |o: &std::process::Output| {
         String::from_utf8_lossy(&o.stderr).contains(&format!(

@@ -15,7 +15,16 @@
 //! std::fs::remove_dir_all(&dir).unwrap();
 //! ```
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
+
+/// Replaces `path` with `bytes` through `tmp` (written, synced, then renamed over
+/// `path`): a crash or a kill at any moment leaves either the old file or the new one
+/// whole, never half of either. `tmp` must be on the same file system (beside `path`).
+pub fn replace_atomically(path: &Path, tmp: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    std::fs::File::create(tmp).and_then(|mut f| f.write_all(bytes).and_then(|_| f.sync_all()))?;
+    std::fs::rename(tmp, path)
+}
 
 /// Why an output was refused.
 #[derive(Debug, thiserror::Error)]

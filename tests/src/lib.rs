@@ -55,30 +55,22 @@ pub struct Proc {
 impl Proc {
     /// Starts `bin` with `args`; stdout is captured, stderr inherited.
     pub fn start(bin_name: &str, args: &[String]) -> Proc {
-        let child = Command::new(bin(bin_name))
-            .args(args)
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .spawn()
-            .unwrap_or_else(|e| panic!("starting {bin_name}: {e}"));
-        PIDS.lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .push(child.id());
-        Proc {
-            child,
-            name: format!("{bin_name} {}", args.join(" ")),
-        }
+        Self::spawn(bin_name, args, Stdio::inherit())
     }
 
     /// Starts `bin` with `args`, its stderr written to `log` (stdout captured).
     pub fn start_logged(bin_name: &str, args: &[String], log: &std::path::Path) -> Proc {
         let file = std::fs::File::create(log)
             .unwrap_or_else(|e| panic!("creating {}: {e}", log.display()));
+        Self::spawn(bin_name, args, file.into())
+    }
+
+    fn spawn(bin_name: &str, args: &[String], stderr: Stdio) -> Proc {
         let child = Command::new(bin(bin_name))
             .args(args)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
-            .stderr(file)
+            .stderr(stderr)
             .spawn()
             .unwrap_or_else(|e| panic!("starting {bin_name}: {e}"));
         PIDS.lock()

@@ -17,6 +17,49 @@ fn s(v: &[&str]) -> Vec<String> {
     v.iter().map(|x| x.to_string()).collect()
 }
 
+const SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/jet_analytic.toml");
+
+/// `macro-node run` of the analytic jet (300 sediments, two passes) with `closure`,
+/// into `out`.
+fn jet_run(closure: &str, out: &Path) -> Vec<String> {
+    let mut a = s(&[
+        "run",
+        SCENE,
+        "--closure",
+        closure,
+        "--sediments",
+        "300",
+        "--passes",
+        "2",
+        "-o",
+    ]);
+    a.push(out.display().to_string());
+    a
+}
+
+fn json(d: &Path, f: &str) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(d.join(f)).unwrap()).unwrap()
+}
+
+/// A run's closure table without its provenance (node ids, wall times, request ids).
+fn table_values(d: &Path) -> Vec<serde_json::Value> {
+    json(d, "closure-table.json")["samples"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| serde_json::json!([x["condition"], x["values"]]))
+        .collect()
+}
+
+/// Samples merged by the refinement checkpoint at `ck` (0 while there is none).
+fn refine_merged(ck: &Path) -> u64 {
+    std::fs::read(ck)
+        .ok()
+        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+        .and_then(|v| v["state"]["merged"].as_u64())
+        .unwrap_or(0)
+}
+
 fn router_config(dir: &Path, port: u16) -> PathBuf {
     let f = dir.join("router.json5");
     std::fs::write(
@@ -93,20 +136,8 @@ fn adaptive_run(
     };
     let mut nodes: Vec<Proc> = ["m1", "m2"].iter().map(|id| node(id)).collect();
     let out = dir.join(tag);
-    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/jet_analytic.toml");
-    let mut args = s(&[
-        "run",
-        scene,
-        "--closure",
-        "adaptive",
-        "--sediments",
-        "300",
-        "--passes",
-        "2",
-        "--no-spawn",
-        "-o",
-    ]);
-    args.push(out.display().to_string());
+    let mut args = jet_run("adaptive", &out);
+    args.push("--no-spawn".into());
     args.extend(bus(&n, port, &client));
     let mut run = Proc::start_logged("macro-node", &args, &dir.join(format!("{tag}-run.log")));
     let restarted = fault(&mut router, &mut run, &mut nodes, &node);
@@ -132,11 +163,7 @@ fn router_killed_and_restarted() {
         let t0 = std::time::Instant::now();
         let ck = faulty_dir.join("checkpoint-refine.json");
         let recorder = loop {
-            let merged = std::fs::read(&ck)
-                .ok()
-                .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
-                .and_then(|v| v["state"]["merged"].as_u64())
-                .unwrap_or(0);
+            let merged = refine_merged(&ck);
             if let Some(r) = child_named(run.child.id(), "recorder").filter(|_| merged > 0) {
                 break r;
             }
@@ -161,10 +188,7 @@ fn router_killed_and_restarted() {
         std::thread::sleep(Duration::from_millis(500));
         vec![router, node("m1")]
     });
-    let sum = |d: &Path| -> serde_json::Value {
-        serde_json::from_slice(&std::fs::read(d.join("summary.json")).unwrap()).unwrap()
-    };
-    let (a, b) = (sum(&clean), sum(&faulty));
+    let (a, b) = (json(&clean, "summary.json"), json(&faulty, "summary.json"));
     // The recording: the run says its recorder died, and the file recovers with what
     // was flushed before.
     let log = std::fs::read_to_string(dir.join("faulty-run.log")).unwrap();
@@ -203,18 +227,7 @@ fn router_killed_and_restarted() {
         .sum::<u64>();
     assert!(felt > 0, "the router's death changed nothing: {d}");
     eprintln!("clean: {}\nfaulty: {d}", a["dispatch"]);
-    // The table without its provenance (node ids, wall times, request ids).
-    let values = |d: &Path| -> Vec<serde_json::Value> {
-        let t: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(d.join("closure-table.json")).unwrap()).unwrap();
-        t["samples"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|x| serde_json::json!([x["condition"], x["values"]]))
-            .collect()
-    };
-    let (ta, tb) = (values(&clean), values(&faulty));
+    let (ta, tb) = (table_values(&clean), table_values(&faulty));
     // Every sample both runs asked for has the same values (a closure is a pure
     // function of its condition, whoever computed it and however late).
     for x in &tb {
@@ -409,21 +422,9 @@ fn adaptive_run_killed_and_resumed() {
         2,
         LIMIT,
     );
-    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/jet_analytic.toml");
     let args = |out: &Path| {
-        let mut a = s(&[
-            "run",
-            scene,
-            "--closure",
-            "adaptive",
-            "--sediments",
-            "300",
-            "--passes",
-            "2",
-            "--no-spawn",
-            "-o",
-        ]);
-        a.push(out.display().to_string());
+        let mut a = jet_run("adaptive", out);
+        a.push("--no-spawn".into());
         a.extend(erosion_tests::bus(kind, &n));
         a
     };
@@ -434,21 +435,14 @@ fn adaptive_run_killed_and_resumed() {
     let mut p = Proc::start("macro-node", &args(&cut));
     let ck = cut.join("checkpoint-refine.json");
     let t0 = std::time::Instant::now();
-    let merged = |f: &Path| -> u64 {
-        std::fs::read(f)
-            .ok()
-            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
-            .and_then(|v| v["state"]["merged"].as_u64())
-            .unwrap_or(0)
-    };
-    while merged(&ck) < 8 {
+    while refine_merged(&ck) < 8 {
         assert!(p.alive(), "the run ended before its second round");
         assert!(t0.elapsed() < LIMIT, "no refinement checkpoint");
         std::thread::sleep(Duration::from_millis(20));
     }
     let recorder = child_named(p.child.id(), "recorder").expect("the run records");
     p.kill9();
-    let at_kill = merged(&ck);
+    let at_kill = refine_merged(&ck);
     // Its recorder stops with it and finishes the file.
     let t1 = std::time::Instant::now();
     // Gone, or a zombie nobody reaps yet (state Z).
@@ -501,18 +495,11 @@ fn adaptive_run_killed_and_resumed() {
             "{f} differs after the resume"
         );
     }
-    let json = |d: &Path, f: &str| -> serde_json::Value {
-        serde_json::from_slice(&std::fs::read(d.join(f)).unwrap()).unwrap()
-    };
-    let values = |d: &Path| -> Vec<serde_json::Value> {
-        json(d, "closure-table.json")["samples"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|x| serde_json::json!([x["condition"], x["values"]]))
-            .collect()
-    };
-    assert_eq!(values(&clean), values(&cut), "the closure tables");
+    assert_eq!(
+        table_values(&clean),
+        table_values(&cut),
+        "the closure tables"
+    );
     let (a, b) = (json(&clean, "summary.json"), json(&cut, "summary.json"));
     let skip = [
         "wall_time_s",
@@ -529,18 +516,10 @@ fn adaptive_run_killed_and_resumed() {
     assert!(!ck.exists(), "the refinement checkpoint is spent");
     // Its recording, in two parts, replays the run.
     let again = dir.join("again");
-    let replay = s(&[
-        "run",
-        scene,
-        "--closure",
+    let replay = jet_run(
         &format!("mcap:{}", cut.join("traffic.mcap").display()),
-        "--sediments",
-        "300",
-        "--passes",
-        "2",
-        "-o",
-        &again.display().to_string(),
-    ]);
+        &again,
+    );
     let out = run("macro-node", &replay, LIMIT);
     assert!(
         String::from_utf8_lossy(&out.stdout).contains("reading it with its 1 later part(s)"),

@@ -63,6 +63,8 @@ pub struct NodeArgs {
 
 impl NodeArgs {
     /// These flags as a command line (the run id left out): what a resumed run reuses.
+    /// Not `BusArgs::to_args`, which turns listen endpoints into connects (for the
+    /// children of this process); a resumed run must listen where the killed one did.
     pub(crate) fn to_args(&self) -> Vec<String> {
         let mut a = vec![
             "--transport".to_string(),
@@ -803,17 +805,14 @@ impl RefineCheckpoint {
     /// Writes it through a temporary file and a rename (a kill mid-write leaves the
     /// previous one whole).
     pub(crate) fn save(&self, path: &Path) -> Result<(), macro_node::refine::RefineError> {
-        let c = self;
         let io = |e: std::io::Error| {
             macro_node::refine::RefineError::Table(closure::table::TableError::Io {
                 path: path.display().to_string(),
                 cause: e,
             })
         };
-        let tmp = path.with_extension("tmp");
-        let bytes = serde_json::to_vec(&c).map_err(|e| io(std::io::Error::other(e)))?;
-        std::fs::write(&tmp, bytes).map_err(io)?;
-        std::fs::rename(&tmp, path).map_err(io)
+        let bytes = serde_json::to_vec(self).map_err(|e| io(std::io::Error::other(e)))?;
+        protocol::files::replace_atomically(path, &path.with_extension("tmp"), &bytes).map_err(io)
     }
 
     /// The checkpoint at `path` if there is one for the run of `key`; one of another run

@@ -561,9 +561,8 @@ impl Campaign {
         bytes.extend_from_slice(CHECKPOINT_MAGIC);
         bytes.extend_from_slice(&body);
         bytes.extend_from_slice(&crc32fast::hash(&body).to_le_bytes());
-        let tmp = path.with_extension("tmp");
-        std::fs::write(&tmp, bytes).map_err(|e| bad(e.to_string()))?;
-        std::fs::rename(&tmp, path).map_err(|e| bad(e.to_string()))
+        protocol::files::replace_atomically(path, &path.with_extension("tmp"), &bytes)
+            .map_err(|e| bad(e.to_string()))
     }
 
     /// What the campaign was asked to do.
