@@ -3,13 +3,15 @@
 //! the README give what it measured). At 8 per diameter about 2 min:
 //!
 //! `cargo run --release -p fluid --example jet -- [--per-diameter N] [--unscaled]
-//! [--shift X] [--max-time S] [--tolerance T]`
+//! [--shift X] [--surface-shift tangential|full] [--max-time S] [--tolerance T]
+//! [--window W] [--wall-flux particle|mirror] [--wall-stop] [--snapshots DIR]`
 //!
 //! `--unscaled`: AUSM+-up without its low-Mach scaling; `--shift X`: the particle-velocity
 //! correction at X × C0.
 
 use anyhow::{Context, Result, bail};
 use fluid::axisym::jet::{JetSpec, run};
+use fluid::axisym::solver::{Cloud, Physics, SurfaceShift, WallFlux};
 
 fn main() -> Result<()> {
     let mut spec = JetSpec {
@@ -17,6 +19,7 @@ fn main() -> Result<()> {
         ..JetSpec::default()
     };
     let (mut max_time, mut tolerance) = (0.01, 0.02);
+    let mut snapshots: Option<std::path::PathBuf> = None;
     let mut args = std::env::args().skip(1);
     while let Some(flag) = args.next() {
         let mut value = |name: &str| -> Result<String> {
@@ -35,16 +38,44 @@ fn main() -> Result<()> {
                     .with_context(|| format!("--per-diameter {v:?}: not a whole number"))?;
             }
             "--shift" => spec.shift_over_speed = number("--shift")?,
+            "--window" => spec.window_over_transit = number("--window")?,
+            "--wall-flux" => {
+                spec.wall_flux = match value("--wall-flux")?.as_str() {
+                    "particle" => WallFlux::Particle,
+                    "mirror" => WallFlux::Mirror,
+                    v => bail!("--wall-flux {v:?}: expected particle or mirror"),
+                }
+            }
+            "--surface-shift" => {
+                spec.surface_shift = match value("--surface-shift")?.as_str() {
+                    "tangential" => SurfaceShift::Tangential,
+                    "full" => SurfaceShift::Full,
+                    v => bail!("--surface-shift {v:?}: expected tangential or full"),
+                }
+            }
             "--max-time" => max_time = number("--max-time")?,
             "--tolerance" => tolerance = number("--tolerance")?,
             "--unscaled" => spec.low_mach_scaling = false,
+            "--wall-stop" => spec.wall_stop = true,
+            "--snapshots" => snapshots = Some(std::path::PathBuf::from(value("--snapshots")?)),
             other => bail!(
-                "{other:?}: expected --per-diameter, --shift, --max-time, --tolerance or --unscaled"
+                "{other:?}: expected --per-diameter, --shift, --surface-shift, --window, --wall-flux, --wall-stop, --max-time, --tolerance or --unscaled"
             ),
         }
     }
     let half_rho_c2 = 0.5 * 998.2 * spec.speed * spec.speed;
-    let r = run(&spec, max_time, tolerance, |w, _| {
+    if let Some(dir) = &snapshots {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let physics = spec.physics();
+    let mut failed: Option<anyhow::Error> = None;
+    let r = run(&spec, max_time, tolerance, |w, cloud| {
+        if let (Some(dir), None) = (&snapshots, &failed) {
+            let path = dir.join(format!("t{:08.4}ms.csv", w.time_s * 1e3));
+            if let Err(e) = write_snapshot(&path, cloud, &physics) {
+                failed = Some(e.context(format!("writing {}", path.display())));
+            }
+        }
         eprintln!(
             "t {:.2} ms: {} particles, plate force {:.4} N (change {:.1} %), {:.0} s",
             w.time_s * 1e3,
@@ -54,6 +85,9 @@ fn main() -> Result<()> {
             w.wall_s
         )
     })?;
+    if let Some(e) = failed {
+        return Err(e);
+    }
     println!(
         "resolved jet radius {:.4} mm; plate force {:.4} N = {:.3} ρQC0; stagnation {:.0} Pa = {:.3} ½ρC0²; steady at {:.2e} s; {} steps, {} particle-steps, {:.1} s",
         r.resolved_radius_m * 1e3,
@@ -75,5 +109,33 @@ fn main() -> Result<()> {
             inviscid * 1e3
         );
     }
+    Ok(())
+}
+
+/// The particles as CSV: position, kind, kernel radius, density, pressure, velocity.
+fn write_snapshot(path: &std::path::Path, cloud: &Cloud, physics: &Physics) -> Result<()> {
+    use std::io::Write;
+    let f = cloud.fields(physics)?;
+    let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(
+        out,
+        "r_m,z_m,kind,h_m,volume_m3,rho_kg_m3,p_pa,u_r_m_s,u_z_m_s"
+    )?;
+    for i in 0..cloud.x.len() {
+        writeln!(
+            out,
+            "{:.6e},{:.6e},{:?},{:.4e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
+            cloud.x[i][0],
+            cloud.x[i][1],
+            cloud.kind[i],
+            cloud.h[i],
+            cloud.geometry.volume[i],
+            f.rho[i],
+            f.p[i],
+            f.u[i][0],
+            f.u[i][1]
+        )?;
+    }
+    out.flush()?;
     Ok(())
 }

@@ -11,9 +11,10 @@
 //! * Outlet: fluid three kernel radii beyond the plate radius leaves (the plate runs two
 //!   further); the free surface is the cloud's edge.
 //! * Steady state: the force on the plate averaged over windows of one transit time
-//!   ((standoff + plate radius)/C0) changes by less than the tolerance twice running (once
-//!   let a jet that blew up a window later pass); the outputs are then averaged over one
-//!   more window.
+//!   ((standoff + plate radius)/C0; [`JetSpec::window_over_transit`] sets another length)
+//!   changes by less than the tolerance in successive windows spanning two transit times
+//!   and at least two windows (one calm window once let a jet that blew up a window later
+//!   pass); the outputs are then averaged over one more window.
 //!
 //! Reported against physics.md §1.3 and §11.1: the plate force ρQC0 = ρπr0²C0², the
 //! stagnation pressure ½ρC0², the film thickness r0²/(2r) of an inviscid film. The film
@@ -46,11 +47,26 @@
 //! * The interface velocity ½(ẋ_i + ẋ_j) breaks the geometric conservation law next to a
 //!   velocity jump (pinned in the disc tests). A film at 8 per diameter is thinner than
 //!   one spacing beyond r = 2.5 r0.
+//! * Where it goes wrong, from snapshots every 0.1 ms (the example's `--snapshots DIR
+//!   --window 0.1`): from about 1.5 ms fluid particles sink into the plate's two wall
+//!   layers (their densities there 1.02 ρ₀, the walls' read 3.5–4.3 ρ₀: the wall kernels
+//!   lose their volume to the fluid inside them), and the plate force in 20 µs windows
+//!   swings by ±50 % from 1.7 ms. Switches tried at 0.05 C0 correction: a tangential
+//!   correction at the free surface ([`SurfaceShift::Tangential`]) blows apart as the
+//!   full one does (0.83, 0.91, 0.75 ρQC0 over 1–3 ms, 178 particles at 4 ms); mirror
+//!   walls ([`WallFlux::Mirror`]) alone sooner (2.5 ms), the fluid still entering them;
+//!   mirror walls with the wall stop ([`JetSpec::wall_stop`]) keep the fluid above the
+//!   plate and give 0.96, 1.00, 1.02, 0.96, 1.07 ρQC0 in 0.25 ms windows over 1–2 ms,
+//!   then an acoustic oscillation grows (20 µs windows: 0.6–1.7 N at 1.8 ms, −44 N at
+//!   2.3 ms); the same unscaled (f_a = 1) does not blow up by 3.5 ms but its film is the
+//!   slow puddle of the unscaled scheme and the water accumulates (316 → 452 particles
+//!   over 2.3–3.5 ms). The falling column, which should be at zero gauge pressure, carries
+//!   bands of ±50 kPa: acoustic waves that nothing at these Mach numbers damps.
 
 use std::f64::consts::TAU;
 use std::time::Instant;
 
-use super::solver::{Cloud, Kernel, Kind, Physics, StepError};
+use super::solver::{Cloud, Kernel, Kind, Physics, StepError, SurfaceShift, WallFlux};
 use crate::tait::Tait;
 
 /// The jet and its numerics.
@@ -82,6 +98,15 @@ pub struct JetSpec {
     /// The particle-velocity correction's speed over C0 ([`Cloud::shift`]; 0: particles
     /// move with the fluid).
     pub shift_over_speed: f64,
+    /// The correction at the free surface ([`SurfaceShift`]).
+    pub surface_shift: SurfaceShift,
+    /// Length of the steady-state test's windows over the transit time (standoff + plate
+    /// radius)/C0: shorter windows see the flow more often and average less.
+    pub window_over_transit: f64,
+    /// How the fluid meets the plate's particles ([`WallFlux`]).
+    pub wall_flux: WallFlux,
+    /// Fluid particles stop approaching the plate's particles ([`Cloud::wall_stop`]).
+    pub wall_stop: bool,
 }
 
 impl Default for JetSpec {
@@ -102,6 +127,10 @@ impl Default for JetSpec {
             cfl: 0.25,
             low_mach_scaling: true,
             shift_over_speed: 0.0,
+            surface_shift: SurfaceShift::default(),
+            window_over_transit: 1.0,
+            wall_flux: WallFlux::default(),
+            wall_stop: false,
         }
     }
 }
@@ -163,6 +192,21 @@ pub enum JetError {
 }
 
 impl JetSpec {
+    /// The fluid's physics for this jet: Tait water with a0 = `sound_over_speed` × C0,
+    /// gravity toward the plate, AUSM+-up's reference Mach number.
+    pub fn physics(&self) -> Physics {
+        Physics {
+            eos: Tait::water(self.sound_over_speed * self.speed),
+            viscosity: self.viscosity,
+            gravity: [0.0, -self.gravity],
+            mach_ref: if self.low_mach_scaling {
+                1.0 / self.sound_over_speed
+            } else {
+                1.0
+            },
+        }
+    }
+
     fn check(&self) -> Result<(), JetError> {
         let pos = |name: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
@@ -177,6 +221,7 @@ impl JetSpec {
         pos("radius", self.radius)?;
         pos("standoff", self.standoff)?;
         pos("cfl", self.cfl)?;
+        pos("window over transit", self.window_over_transit)?;
         if self.plate_radius <= self.radius {
             return Err(JetError::Spec(format!(
                 "plate radius {} m: must exceed the jet radius {} m",
@@ -244,16 +289,7 @@ pub fn run(
     let started = Instant::now();
     let dx = 2.0 * spec.radius / spec.per_diameter as f64;
     let h = spec.kernel_ratio * dx;
-    let physics = Physics {
-        eos: Tait::water(spec.sound_over_speed * spec.speed),
-        viscosity: spec.viscosity,
-        gravity: [0.0, -spec.gravity],
-        mach_ref: if spec.low_mach_scaling {
-            1.0 / spec.sound_over_speed
-        } else {
-            1.0
-        },
-    };
+    let physics = spec.physics();
     let rho0 = physics.eos.rho0;
     let cols = spec.per_diameter / 2;
     let jet_u = [0.0, -spec.speed];
@@ -284,6 +320,9 @@ pub fn run(
     let mut cloud = Cloud::at_rest(x, vec![h; kind.len()], kind, &rho, Kernel::Disc)
         .map_err(|source| JetError::Step { t: 0.0, source })?;
     cloud.shift = spec.shift_over_speed * spec.speed;
+    cloud.surface_shift = spec.surface_shift;
+    cloud.wall_flux = spec.wall_flux;
+    cloud.wall_stop = spec.wall_stop;
     // Every column of the jet carries the mass of its particle in a row of the falling
     // column's middle: density ρ₀ there, the jet's edge at the cloud's edge (a kernel
     // radius outside its outer particles).
@@ -300,12 +339,15 @@ pub fn run(
     let resolved_radius = (mass_flux / (rho0 * std::f64::consts::PI * spec.speed)).sqrt();
     let mut top = spec.standoff + (inlet_rows as f64 - 0.5) * dx;
     let transit = (spec.standoff + spec.plate_radius) / spec.speed;
+    let window = spec.window_over_transit * transit;
+    // Calm windows that make the flow steady: two, and at least two transit times of them.
+    let calm_needed = (2.0 / spec.window_over_transit).ceil().max(2.0) as u32;
     let axis_wall = 0; // the first wall particle: r = Δx/2, top layer
     let (mut steps, mut particle_steps, mut particles_max) = (0u64, 0u64, 0usize);
     let (mut window_force, mut window_p, mut window_n) = (0.0, 0.0, 0u64);
     let mut previous: Option<f64> = None;
     let mut steady_at: Option<f64> = None;
-    let mut window_end = transit;
+    let mut window_end = window;
     let bins: Vec<f64> = {
         let mut v = Vec::new();
         let mut r = spec.radius;
@@ -360,12 +402,10 @@ pub fn run(
         if changed {
             cloud.rebuild().map_err(err)?;
         }
-        // Averages over the current window (the wall particle's pressure from its own
-        // mass and volume, as the solver reads it).
+        // Averages over the current window (the pressure on the wall particle at the axis:
+        // the normal force of the fluid on it over its wetted area).
         window_force += -TAU * cloud.wall_force[1];
-        window_p += physics
-            .eos
-            .pressure(cloud.mass[axis_wall] / cloud.geometry.volume[axis_wall]);
+        window_p += cloud.wall_pressure[axis_wall];
         window_n += 1;
         if steady_at.is_some() {
             let mut volume = vec![0.0; bins.len()];
@@ -419,14 +459,14 @@ pub fn run(
             } else {
                 0
             };
-            if cloud.time > 2.0 * transit && calm >= 2 {
+            if cloud.time > 2.0 * transit && calm >= calm_needed {
                 steady_at = Some(cloud.time);
             }
             previous = Some(mean);
             window_force = 0.0;
             window_p = 0.0;
             window_n = 0;
-            window_end = cloud.time + transit;
+            window_end = cloud.time + window;
         }
         if cloud.time > max_time && steady_at.is_none() {
             return Err(JetError::NotSteady {

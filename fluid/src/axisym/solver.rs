@@ -158,6 +158,52 @@ pub struct Cloud {
     /// so that kernels cannot collapse onto each other (coincident kernels have no
     /// interaction vector to resist it); the fluxes see the particles' motion (ALE).
     pub shift: f64,
+    /// What the correction does at the free surface ([`SurfaceShift`]).
+    pub surface_shift: SurfaceShift,
+    /// How fluid and wall particles exchange fluxes ([`WallFlux`]).
+    pub wall_flux: WallFlux,
+    /// Fluid particles within 0.4 (h_i + h_j) of a wall particle (a spacing at 1.2
+    /// spacings per kernel radius) do not move toward it: the particle's velocity loses
+    /// its component along the line to the nearest such wall particle when that
+    /// component approaches (ALE: the fluid's velocity is unchanged, its flux through the
+    /// particle's moving faces carries the difference). Without it nothing keeps fluid
+    /// particles that move with the fluid out of the wall's layers.
+    pub wall_stop: bool,
+    /// The fluid's pressure on each wall particle over the last step, Pa (0 for the other
+    /// kinds): the normal part of the fluid's force on it (along Σ_j Γ_ij over its fluid
+    /// neighbours) over its wetted area Σ_j |Γ_ij|.
+    pub wall_pressure: Vec<f64>,
+}
+
+/// The flux between a fluid (or inlet) particle and a wall particle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum WallFlux {
+    /// The wall is a particle like the others with its own mass balance: fluid flows into
+    /// its kernel through an interface moving at half the fluid particle's velocity, and
+    /// its density, read from its mass and volume, is the pressure that holds the fluid
+    /// up.
+    #[default]
+    Particle,
+    /// The wall is a mirror at rest: the flux is AUSM+'s between the fluid particle and its
+    /// no-slip image (density and sound speed its own, velocity reversed, pressure its own
+    /// plus the hydrostatic difference ρ g·(x_wall − x_i)) through an interface at rest.
+    /// No mass crosses it, whatever the fluid particle's motion; the wall's own mass and
+    /// density stay as they were (wall–wall pairs exchange nothing).
+    Mirror,
+}
+/// The particle-velocity correction at the cloud's edge (the free surface).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SurfaceShift {
+    /// Away from every neighbour, the surface's normal included.
+    #[default]
+    Full,
+    /// Along the surface only: a particle whose kernel reaches the cloud's edge (its
+    /// boundary vector Γ_i^b above 5 % of V_i/h_i) loses the correction's component along
+    /// Γ_i^b, the outward normal (Lind et al.'s free-surface treatment of shifting). A
+    /// surface particle has neighbours on one side only, so the full correction pushes it
+    /// out of the water, the cloud's edge with it. Measured on the jet (README): it does
+    /// not keep the film together any longer than [`SurfaceShift::Full`].
+    Tangential,
 }
 
 /// What one evaluation of the right-hand side saw, per particle.
@@ -198,6 +244,10 @@ impl Cloud {
             time: 0.0,
             wall_force: [0.0; 2],
             shift: 0.0,
+            surface_shift: SurfaceShift::default(),
+            wall_flux: WallFlux::default(),
+            wall_stop: false,
+            wall_pressure: vec![0.0; n],
         })
     }
 
@@ -255,6 +305,12 @@ impl Cloud {
             0.5 * (k1.wall_force[0] + k2.wall_force[0]),
             0.5 * (k1.wall_force[1] + k2.wall_force[1]),
         ];
+        self.wall_pressure = k1
+            .wall_pressure
+            .iter()
+            .zip(&k2.wall_pressure)
+            .map(|(a, b)| 0.5 * (a + b))
+            .collect();
         self.time += dt;
         Ok(())
     }
@@ -267,6 +323,7 @@ impl Cloud {
         self.kind.push(kind);
         self.mass.push(mass);
         self.momentum.push([mass * u[0], mass * u[1]]);
+        self.wall_pressure.push(0.0);
     }
 
     /// Keeps the particles whose `keep` entry is true (the geometry is rebuilt by
@@ -282,6 +339,7 @@ impl Cloud {
         by(&mut self.kind, keep);
         by(&mut self.mass, keep);
         by(&mut self.momentum, keep);
+        by(&mut self.wall_pressure, keep);
     }
 
     /// Recomputes the geometry after particles were added or removed (the geometry depends
@@ -292,11 +350,15 @@ impl Cloud {
     }
 
     /// The largest stable step (s) at CFL number `cfl`: acoustic h/(a + |u|) and viscous
-    /// ρ h²/μ limits.
+    /// ρ h²/μ limits (mirror walls left out: their state is not used).
     pub fn stable_step(&self, physics: &Physics, cfl: f64) -> Result<f64, StepError> {
         let f = self.fields(physics)?;
         let mut dt = f64::INFINITY;
         for i in 0..self.x.len() {
+            // A mirror wall's own state takes no part in the fluxes.
+            if self.wall_flux == WallFlux::Mirror && self.kind[i] == Kind::Wall {
+                continue;
+            }
             let speed = f.u[i][0].hypot(f.u[i][1]);
             dt = dt.min(cfl * self.h[i] / (f.a[i] + speed));
             if physics.viscosity > 0.0 {
@@ -364,6 +426,8 @@ fn reflect_at_axis(x: &mut [P2], q: &mut [P2]) {
 struct Derivative {
     /// The fluid's force on the wall particles (r, z), N per radian.
     wall_force: P2,
+    /// The fluid's pressure on each wall particle, Pa ([`Cloud::wall_pressure`]).
+    wall_pressure: Vec<f64>,
     dx: Vec<P2>,
     dm: Vec<f64>,
     dq: Vec<P2>,
@@ -438,6 +502,7 @@ fn derivative(
             Kind::Fluid => {
                 let mut v = f.u[i];
                 if c.shift > 0.0 {
+                    let mut delta = [0.0; 2];
                     for &j in g.neighbours.row(i) {
                         let j = j as usize;
                         let (dr, dz) = (x[i][0] - x[j][0], x[i][1] - x[j][1]);
@@ -445,8 +510,45 @@ fn derivative(
                         let q = 1.0 - d / (c.h[i] + c.h[j]);
                         if d > 0.0 && q > 0.0 {
                             let w = c.shift * q * q / d;
-                            v[0] += w * dr;
-                            v[1] += w * dz;
+                            delta[0] += w * dr;
+                            delta[1] += w * dz;
+                        }
+                    }
+                    let b = g.boundary[i];
+                    let nb = b[0].hypot(b[1]);
+                    if c.surface_shift == SurfaceShift::Tangential
+                        && nb > 0.05 * g.volume[i] / c.h[i]
+                    {
+                        let n = [b[0] / nb, b[1] / nb];
+                        let along = delta[0] * n[0] + delta[1] * n[1];
+                        delta[0] -= along * n[0];
+                        delta[1] -= along * n[1];
+                    }
+                    v[0] += delta[0];
+                    v[1] += delta[1];
+                }
+                if c.wall_stop {
+                    // The nearest wall particle within a spacing: no approach along the
+                    // line to it (the fluid's own velocity is unchanged; the fluxes see
+                    // the difference, ALE).
+                    let mut nearest: Option<(f64, P2)> = None;
+                    for &j in g.neighbours.row(i) {
+                        let j = j as usize;
+                        if kind[j] != Kind::Wall {
+                            continue;
+                        }
+                        let (dr, dz) = (x[j][0] - x[i][0], x[j][1] - x[i][1]);
+                        let d = (dr * dr + dz * dz).sqrt();
+                        let reach = 0.4 * (c.h[i] + c.h[j]);
+                        if d > 0.0 && d < reach && nearest.is_none_or(|(dn, _)| d < dn) {
+                            nearest = Some((d, [dr / d, dz / d]));
+                        }
+                    }
+                    if let Some((_, e)) = nearest {
+                        let toward = v[0] * e[0] + v[1] * e[1];
+                        if toward > 0.0 {
+                            v[0] -= toward * e[0];
+                            v[1] -= toward * e[1];
                         }
                     }
                 }
@@ -454,16 +556,37 @@ fn derivative(
             }
         })
         .collect();
-    let rows: Vec<(f64, P2)> = (0..x.len())
+    let state = |i: usize| State {
+        rho: f.rho[i],
+        u: f.u[i],
+        p: f.p[i],
+        a: f.a[i],
+    };
+    let mirror = c.wall_flux == WallFlux::Mirror;
+    // The flux from fluid particle `i` into its wall image across the unit normal `n`
+    // (toward the wall particle `j`), the interface at rest.
+    let wall_flux = |i: usize, j: usize, n: P2| {
+        let me = state(i);
+        let g = physics.gravity;
+        let hydro = f.rho[i] * (g[0] * (x[j][0] - x[i][0]) + g[1] * (x[j][1] - x[i][1]));
+        let image = State {
+            u: [-me.u[0], -me.u[1]],
+            p: me.p + hydro,
+            ..me
+        };
+        if c.riemann == Riemann::AusmPlusUp {
+            flux_up(&me, &image, n, [0.0; 2], hydro, physics.mach_ref)
+        } else {
+            flux(&me, &image, n, [0.0; 2])
+        }
+    };
+    let rows: Vec<(f64, P2, P2, f64)> = (0..x.len())
         .into_par_iter()
         .map(|i| {
-            let me = State {
-                rho: f.rho[i],
-                u: f.u[i],
-                p: f.p[i],
-                a: f.a[i],
-            };
+            let me = state(i);
             let (mut dm, mut dq) = (0.0, [0.0; 2]);
+            // A wall particle's fluid faces: Σ Γ_ij and Σ |Γ_ij|.
+            let (mut wet_dir, mut wet) = ([0.0; 2], 0.0);
             let row = g.neighbours.row(i);
             let gam = &g.gamma[g.neighbours.offset[i]..g.neighbours.offset[i + 1]];
             for (&j, gij) in row.iter().zip(gam) {
@@ -473,24 +596,38 @@ fn derivative(
                     continue;
                 }
                 let n = [gij[0] / len, gij[1] / len];
-                let other = State {
-                    rho: f.rho[j],
-                    u: f.u[j],
-                    p: f.p[j],
-                    a: f.a[j],
-                };
-                // Fluid particles move with the fluid when the kernel allows; walls never.
-                let w = [
-                    0.5 * (xdot[i][0] + xdot[j][0]),
-                    0.5 * (xdot[i][1] + xdot[j][1]),
-                ];
-                let fl = if c.riemann == Riemann::AusmPlusUp {
-                    let rho = 0.5 * (f.rho[i] + f.rho[j]);
-                    let g = physics.gravity;
-                    let hydro = rho * (g[0] * (x[j][0] - x[i][0]) + g[1] * (x[j][1] - x[i][1]));
-                    flux_up(&me, &other, n, w, hydro, physics.mach_ref)
+                let (wall_i, wall_j) = (kind[i] == Kind::Wall, kind[j] == Kind::Wall);
+                if wall_i && !wall_j {
+                    wet += len;
+                    wet_dir[0] += gij[0];
+                    wet_dir[1] += gij[1];
+                }
+                let fl = if mirror && wall_i && wall_j {
+                    continue;
+                } else if mirror && wall_j {
+                    wall_flux(i, j, n)
+                } else if mirror && wall_i {
+                    let back = wall_flux(j, i, [-n[0], -n[1]]);
+                    crate::ausm_plus::Flux {
+                        mass: -back.mass,
+                        momentum: [-back.momentum[0], -back.momentum[1]],
+                    }
                 } else {
-                    flux(&me, &other, n, w)
+                    let other = state(j);
+                    // Fluid particles move with the fluid when the kernel allows; walls
+                    // never.
+                    let w = [
+                        0.5 * (xdot[i][0] + xdot[j][0]),
+                        0.5 * (xdot[i][1] + xdot[j][1]),
+                    ];
+                    if c.riemann == Riemann::AusmPlusUp {
+                        let rho = 0.5 * (f.rho[i] + f.rho[j]);
+                        let g = physics.gravity;
+                        let hydro = rho * (g[0] * (x[j][0] - x[i][0]) + g[1] * (x[j][1] - x[i][1]));
+                        flux_up(&me, &other, n, w, hydro, physics.mach_ref)
+                    } else {
+                        flux(&me, &other, n, w)
+                    }
                 };
                 dm -= len * fl.mass;
                 dq[0] -= len * fl.momentum[0];
@@ -508,16 +645,17 @@ fn derivative(
             dq[0] += (f.p[i] - hoop_stress) * g.area[i];
             dq[0] += mass[i] * physics.gravity[0];
             dq[1] += mass[i] * physics.gravity[1];
-            (dm, dq)
+            (dm, dq, wet_dir, wet)
         })
         .collect();
     let mut d = Derivative {
         wall_force: [0.0; 2],
+        wall_pressure: vec![0.0; x.len()],
         dx: vec![[0.0; 2]; x.len()],
         dm: Vec::with_capacity(x.len()),
         dq: vec![[0.0; 2]; x.len()],
     };
-    for (i, (dm, dq)) in rows.into_iter().enumerate() {
+    for (i, (dm, dq, wet_dir, wet)) in rows.into_iter().enumerate() {
         match kind[i] {
             Kind::Fluid => {
                 d.dm.push(dm);
@@ -527,8 +665,17 @@ fn derivative(
             Kind::Wall => {
                 d.dm.push(dm);
                 // What the fluid gives it, less its own weight and hoop term.
-                d.wall_force[0] += dq[0] - mass[i] * physics.gravity[0] - f.p[i] * g.area[i];
-                d.wall_force[1] += dq[1] - mass[i] * physics.gravity[1];
+                let force = [
+                    dq[0] - mass[i] * physics.gravity[0] - f.p[i] * g.area[i],
+                    dq[1] - mass[i] * physics.gravity[1],
+                ];
+                d.wall_force[0] += force[0];
+                d.wall_force[1] += force[1];
+                let nd = wet_dir[0].hypot(wet_dir[1]);
+                if wet > 0.0 && nd > 0.0 {
+                    d.wall_pressure[i] =
+                        -(force[0] * wet_dir[0] + force[1] * wet_dir[1]) / (nd * wet);
+                }
             }
             Kind::Inlet => {
                 d.dm.push(0.0);

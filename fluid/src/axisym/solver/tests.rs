@@ -293,3 +293,129 @@ fn the_velocity_correction_parts_crowded_particles_and_is_off_by_default() {
     let speed = (c.x[1][0] - 2.7 * dx) / 1e-7;
     assert!((speed - 0.291).abs() < 0.02, "{speed} m/s");
 }
+
+#[test]
+fn mirror_walls_pass_no_mass_and_hold_an_open_tank() {
+    // The open tank of the test above with mirror walls: no mass crosses a wall (every
+    // wall particle keeps its mass bit for bit), and after 0.1 s the layers below the top
+    // two are within 0.6 % of ρ₀ g (H − z), no particle faster than 0.3 mm/s (measured:
+    // 0.35 % and 0.16 mm/s, against 0.74 % and 0.22 mm/s with particle walls).
+    let physics = physics();
+    let (nr, nz, dx) = (6, 12, 1e-3);
+    let surface = (nz as f64 - 0.5 + 1.2) * dx;
+    let c0 = disc_tank(nr, nz, dx, 1.2, false, &physics);
+    let g = -physics.gravity[1];
+    let rho: Vec<f64> =
+        c0.x.iter()
+            .map(|p| physics.eos.density(physics.eos.rho0 * g * (surface - p[1])))
+            .collect();
+    let mut c = Cloud::at_rest(c0.x, c0.h, c0.kind, &rho, Kernel::Disc).unwrap();
+    c.wall_flux = WallFlux::Mirror;
+    let wall_mass: Vec<f64> = (0..c.x.len())
+        .filter(|&i| c.kind[i] == Kind::Wall)
+        .map(|i| c.mass[i])
+        .collect();
+    let dt = c.stable_step(&physics, 0.25).unwrap();
+    for _ in 0..(0.1 / dt).ceil() as usize {
+        c.step(dt, &physics).unwrap();
+    }
+    let after: Vec<f64> = (0..c.x.len())
+        .filter(|&i| c.kind[i] == Kind::Wall)
+        .map(|i| c.mass[i])
+        .collect();
+    assert_eq!(wall_mass, after, "a mirror wall's mass changed");
+    let f = c.fields(&physics).unwrap();
+    let (mut deep, mut speed) = (0.0f64, 0.0f64);
+    for l in 0..nz - 2 {
+        let layer = l * nr..(l + 1) * nr;
+        let p = layer.clone().map(|i| f.p[i]).sum::<f64>() / nr as f64;
+        let z = layer.map(|i| c.x[i][1]).sum::<f64>() / nr as f64;
+        let want = physics.eos.rho0 * g * (surface - z);
+        deep = deep.max((p - want).abs() / want);
+    }
+    for i in (0..c.x.len()).filter(|&i| c.kind[i] == Kind::Fluid) {
+        speed = speed.max(f.u[i][0].hypot(f.u[i][1]));
+    }
+    eprintln!(
+        "open tank, mirror walls, after 0.1 s: |p − ρgh|/ρgh ≤ {deep:.2e} below the top two layers; |u| ≤ {speed:.2e} m/s"
+    );
+    assert!(deep < 0.006 && speed < 3e-4, "{deep} {speed}");
+}
+
+#[test]
+fn a_stopped_wall_is_not_approached_and_the_stop_is_off_by_default() {
+    // One fluid particle 0.8 Δx above a row of wall particles, moving down at 1 m/s,
+    // no gravity: with the stop its position does not move toward the wall over a short
+    // step (the fluid's momentum is untouched); without it it moves at the fluid's speed.
+    let dx = 1e-4;
+    let mut x: Vec<P2> = (0..6).map(|k| [(k as f64 + 0.5) * dx, 0.0]).collect();
+    let mut kind = vec![Kind::Wall; 6];
+    x.push([2.5 * dx, 0.8 * dx]);
+    kind.push(Kind::Fluid);
+    let physics = Physics {
+        gravity: [0.0, 0.0],
+        ..physics()
+    };
+    let make = |stop: bool| {
+        let n = x.len();
+        let mut c = Cloud::at_rest(
+            x.clone(),
+            vec![1.2 * dx; n],
+            kind.clone(),
+            &vec![physics.eos.rho0; n],
+            Kernel::Disc,
+        )
+        .unwrap();
+        c.wall_flux = WallFlux::Mirror;
+        c.wall_stop = stop;
+        c.momentum[6] = [0.0, -c.mass[6]];
+        c.step(1e-8, &physics).unwrap();
+        (c.x[6][1] - 0.8 * dx) / 1e-8
+    };
+    let stopped = make(true);
+    let free = make(false);
+    assert!(
+        stopped.abs() < 1e-3,
+        "stopped: {stopped} m/s toward the wall"
+    );
+    assert!((free + 1.0).abs() < 1e-2, "free: {free} m/s");
+}
+
+#[test]
+fn a_tangential_correction_does_not_push_a_surface_particle_out() {
+    // A column of three fluid particles far from the axis, the top one 0.7 Δx above the
+    // middle one, no gravity, at rest: the full correction lifts the top particle out
+    // of the water (its only neighbours are below it); the tangential one leaves it
+    // where it is (its boundary vector points up).
+    let dx = 1e-4;
+    let x = vec![
+        [20.0 * dx, 0.0],
+        [20.0 * dx, 1.0 * dx],
+        [20.0 * dx, 1.7 * dx],
+    ];
+    let physics = Physics {
+        gravity: [0.0, 0.0],
+        ..physics()
+    };
+    let rise = |mode: SurfaceShift| {
+        let mut c = Cloud::at_rest(
+            x.clone(),
+            vec![1.2 * dx; 3],
+            vec![Kind::Fluid; 3],
+            &[physics.eos.rho0; 3],
+            Kernel::Disc,
+        )
+        .unwrap();
+        c.shift = 1.0;
+        c.surface_shift = mode;
+        c.step(1e-8, &physics).unwrap();
+        (c.x[2][1] - 1.7 * dx) / 1e-8
+    };
+    let full = rise(SurfaceShift::Full);
+    let tangential = rise(SurfaceShift::Tangential);
+    assert!(full > 0.3, "full: the top particle rises at {full} m/s");
+    assert!(
+        tangential.abs() < 0.05 * full,
+        "tangential: {tangential} m/s"
+    );
+}
