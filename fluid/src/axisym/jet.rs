@@ -26,7 +26,7 @@
 //! radius outside the outer particles, ρQC0 = 0.960 N; ½ρC0² = 49.9 kPa):
 //!
 //! * AUSM+-up unscaled (f_a = 1), outlet at the plate radius: steady by 6 ms, plate force
-//!   1.08 ρQC0, stagnation pressure 0.56 ½ρC0², a film 4–5 times the inviscid thickness
+//!   1.08 ρQC0, stagnation pressure 0.56 ½ρC0² (the axis wall's density then), a film 4–5 times the inviscid thickness
 //!   moving at about 1.8 m/s instead of 10. Its velocity diffusion scales with the sound
 //!   speed: an artificial viscosity of order K_u a h ≈ 0.03 m²/s on every sheared pair (a
 //!   jet Reynolds number below 1), and the fluid next to the plate slides into the wall
