@@ -1,13 +1,17 @@
 //! The paper's impinging jet in the r–z plane, printed against ρQC0, ½ρC0² and the
-//! inviscid film r0²/(2r). The jet is not validated (the module `fluid::axisym::jet` and
-//! the README give what it measured). At 8 per diameter about 2 min:
+//! inviscid film r0²/(2r). The jet is steady but not validated (the module
+//! `fluid::axisym::jet` and the README give what it measured). At 8 per diameter about
+//! 40 s, at 16 about 3 min:
 //!
 //! `cargo run --release -p fluid --example jet -- [--per-diameter N] [--unscaled]
 //! [--shift X] [--surface-shift tangential|full] [--max-time S] [--tolerance T]
-//! [--window W] [--wall-flux particle|mirror] [--wall-stop] [--snapshots DIR]`
+//! [--window W] [--plate-radius M] [--pressure-floor PA] [--wall-flux particle|mirror]
+//! [--wall-stop on|off] [--snapshots DIR]`
 //!
 //! `--unscaled`: AUSM+-up without its low-Mach scaling; `--shift X`: the particle-velocity
-//! correction at X × C0.
+//! correction at X × C0 (default 0.05); `--pressure-floor PA`: the lowest gauge pressure
+//! (default 0; `-inf` for none); `--window W`: the steady-state windows in transit times
+//! (default 0.25); `--snapshots DIR`: the particles as CSV at every window.
 
 use anyhow::{Context, Result, bail};
 use fluid::axisym::jet::{JetSpec, run};
@@ -39,6 +43,8 @@ fn main() -> Result<()> {
             }
             "--shift" => spec.shift_over_speed = number("--shift")?,
             "--window" => spec.window_over_transit = number("--window")?,
+            "--plate-radius" => spec.plate_radius = number("--plate-radius")?,
+            "--pressure-floor" => spec.pressure_floor = number("--pressure-floor")?,
             "--wall-flux" => {
                 spec.wall_flux = match value("--wall-flux")?.as_str() {
                     "particle" => WallFlux::Particle,
@@ -56,10 +62,16 @@ fn main() -> Result<()> {
             "--max-time" => max_time = number("--max-time")?,
             "--tolerance" => tolerance = number("--tolerance")?,
             "--unscaled" => spec.low_mach_scaling = false,
-            "--wall-stop" => spec.wall_stop = true,
+            "--wall-stop" => {
+                spec.wall_stop = match value("--wall-stop")?.as_str() {
+                    "on" => true,
+                    "off" => false,
+                    v => bail!("--wall-stop {v:?}: expected on or off"),
+                }
+            }
             "--snapshots" => snapshots = Some(std::path::PathBuf::from(value("--snapshots")?)),
             other => bail!(
-                "{other:?}: expected --per-diameter, --shift, --surface-shift, --window, --wall-flux, --wall-stop, --max-time, --tolerance or --unscaled"
+                "{other:?}: expected --per-diameter, --shift, --surface-shift, --window, --plate-radius, --pressure-floor, --wall-flux, --wall-stop, --max-time, --tolerance or --unscaled"
             ),
         }
     }

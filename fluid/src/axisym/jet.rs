@@ -21,9 +21,13 @@
 //! is measured by volume: the fluid's volume over an annulus of the plate divided by the
 //! annulus' area, which needs no choice of where a particle's surface is.
 //!
-//! **Not validated; no scene uses it.** Measured at 8 particles per jet diameter
-//! (`cargo run --release -p fluid --example jet`; the jet as resolved has radius 1.75 mm, the cloud's edge a kernel
-//! radius outside the outer particles, ρQC0 = 0.960 N; ½ρC0² = 49.9 kPa):
+//! **Steady, not validated; no scene uses it yet.** With the defaults (a 0.05 C0
+//! particle-velocity correction, mirror walls, the wall stop, no gauge pressure below 0)
+//! the plate force is 1.014 ρQC0 at 8 particles per diameter and 1.002 at 16, steady by
+//! 3 ms; the film is 3–5 times the inviscid thickness (README). The path there, measured
+//! at 8 particles per jet diameter (`cargo run --release -p fluid --example jet`; the jet
+//! as resolved has radius 1.75 mm, the cloud's edge a kernel radius outside the outer
+//! particles, ρQC0 = 0.960 N; ½ρC0² = 49.9 kPa), with the switches as they were:
 //!
 //! * AUSM+-up unscaled (f_a = 1), outlet at the plate radius: steady by 6 ms, plate force
 //!   1.08 ρQC0, stagnation pressure 0.56 ½ρC0² (the axis wall's density then), a film 4–5 times the inviscid thickness
@@ -107,12 +111,16 @@ pub struct JetSpec {
     pub wall_flux: WallFlux,
     /// Fluid particles stop approaching the plate's particles ([`Cloud::wall_stop`]).
     pub wall_stop: bool,
+    /// The lowest gauge pressure, Pa ([`Physics::pressure_floor`]; −∞: none).
+    pub pressure_floor: f64,
 }
 
 impl Default for JetSpec {
     /// The paper's jet (10 m/s, r0 = 1.5 mm, 5 mm standoff, 10 mm plate) in water at 32
     /// particles per jet diameter, kernels 1.2 spacings wide, sound at 10 C0, CFL 0.25,
-    /// AUSM+-up scaled for low Mach numbers.
+    /// AUSM+-up scaled for low Mach numbers; the switches that make it steady (README):
+    /// a particle-velocity correction of 0.05 C0, mirror walls that fluid particles stop
+    /// approaching, no gauge pressure below 0; windows of a quarter transit.
     fn default() -> Self {
         Self {
             speed: 10.0,
@@ -126,11 +134,12 @@ impl Default for JetSpec {
             gravity: 9.81,
             cfl: 0.25,
             low_mach_scaling: true,
-            shift_over_speed: 0.0,
-            surface_shift: SurfaceShift::default(),
-            window_over_transit: 1.0,
-            wall_flux: WallFlux::default(),
-            wall_stop: false,
+            shift_over_speed: 0.05,
+            surface_shift: SurfaceShift::Full,
+            window_over_transit: 0.25,
+            wall_flux: WallFlux::Mirror,
+            wall_stop: true,
+            pressure_floor: 0.0,
         }
     }
 }
@@ -145,7 +154,8 @@ pub struct JetReport {
     /// The radius of a uniform jet with the inlet's mass flux, m (the particles' jet: its
     /// edge is the cloud's, a kernel radius outside its outer particles).
     pub resolved_radius_m: f64,
-    /// Pressure at the plate's centre (the wall particle on the axis), Pa.
+    /// Pressure at the plate's centre, Pa: the mean over the last window of the fluid
+    /// particles within a spacing of it (r < Δx, 0 ≤ z < 1.5 Δx; NaN if none was there).
     pub stagnation_pressure_pa: f64,
     /// Film thickness by volume, (r, h) in m, at annuli one spacing wide from r0 outward.
     pub film_thickness_m: Vec<[f64; 2]>,
@@ -204,6 +214,7 @@ impl JetSpec {
             } else {
                 1.0
             },
+            pressure_floor: self.pressure_floor,
         }
     }
 
@@ -250,6 +261,12 @@ impl JetSpec {
             return Err(JetError::Spec(format!(
                 "particle-velocity correction {} × C0: the range is 0–1",
                 self.shift_over_speed
+            )));
+        }
+        if self.pressure_floor.is_nan() || self.pressure_floor > 0.0 {
+            return Err(JetError::Spec(format!(
+                "pressure floor {} Pa: must be at most 0 (gauge; −inf for none)",
+                self.pressure_floor
             )));
         }
         if !(self.viscosity >= 0.0 && self.gravity >= 0.0 && self.cfl <= 1.0) {
@@ -342,9 +359,9 @@ pub fn run(
     let window = spec.window_over_transit * transit;
     // Calm windows that make the flow steady: two, and at least two transit times of them.
     let calm_needed = (2.0 / spec.window_over_transit).ceil().max(2.0) as u32;
-    let axis_wall = 0; // the first wall particle: r = Δx/2, top layer
     let (mut steps, mut particle_steps, mut particles_max) = (0u64, 0u64, 0usize);
     let (mut window_force, mut window_p, mut window_n) = (0.0, 0.0, 0u64);
+    let mut window_p_n = 0u64;
     let mut previous: Option<f64> = None;
     let mut steady_at: Option<f64> = None;
     let mut window_end = window;
@@ -402,10 +419,22 @@ pub fn run(
         if changed {
             cloud.rebuild().map_err(err)?;
         }
-        // Averages over the current window (the pressure on the wall particle at the axis:
-        // the normal force of the fluid on it over its wetted area).
+        // Averages over the current window; the stagnation pressure is the mean of the
+        // fluid particles within a spacing of the plate's centre (r < Δx, 0 ≤ z < 1.5 Δx).
         window_force += -TAU * cloud.wall_force[1];
-        window_p += cloud.wall_pressure[axis_wall];
+        let (mut centre_p, mut centre_n) = (0.0, 0u32);
+        for i in 0..cloud.x.len() {
+            let [r, z] = cloud.x[i];
+            if cloud.kind[i] == Kind::Fluid && r < dx && (0.0..1.5 * dx).contains(&z) {
+                let rho = cloud.mass[i] / cloud.geometry.volume[i];
+                centre_p += physics.eos.pressure(rho).max(physics.pressure_floor);
+                centre_n += 1;
+            }
+        }
+        if centre_n > 0 {
+            window_p += centre_p / centre_n as f64;
+            window_p_n += 1;
+        }
         window_n += 1;
         if steady_at.is_some() {
             let mut volume = vec![0.0; bins.len()];
@@ -427,7 +456,11 @@ pub fn run(
                     plate_force_n: mean,
                     momentum_flux_n: mass_flux * spec.speed,
                     resolved_radius_m: resolved_radius,
-                    stagnation_pressure_pa: window_p / window_n as f64,
+                    stagnation_pressure_pa: if window_p_n > 0 {
+                        window_p / window_p_n as f64
+                    } else {
+                        f64::NAN
+                    },
                     film_thickness_m: bins
                         .iter()
                         .zip(&film)
@@ -465,6 +498,7 @@ pub fn run(
             previous = Some(mean);
             window_force = 0.0;
             window_p = 0.0;
+            window_p_n = 0;
             window_n = 0;
             window_end = cloud.time + window;
         }

@@ -62,6 +62,12 @@ pub struct Physics {
     /// AUSM+-up's reference Mach number for the low-Mach scaling (0–1]; 1: unscaled
     /// ([`crate::ausm_plus::flux_up`]).
     pub mach_ref: f64,
+    /// The lowest gauge pressure the water takes, Pa (−∞: the Tait pressure whatever its
+    /// sign). A free-surface flow whose pressure is nowhere below the ambient (an
+    /// impinging jet: p = ½ρ(C0² − |u|²) ≥ 0) can set 0, so that the tension a surface
+    /// particle's kernel volume reads when it is exposed (a thin film is all surface)
+    /// does not pull the water together.
+    pub pressure_floor: f64,
 }
 
 impl Default for Physics {
@@ -72,6 +78,7 @@ impl Default for Physics {
             viscosity: 1.0e-3,
             gravity: [0.0, -9.81],
             mach_ref: 1.0,
+            pressure_floor: f64::NEG_INFINITY,
         }
     }
 }
@@ -163,11 +170,12 @@ pub struct Cloud {
     /// How fluid and wall particles exchange fluxes ([`WallFlux`]).
     pub wall_flux: WallFlux,
     /// Fluid particles within 0.4 (h_i + h_j) of a wall particle (a spacing at 1.2
-    /// spacings per kernel radius) do not move toward it: the particle's velocity loses
-    /// its component along the line to the nearest such wall particle when that
-    /// component approaches (ALE: the fluid's velocity is unchanged, its flux through the
-    /// particle's moving faces carries the difference). Without it nothing keeps fluid
-    /// particles that move with the fluid out of the wall's layers.
+    /// spacings per kernel radius) do not move toward the wall: the particle's velocity
+    /// loses its component along Σ_j Γ_ij over its wall neighbours (the wall's normal as
+    /// the particle sees it) when that component approaches (ALE: the fluid's velocity is
+    /// unchanged, its flux through the particle's moving faces carries the difference).
+    /// Without it nothing keeps fluid particles that move with the fluid out of the
+    /// wall's layers.
     pub wall_stop: bool,
     /// The fluid's pressure on each wall particle over the last step, Pa (0 for the other
     /// kinds): the normal part of the fluid's force on it (along Σ_j Γ_ij over its fluid
@@ -396,7 +404,7 @@ fn fields_at(
         } else {
             mass[i] / v
         };
-        p[i] = physics.eos.pressure(rho[i]);
+        p[i] = physics.eos.pressure(rho[i]).max(physics.pressure_floor);
         a[i] = physics.eos.sound_speed(rho[i]);
         if kind[i] != Kind::Wall {
             u[i] = [momentum[i][0] / mass[i], momentum[i][1] / mass[i]];
@@ -528,23 +536,25 @@ fn derivative(
                     v[1] += delta[1];
                 }
                 if c.wall_stop {
-                    // The nearest wall particle within a spacing: no approach along the
-                    // line to it (the fluid's own velocity is unchanged; the fluxes see
-                    // the difference, ALE).
-                    let mut nearest: Option<(f64, P2)> = None;
-                    for &j in g.neighbours.row(i) {
+                    // Within a spacing of a wall particle: no approach along the wall's
+                    // normal as the particle sees it, Σ Γ_ij over its wall neighbours
+                    // (the fluid's own velocity is unchanged; the fluxes see the
+                    // difference, ALE).
+                    let (mut near, mut normal) = (false, [0.0; 2]);
+                    let gam = &g.gamma[g.neighbours.offset[i]..g.neighbours.offset[i + 1]];
+                    for (&j, gij) in g.neighbours.row(i).iter().zip(gam) {
                         let j = j as usize;
                         if kind[j] != Kind::Wall {
                             continue;
                         }
-                        let (dr, dz) = (x[j][0] - x[i][0], x[j][1] - x[i][1]);
-                        let d = (dr * dr + dz * dz).sqrt();
-                        let reach = 0.4 * (c.h[i] + c.h[j]);
-                        if d > 0.0 && d < reach && nearest.is_none_or(|(dn, _)| d < dn) {
-                            nearest = Some((d, [dr / d, dz / d]));
-                        }
+                        normal[0] += gij[0];
+                        normal[1] += gij[1];
+                        let d = (x[j][0] - x[i][0]).hypot(x[j][1] - x[i][1]);
+                        near |= d < 0.4 * (c.h[i] + c.h[j]);
                     }
-                    if let Some((_, e)) = nearest {
+                    let len = normal[0].hypot(normal[1]);
+                    if near && len > 0.0 {
+                        let e = [normal[0] / len, normal[1] / len];
                         let toward = v[0] * e[0] + v[1] * e[1];
                         if toward > 0.0 {
                             v[0] -= toward * e[0];
