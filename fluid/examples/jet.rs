@@ -6,12 +6,16 @@
 //! `cargo run --release -p fluid --example jet -- [--per-diameter N] [--unscaled]
 //! [--shift X] [--surface-shift tangential|full] [--max-time S] [--tolerance T]
 //! [--window W] [--plate-radius M] [--pressure-floor PA] [--wall-flux particle|mirror]
-//! [--wall-stop on|off] [--snapshots DIR]`
+//! [--wall-stop on|off] [--snapshots DIR] [--field FILE.vtk]`
 //!
 //! `--unscaled`: AUSM+-up without its low-Mach scaling; `--shift X`: the particle-velocity
 //! correction at X × C0 (default 0.05); `--pressure-floor PA`: the lowest gauge pressure
 //! (default 0; `-inf` for none); `--window W`: the steady-state windows in transit times
-//! (default 0.25); `--snapshots DIR`: the particles as CSV at every window.
+//! (default 0.25); `--snapshots DIR`: the particles as CSV at every window; `--field
+//! FILE.vtk`: the flow averaged over the last window, as VTK (the macro-node's imported
+//! axisymmetric field, `U`, `p`, `alpha.water`) and as CSV beside it.
+
+use std::io::Write;
 
 use anyhow::{Context, Result, bail};
 use fluid::axisym::jet::{JetSpec, run};
@@ -24,6 +28,7 @@ fn main() -> Result<()> {
     };
     let (mut max_time, mut tolerance) = (0.01, 0.02);
     let mut snapshots: Option<std::path::PathBuf> = None;
+    let mut field: Option<std::path::PathBuf> = None;
     let mut args = std::env::args().skip(1);
     while let Some(flag) = args.next() {
         let mut value = |name: &str| -> Result<String> {
@@ -70,8 +75,9 @@ fn main() -> Result<()> {
                 }
             }
             "--snapshots" => snapshots = Some(std::path::PathBuf::from(value("--snapshots")?)),
+            "--field" => field = Some(std::path::PathBuf::from(value("--field")?)),
             other => bail!(
-                "{other:?}: expected --per-diameter, --shift, --surface-shift, --window, --plate-radius, --pressure-floor, --wall-flux, --wall-stop, --max-time, --tolerance or --unscaled"
+                "{other:?}: expected --per-diameter, --shift, --surface-shift, --window, --plate-radius, --pressure-floor, --wall-flux, --wall-stop, --snapshots, --field, --max-time, --tolerance or --unscaled"
             ),
         }
     }
@@ -100,6 +106,28 @@ fn main() -> Result<()> {
     if let Some(e) = failed {
         return Err(e);
     }
+    if let Some(path) = &field {
+        let write = |path: &std::path::Path, csv: bool| -> Result<()> {
+            let mut out = std::io::BufWriter::new(
+                std::fs::File::create(path)
+                    .with_context(|| format!("creating {}", path.display()))?,
+            );
+            if csv {
+                r.field.write_csv(&mut out)?;
+            } else {
+                r.field.write_vtk(&mut out, 2.5)?;
+            }
+            out.flush()
+                .with_context(|| format!("writing {}", path.display()))
+        };
+        write(path, false)?;
+        write(&path.with_extension("csv"), true)?;
+        eprintln!(
+            "the averaged field: {} (VTK, a ±2.5° wedge) and {}",
+            path.display(),
+            path.with_extension("csv").display()
+        );
+    }
     println!(
         "resolved jet radius {:.4} mm; plate force {:.4} N = {:.3} ρQC0; stagnation {:.0} Pa = {:.3} ½ρC0²; steady at {:.2e} s; {} steps, {} particle-steps, {:.1} s",
         r.resolved_radius_m * 1e3,
@@ -126,7 +154,6 @@ fn main() -> Result<()> {
 
 /// The particles as CSV: position, kind, kernel radius, density, pressure, velocity.
 fn write_snapshot(path: &std::path::Path, cloud: &Cloud, physics: &Physics) -> Result<()> {
-    use std::io::Write;
     let f = cloud.fields(physics)?;
     let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
     writeln!(

@@ -181,27 +181,50 @@ impl Setup {
         let f = &scene.fluid;
         let mut import = None;
         let (flow, scale, inlet): (Box<dyn FlowField>, f64, f64) = match f.model.as_str() {
-            "imported" => {
-                let path = std::path::PathBuf::from(f.file.as_deref().unwrap_or_default());
-                let names = FieldNames {
-                    velocity: f.velocity.clone().unwrap_or_default(),
-                    volume_fraction: f.volume_fraction.clone(),
-                    pressure: f.pressure.clone().unwrap_or_else(|| "p".into()),
+            model @ ("imported" | "fvpm") => {
+                let fvpm = model == "fvpm";
+                let Some(file) = f.file.as_deref() else {
+                    return Err(FieldError::Bad {
+                        path: "fluid.file".into(),
+                        line: 0,
+                        reason: "the FVPM fluid has not been computed: `macro-node run` \
+                                 computes it first (flow::fvpm::field_in)"
+                            .into(),
+                    });
+                };
+                let path = std::path::PathBuf::from(file);
+                // The FVPM fluid's field is its own wedge: axis +y, plate centre at 0.
+                let names = if fvpm {
+                    FieldNames {
+                        velocity: "U".into(),
+                        volume_fraction: Some("alpha.water".into()),
+                        pressure: "p".into(),
+                    }
+                } else {
+                    FieldNames {
+                        velocity: f.velocity.clone().unwrap_or_default(),
+                        volume_fraction: f.volume_fraction.clone(),
+                        pressure: f.pressure.clone().unwrap_or_else(|| "p".into()),
+                    }
                 };
                 let imp = crate::flow::vtk::load(&path, &names)?;
                 import = Some((imp.description, imp.turbulence));
-                let placed = Placed::new(
-                    imp.field,
-                    f.origin.unwrap_or([0.0; 3]),
-                    f.axis.unwrap_or([0.0, 0.0, 1.0]),
-                    f.axisymmetric,
-                    &imp.points,
-                )
-                .map_err(|reason| FieldError::Bad {
-                    path: path.display().to_string(),
-                    line: 0,
-                    reason,
-                })?;
+                let (origin, axis, revolve) = if fvpm {
+                    ([0.0; 3], [0.0, 1.0, 0.0], true)
+                } else {
+                    (
+                        f.origin.unwrap_or([0.0; 3]),
+                        f.axis.unwrap_or([0.0, 0.0, 1.0]),
+                        f.axisymmetric,
+                    )
+                };
+                let placed = Placed::new(imp.field, origin, axis, revolve, &imp.points).map_err(
+                    |reason| FieldError::Bad {
+                        path: path.display().to_string(),
+                        line: 0,
+                        reason,
+                    },
+                )?;
                 let field: Box<dyn FlowField> = if placed.is_identity() {
                     placed.into_inner()
                 } else {
@@ -237,10 +260,8 @@ impl Setup {
         Ok(Self {
             flow,
             fluid: Fluid::builtin(&f.fluid).expect("validated scene"),
-            gas: f
-                .volume_fraction
-                .as_ref()
-                .map(|_| Fluid::builtin(&f.gas).expect("validated scene")),
+            gas: (f.volume_fraction.is_some() || f.model == "fvpm")
+                .then(|| Fluid::builtin(&f.gas).expect("validated scene")),
             import,
             forces: scene.forces().expect("validated scene"),
             sizes: scene.sizes().expect("validated scene"),
@@ -572,7 +593,7 @@ pub fn run_checkpointed(
         .map(|i| setup.sediment.density * std::f64::consts::FRAC_PI_6 * setup.diameter(i).powi(3))
         .sum();
     let liquid_flow = match setup.scene.fluid.model.as_str() {
-        "impinging-jet" | "imported" => {
+        "impinging-jet" | "imported" | "fvpm" => {
             setup.fluid.density
                 * setup.scene.fluid.speed
                 * std::f64::consts::PI

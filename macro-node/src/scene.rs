@@ -3,7 +3,9 @@
 //!
 //! ```toml
 //! [fluid]
-//! model = "impinging-jet"    # or "imported", "uniform", "still"
+//! model = "impinging-jet"    # or "fvpm", "imported", "uniform", "still"
+//! # fvpm: the FVPM fluid's axisymmetric jet is computed first (speed, radius, standoff,
+//! # the plate's half side as its radius), particles_per_diameter = 8 (4–128)
 //! # imported: file = "internal.vtu" (relative to the scene), axisymmetric = true,
 //! # axis = [0, 1, 0], origin = [0, 0, 0], velocity = "U",
 //! # volume_fraction = "alpha.water", gas = "air", pressure = "p" (see FluidSection)
@@ -51,7 +53,7 @@ use crate::sediment::sizes::{Basis, Weibull};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FluidSection {
-    /// `impinging-jet`, `imported`, `uniform` or `still`.
+    /// `impinging-jet`, `fvpm`, `imported`, `uniform` or `still`.
     pub model: String,
     /// Imported field, relative to the scene file: a CSV of points on a rectilinear grid
     /// (`x,y,z,ux,uy,uz[,k,epsilon]`), or a VTK file as CFD codes write it (`.vtu`,
@@ -99,6 +101,10 @@ pub struct FluidSection {
     /// nozzle's standoff; default 5 r0).
     #[serde(default)]
     pub standoff: Option<f64>,
+    /// `fvpm`: fluid particles per jet diameter (the flow's accuracy knob; 4–128, the
+    /// paper's 32; default 8, the coarsest that is steady).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub particles_per_diameter: Option<usize>,
 }
 
 fn water() -> String {
@@ -383,21 +389,51 @@ impl Scene {
             "uniform" => positive("fluid.speed", self.fluid.speed)?,
             "still" => {}
             "fvpm" => {
-                return bad(
-                    "fluid.model",
-                    "\"fvpm\": not supported yet — the FVPM fluid's impinging jet (fluid/ \
-                     crate) is not validated: at 8 particles per jet diameter it does not \
-                     reach a steady state with the plate force at ρQC0 (README, \"FVPM \
-                     fluid\"); use impinging-jet or an imported field"
-                        .into(),
-                );
+                positive("fluid.speed", self.fluid.speed)?;
+                positive("fluid.radius", self.fluid.radius)?;
+                if let Some(n) = self.fluid.particles_per_diameter
+                    && !(4..=128).contains(&n)
+                {
+                    return bad(
+                        "fluid.particles_per_diameter",
+                        format!("{n}: the range is 4–128"),
+                    );
+                }
+                if self.fluid.fluid != "water" {
+                    return bad(
+                        "fluid.fluid",
+                        format!(
+                            "{:?}: the FVPM fluid is Tait water (paper eq. 4); only \"water\"",
+                            self.fluid.fluid
+                        ),
+                    );
+                }
+                if self.fluid.intensity != 0.0 {
+                    return bad(
+                        "fluid.intensity",
+                        format!(
+                            "{}: the FVPM fluid is laminar (its k–ε model is not built), so \
+                             it gives no turbulence to set; leave it out",
+                            self.fluid.intensity
+                        ),
+                    );
+                }
             }
             m => {
                 return bad(
                     "fluid.model",
-                    format!("{m:?}: expected impinging-jet, imported, uniform or still"),
+                    format!("{m:?}: expected impinging-jet, fvpm, imported, uniform or still"),
                 );
             }
+        }
+        if self.fluid.model != "fvpm" && self.fluid.particles_per_diameter.is_some() {
+            return bad(
+                "fluid.particles_per_diameter",
+                format!(
+                    "only for model = \"fvpm\" (this scene's is {:?})",
+                    self.fluid.model
+                ),
+            );
         }
         if self.fluid.model != "imported" {
             let f = &self.fluid;
@@ -593,7 +629,7 @@ mod tests {
             (
                 "model = \"impinging-jet\"",
                 "model = \"fvpm\"",
-                "not supported yet",
+                "the FVPM fluid is laminar",
             ),
             // Impossible values name their limit.
             ("dt_factor = 0.05", "dt_factor = 100", "at most 0.25"),
@@ -614,5 +650,45 @@ mod tests {
             let e = Scene::parse(&text, "x.toml").unwrap_err().to_string();
             assert!(e.contains(needle) && e.contains("x.toml"), "{to}: {e}");
         }
+    }
+
+    const FVPM: &str = include_str!("../../scenes/jet_fvpm.toml");
+
+    #[test]
+    fn fvpm_scenes_parse_and_their_mistakes_are_named() {
+        let s = Scene::parse(FVPM, "jet_fvpm.toml").unwrap();
+        assert_eq!(s.fluid.model, "fvpm");
+        assert_eq!(s.fluid.particles_per_diameter, Some(32));
+        for (from, to, needle) in [
+            (
+                "particles_per_diameter = 32",
+                "particles_per_diameter = 2",
+                "fluid.particles_per_diameter: 2: the range is 4–128",
+            ),
+            (
+                "standoff = 5e-3",
+                "standoff = 5e-3\nintensity = 0.05",
+                "the FVPM fluid is laminar",
+            ),
+            ("fluid = \"water\"", "fluid = \"air\"", "only \"water\""),
+            (
+                "standoff = 5e-3",
+                "standoff = 5e-3\nfile = \"f.vtk\"",
+                "fluid.file: only for model = \"imported\"",
+            ),
+        ] {
+            assert!(FVPM.contains(from), "{from}");
+            let text = FVPM.replacen(from, to, 1);
+            let e = Scene::parse(&text, "x.toml").unwrap_err().to_string();
+            assert!(e.contains(needle) && e.contains("x.toml"), "{to}: {e}");
+        }
+        // The knob is the FVPM fluid's only.
+        let text = GOOD.replacen(
+            "standoff = 5e-3",
+            "standoff = 5e-3\nparticles_per_diameter = 8",
+            1,
+        );
+        let e = Scene::parse(&text, "x.toml").unwrap_err().to_string();
+        assert!(e.contains("only for model = \"fvpm\""), "{e}");
     }
 }

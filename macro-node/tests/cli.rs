@@ -917,3 +917,75 @@ fn a_study_without_uniform_grids_says_it_did_not_search_them() {
     assert!(text.contains("not searched (--no-uniform)"), "{text}");
     assert!(!text.contains("none up to 33 per axis"), "{text}");
 }
+
+#[test]
+fn an_fvpm_fluid_runs_first_then_the_sediments_fly_through_its_field() {
+    // `[fluid] model = "fvpm"` at 8 particles per jet diameter (the fluid about 30 s on
+    // one thread): the plate force the fluid reports is ρQC0 within 3 %, its field read
+    // back as an imported wedge loads the plate with ρQV within 5 % (an independent
+    // integral of its pressure over the scene's plate), the field's files are in the run
+    // folder, and the sediments fly (most leave the plate). A resumed run reuses the
+    // field: the report is the same file, nothing recomputed.
+    let d = dir("fvpm");
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenes/jet_fvpm.toml"
+    ))
+    .unwrap()
+    .replacen(
+        "particles_per_diameter = 32",
+        "particles_per_diameter = 8",
+        1,
+    );
+    let scene = d.join("fvpm8.toml");
+    std::fs::write(&scene, text).unwrap();
+    let out = d.join("out");
+    let o = run(&[
+        "run",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--sediments",
+        "150",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    for f in [
+        "fluid-field.vtk",
+        "fluid-field.csv",
+        "fluid.json",
+        "summary.json",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let fluid = &v["fluid_fvpm"];
+    let force = fluid["plate_force_over_rho_q_c0"].as_f64().unwrap();
+    assert!((force - 1.0).abs() < 0.03, "fluid plate force {force} ρQC0");
+    let load = v["plate_load"]["plate_force_over_rho_q_v"]
+        .as_f64()
+        .unwrap();
+    assert!((load - 1.0).abs() < 0.05, "imported plate load {load} ρQV");
+    assert_eq!(v["turbulence"], "laminar");
+    let left = v["fates"]["left"].as_u64().unwrap_or(0);
+    assert!(left > 100, "{}", v["fates"]);
+    let g = v["global_erosion_rate_mg_per_kg"].as_f64().unwrap();
+    assert!(g.is_finite() && g > 0.0, "{g}");
+    let report = std::fs::read(out.join("fluid.json")).unwrap();
+    // The fluid is reused when the same folder's run is resumed.
+    let rep = macro_node::flow::fvpm::field_in(
+        &macro_node::scene::Scene::load(&scene).unwrap(),
+        &out,
+        true,
+        |_| panic!("recomputed"),
+    )
+    .unwrap();
+    assert_eq!(std::fs::read(out.join("fluid.json")).unwrap(), report);
+    assert_eq!(rep.1.plate_force_over_rho_q_c0, force);
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -989,3 +989,69 @@ fn fuzzer_findings_are_refused_not_panics() {
         assert!(e.contains("not a readable VTK file"), "{name}: {e}");
     }
 }
+
+#[test]
+fn the_fvpm_fluids_averaged_field_reads_back_as_an_axisymmetric_import() {
+    // The FVPM fluid's averaged field (fluid::axisym::field) written as its ±2.5° VTK
+    // wedge and read as an imported axisymmetric field: a linear stagnation flow u_r = a r,
+    // u_z = −2 a z (divergence-free), p = p0 − b z, and gas (liquid fraction 0) where
+    // r > 2 mm and z > 1 mm comes back at scene points within the wedge's cos 2.5° (1e-3)
+    // and linear interpolation (exact for a linear field).
+    use fluid::axisym::field::AxisymField;
+    let (a, p0, b) = (3000.0, 4.0e4, 1.0e7);
+    let r: Vec<f64> = (0..21).map(|k| k as f64 * 0.15e-3).collect();
+    let z: Vec<f64> = (0..15).map(|k| k as f64 * 0.15e-3).collect();
+    let mut f = AxisymField::uniform(r.clone(), z.clone(), [0.0; 2], 0.0);
+    for (j, &zj) in z.iter().enumerate() {
+        for (i, &ri) in r.iter().enumerate() {
+            let n = f.index(i, j);
+            f.velocity[n] = [a * ri, -2.0 * a * zj];
+            f.pressure[n] = p0 - b * zj;
+            f.liquid_fraction[n] = if ri > 2e-3 && zj > 1e-3 { 0.0 } else { 1.0 };
+        }
+    }
+    let d = dir("fvpm_field");
+    let path = d.join("jet.vtk");
+    let mut out = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
+    f.write_vtk(&mut out, 2.5).unwrap();
+    out.flush().unwrap();
+    drop(out);
+    let names = FieldNames {
+        volume_fraction: Some("alpha.water".into()),
+        ..names()
+    };
+    let imp = vtk::load(&path, &names).unwrap();
+    let placed = Placed::new(imp.field, [0.0; 3], [0.0, 1.0, 0.0], true, &imp.points).unwrap();
+    let mut rng = 5u64;
+    let (mut worst_u, mut worst_p) = (0.0f64, 0.0f64);
+    let scale = a * 3e-3;
+    for _ in 0..300 {
+        let (rr, phi, zz) = (
+            2.9e-3 * lcg(&mut rng).sqrt(),
+            std::f64::consts::TAU * lcg(&mut rng),
+            2.0e-3 * lcg(&mut rng),
+        );
+        let x = [rr * phi.cos(), rr * phi.sin(), zz];
+        let s = placed.sample(x, 0.0);
+        let want = [a * x[0], a * x[1], -2.0 * a * zz];
+        for c in 0..3 {
+            worst_u = worst_u.max((s.velocity[c] - want[c]).abs() / scale);
+        }
+        if let Some(p) = placed.pressure(x) {
+            worst_p = worst_p.max((p - (p0 - b * zz)).abs() / p0);
+        }
+        // Away from the cells that straddle the surface the water and the gas are clear.
+        if rr > 2.3e-3 && zz > 1.3e-3 {
+            assert!(s.liquid_fraction < 1e-9, "{x:?}: {}", s.liquid_fraction);
+        }
+        if rr < 1.8e-3 || zz < 0.8e-3 {
+            assert!(
+                (s.liquid_fraction - 1.0).abs() < 1e-9,
+                "{x:?}: {}",
+                s.liquid_fraction
+            );
+        }
+    }
+    assert!(worst_u < 2e-3, "velocity: {worst_u} of the speed scale");
+    assert!(worst_p < 1e-9, "pressure: {worst_p}");
+}

@@ -21,7 +21,7 @@
 //! is measured by volume: the fluid's volume over an annulus of the plate divided by the
 //! annulus' area, which needs no choice of where a particle's surface is.
 //!
-//! **Steady, not validated; no scene uses it yet.** With the defaults (a 0.05 C0
+//! **Steady, not validated** (the macro-node's `[fluid] model = "fvpm"` runs it). With the defaults (a 0.05 C0
 //! particle-velocity correction, mirror walls, the wall stop, no gauge pressure below 0)
 //! the plate force is 1.014 ρQC0 at 8 particles per diameter and 1.002 at 16, steady by
 //! 3 ms; the film is 3–5 times the inviscid thickness (README). The path there, measured
@@ -70,6 +70,7 @@
 use std::f64::consts::TAU;
 use std::time::Instant;
 
+use super::field::{Averager, AxisymField};
 use super::solver::{Cloud, Kernel, Kind, Physics, StepError, SurfaceShift, WallFlux};
 use crate::tait::Tait;
 
@@ -171,6 +172,9 @@ pub struct JetReport {
     pub particle_steps: u64,
     /// Largest number of particles at once.
     pub particles_max: usize,
+    /// The flow averaged over the last window on a grid of one particle spacing over the
+    /// plate (r ≤ plate radius) up to the inlet (z ≤ standoff), [`AxisymField`].
+    pub field: AxisymField,
 }
 
 /// Why the jet did not give a result.
@@ -376,6 +380,7 @@ pub fn run(
     };
     let mut film = vec![0.0; bins.len()];
     let mut film_n = 0u64;
+    let mut averager = Averager::new(dx, spec.plate_radius, spec.standoff);
     let mut last_change = f64::INFINITY;
     // Successive windows whose force changed by less than the tolerance.
     let mut calm = 0u32;
@@ -448,6 +453,8 @@ pub fn run(
                 *f += v / (0.5 * ((r0 + dx).powi(2) - r0 * r0));
             }
             film_n += 1;
+            let f = cloud.fields(&physics).map_err(err)?;
+            averager.add(&cloud, &f);
         }
         if cloud.time >= window_end {
             let mean = window_force / window_n as f64;
@@ -472,6 +479,7 @@ pub fn run(
                     steps,
                     particle_steps,
                     particles_max,
+                    field: averager.field(),
                 });
             }
             if let Some(p) = previous {

@@ -2,6 +2,7 @@
 //! by their meridional section; every integral is per radian of azimuth.
 
 pub mod disc;
+pub mod field;
 pub mod geometry;
 pub mod jet;
 pub mod solver;

@@ -105,6 +105,8 @@ struct Summary {
     steps_by_fate: std::collections::BTreeMap<String, u64>,
     /// An imported field: what was read.
     flow_import: Option<String>,
+    /// `[fluid] model = "fvpm"`: what the FVPM fluid computed (also `fluid.json`).
+    fluid_fvpm: Option<macro_node::flow::fvpm::FluidReport>,
     /// An imported field with a pressure: its load on the plate.
     plate_load: Option<macro_node::flow::PlateLoad>,
     /// The flow's turbulence: `k-epsilon`, `k-omega` (converted to ε), `laminar` (an
@@ -259,6 +261,9 @@ fn recorded_part(path: &Path, target: &str, sediment: &str) -> Result<(ClosureTa
 /// The files a run writes in its folder (what `--force` replaces).
 const RUN_FILES: &[&str] = &[
     "scene.toml",
+    macro_node::flow::fvpm::FIELD_FILE,
+    macro_node::flow::fvpm::FIELD_CSV,
+    macro_node::flow::fvpm::REPORT_FILE,
     "run.json",
     "closure-table.json",
     "closure-table.tmp-write",
@@ -516,6 +521,36 @@ pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
         &a.out().join("scene.toml"),
         &toml::to_string(&scene).context("serialising the scene")?,
     )?;
+    // The FVPM fluid first (reused when a resumed run computed it), read back as its
+    // axisymmetric field.
+    let fluid_report = if scene.fluid.model == "fvpm" {
+        let spec = macro_node::flow::fvpm::spec_of(&scene);
+        eprintln!(
+            "fluid: the FVPM jet at {} particles per jet diameter, until its plate force is steady",
+            spec.per_diameter
+        );
+        let (path, report) = macro_node::flow::fvpm::field_in(&scene, a.out(), resuming, |w| {
+            eprintln!(
+                "fluid: t = {:.2} ms, {} particles, plate force {:.4} N (change {:.1} %), {:.0} s",
+                w.time_s * 1e3,
+                w.particles,
+                w.plate_force_n,
+                100.0 * w.change,
+                w.wall_s
+            )
+        })?;
+        eprintln!(
+            "fluid: steady at {:.2} ms, plate force {:.3} ρQC0, {:.0} s; the field: {}",
+            report.steady_at_s * 1e3,
+            report.plate_force_over_rho_q_c0,
+            report.wall_time_s,
+            path.display()
+        );
+        scene.fluid.file = Some(path.display().to_string());
+        Some(report)
+    } else {
+        None
+    };
     let count = scene.sediment.count as u32;
     let bar = ProgressBar::new(count as u64);
     bar.set_style(
@@ -691,6 +726,7 @@ pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
         fates,
         steps_by_fate,
         flow_import: setup.import.as_ref().map(|(d, _)| d.clone()),
+        fluid_fvpm: fluid_report.clone(),
         plate_load: setup.import.as_ref().and_then(|_| {
             macro_node::flow::plate_load(
                 setup.flow.as_ref(),

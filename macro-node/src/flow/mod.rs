@@ -5,10 +5,12 @@
 //! impinging jet, and frozen fields imported from CSV points on a rectilinear grid or from
 //! VTK files (legacy and XML; `vtk` module) on structured grids (trilinear) or unstructured
 //! meshes (`mesh` module), placed in the scene's frame or revolved about an axis
-//! ([`Placed`]); the FVPM fluid will plug into the same trait.
+//! ([`Placed`]); the FVPM fluid's averaged jet is read as such an imported field
+//! ([`fvpm`]).
 
 use serde::Serialize;
 
+pub mod fvpm;
 pub mod mesh;
 pub mod vtk;
 

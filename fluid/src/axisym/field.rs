@@ -1,0 +1,334 @@
+//! A time-averaged axisymmetric flow on a regular (r, z) grid, for the sediment
+//! transport and for ParaView: the particles' velocity and pressure averaged over the
+//! steps of a window at the grid's nodes, and the fraction of those steps a node was in
+//! the water.
+//!
+//! At a node the water's value is the mean over the fluid (and inlet) particles whose
+//! kernel covers it — the top-hat partition of unity ψ_j = W_j/σ evaluated there — and a
+//! node no particle covers is outside the water (the free surface is the cloud's edge,
+//! as the solver sees it). Averaged over steps, the velocity and the pressure are means
+//! over the steps the node was covered; the liquid fraction is the share of steps it was.
+//! The nodes on the plate (z = 0) take the no-slip wall's velocity, 0, and those on the
+//! axis no radial velocity (symmetry).
+//!
+//! [`AxisymField::write_vtk`] writes a legacy VTK unstructured grid of the field revolved
+//! by a small angle about the axis — a wedge, as OpenFOAM writes axisymmetric cases,
+//! hexahedra and prisms on the axis — with point arrays `U` (m/s), `p` (Pa) and
+//! `alpha.water`, the file's axis y from the plate into the water, the plate at y = 0:
+//! the macro-node reads it as an imported axisymmetric field (`[fluid] model =
+//! "imported"`, `axisymmetric = true`, `axis = [0, 1, 0]`, `volume_fraction =
+//! "alpha.water"`).
+//!
+//! ```
+//! use fluid::axisym::field::AxisymField;
+//! // A 3 × 2 grid: r = 0, 1, 2 mm and z = 0, 1 mm, water falling at 1 m/s everywhere.
+//! let f = AxisymField::uniform(vec![0.0, 1e-3, 2e-3], vec![0.0, 1e-3], [0.0, -1.0], 0.0);
+//! let mut vtk = Vec::new();
+//! f.write_vtk(&mut vtk, 2.5).unwrap();
+//! let text = String::from_utf8(vtk).unwrap();
+//! assert!(text.contains("CELLS 2 "), "one prism and one hexahedron per z interval");
+//! ```
+
+use std::io::Write;
+
+use super::geometry::P2;
+use super::solver::{Cloud, Fields, Kind};
+
+/// A time-averaged flow on a regular grid in the meridional plane; node (i, j) at
+/// (`r[i]`, `z[j]`), stored with r fastest.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AxisymField {
+    /// Node radii, increasing from 0, m.
+    pub r: Vec<f64>,
+    /// Node heights above the plate, increasing, m.
+    pub z: Vec<f64>,
+    /// Velocity (u_r, u_z) per node, m/s (0 where the node was never in the water).
+    pub velocity: Vec<P2>,
+    /// Gauge pressure per node, Pa (0 where the node was never in the water).
+    pub pressure: Vec<f64>,
+    /// Share of the averaged steps the node was in the water, 0–1.
+    pub liquid_fraction: Vec<f64>,
+}
+
+impl AxisymField {
+    /// A field with one velocity and pressure at every node, all in the water.
+    pub fn uniform(r: Vec<f64>, z: Vec<f64>, velocity: P2, pressure: f64) -> Self {
+        let n = r.len() * z.len();
+        Self {
+            r,
+            z,
+            velocity: vec![velocity; n],
+            pressure: vec![pressure; n],
+            liquid_fraction: vec![1.0; n],
+        }
+    }
+
+    /// The node index of (`i`, `j`).
+    pub fn index(&self, i: usize, j: usize) -> usize {
+        j * self.r.len() + i
+    }
+
+    /// Writes the field revolved by ±`half_angle_deg` degrees about the axis as a legacy
+    /// ASCII VTK unstructured grid (module docs). The first radius must be 0 (the axis):
+    /// the cells next to it are prisms.
+    pub fn write_vtk(&self, out: &mut impl Write, half_angle_deg: f64) -> std::io::Result<()> {
+        let (nr, nz) = (self.r.len(), self.z.len());
+        let invalid = |what: String| std::io::Error::new(std::io::ErrorKind::InvalidInput, what);
+        if nr < 2 || nz < 2 || self.r[0] != 0.0 {
+            return Err(invalid(format!(
+                "a {nr} × {nz} grid whose first radius is {:?}: need at least 2 × 2 nodes from r = 0",
+                self.r.first()
+            )));
+        }
+        if !(half_angle_deg > 0.0 && half_angle_deg < 45.0) {
+            return Err(invalid(format!(
+                "wedge half-angle {half_angle_deg}°: the range is (0, 45)"
+            )));
+        }
+        let (s, c) = half_angle_deg.to_radians().sin_cos();
+        // Points: the axis nodes once, then each off-axis node at −θ and +θ.
+        // Axis node j: j; off-axis node (i ≥ 1, j) at side k (0: −θ, 1: +θ):
+        // nz + 2 ((j (nr − 1) + i − 1)) + k.
+        let axis = |j: usize| j;
+        let off = |i: usize, j: usize, k: usize| nz + 2 * (j * (nr - 1) + i - 1) + k;
+        let points = nz + 2 * nz * (nr - 1);
+        writeln!(out, "# vtk DataFile Version 3.0")?;
+        writeln!(
+            out,
+            "FVPM axisymmetric fluid, time-averaged, wedge of ±{half_angle_deg}° (y: axis from the plate into the water)"
+        )?;
+        writeln!(out, "ASCII")?;
+        writeln!(out, "DATASET UNSTRUCTURED_GRID")?;
+        writeln!(out, "POINTS {points} double")?;
+        for &z in &self.z {
+            writeln!(out, "0 {z:e} 0")?;
+        }
+        for &z in &self.z {
+            for &r in &self.r[1..] {
+                writeln!(out, "{:e} {z:e} {:e}", r * c, -r * s)?;
+                writeln!(out, "{:e} {z:e} {:e}", r * c, r * s)?;
+            }
+        }
+        let cells = (nr - 1) * (nz - 1);
+        let prisms = nz - 1;
+        let size = prisms * 7 + (cells - prisms) * 9;
+        writeln!(out, "CELLS {cells} {size}")?;
+        for j in 0..nz - 1 {
+            // The prism on the axis: the triangle (axis, −θ, +θ) at z_j, then at z_{j+1}.
+            writeln!(
+                out,
+                "6 {} {} {} {} {} {}",
+                axis(j),
+                off(1, j, 0),
+                off(1, j, 1),
+                axis(j + 1),
+                off(1, j + 1, 0),
+                off(1, j + 1, 1)
+            )?;
+            for i in 1..nr - 1 {
+                writeln!(
+                    out,
+                    "8 {} {} {} {} {} {} {} {}",
+                    off(i, j, 0),
+                    off(i + 1, j, 0),
+                    off(i + 1, j, 1),
+                    off(i, j, 1),
+                    off(i, j + 1, 0),
+                    off(i + 1, j + 1, 0),
+                    off(i + 1, j + 1, 1),
+                    off(i, j + 1, 1)
+                )?;
+            }
+        }
+        writeln!(out, "CELL_TYPES {cells}")?;
+        for _ in 0..nz - 1 {
+            writeln!(out, "13")?;
+            for _ in 1..nr - 1 {
+                writeln!(out, "12")?;
+            }
+        }
+        // Point data in the points' order; a radial velocity turned to its side's plane.
+        let mut order = Vec::with_capacity(points);
+        for j in 0..nz {
+            order.push((self.index(0, j), 0.0));
+        }
+        for j in 0..nz {
+            for i in 1..nr {
+                order.push((self.index(i, j), -1.0));
+                order.push((self.index(i, j), 1.0));
+            }
+        }
+        writeln!(out, "POINT_DATA {points}")?;
+        writeln!(out, "VECTORS U double")?;
+        for &(n, side) in &order {
+            let [ur, uz] = self.velocity[n];
+            writeln!(out, "{:e} {uz:e} {:e}", ur * c, side * ur * s)?;
+        }
+        writeln!(out, "SCALARS p double 1")?;
+        writeln!(out, "LOOKUP_TABLE default")?;
+        for &(n, _) in &order {
+            writeln!(out, "{:e}", self.pressure[n])?;
+        }
+        writeln!(out, "SCALARS alpha.water double 1")?;
+        writeln!(out, "LOOKUP_TABLE default")?;
+        for &(n, _) in &order {
+            writeln!(out, "{:e}", self.liquid_fraction[n])?;
+        }
+        Ok(())
+    }
+
+    /// Writes the nodes as CSV: `r_m,z_m,u_r_m_s,u_z_m_s,p_pa,liquid_fraction`.
+    pub fn write_csv(&self, out: &mut impl Write) -> std::io::Result<()> {
+        writeln!(out, "r_m,z_m,u_r_m_s,u_z_m_s,p_pa,liquid_fraction")?;
+        for j in 0..self.z.len() {
+            for i in 0..self.r.len() {
+                let n = self.index(i, j);
+                writeln!(
+                    out,
+                    "{:e},{:e},{:e},{:e},{:e},{:e}",
+                    self.r[i],
+                    self.z[j],
+                    self.velocity[n][0],
+                    self.velocity[n][1],
+                    self.pressure[n],
+                    self.liquid_fraction[n]
+                )?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Sums the particles' values at the grid's nodes over steps ([`Averager::add`]) into an
+/// [`AxisymField`] ([`Averager::field`]).
+#[derive(Debug, Clone)]
+pub struct Averager {
+    r: Vec<f64>,
+    z: Vec<f64>,
+    velocity: Vec<P2>,
+    pressure: Vec<f64>,
+    covered: Vec<u64>,
+    steps: u64,
+}
+
+impl Averager {
+    /// Nodes at every `spacing` (m) from r = 0 to at least `r_max` and from z = 0 to at
+    /// least `z_max`.
+    pub fn new(spacing: f64, r_max: f64, z_max: f64) -> Self {
+        let axis = |max: f64| -> Vec<f64> {
+            let n = (max / spacing).ceil() as usize + 1;
+            (0..n).map(|k| k as f64 * spacing).collect()
+        };
+        let (r, z) = (axis(r_max), axis(z_max));
+        let n = r.len() * z.len();
+        Self {
+            r,
+            z,
+            velocity: vec![[0.0; 2]; n],
+            pressure: vec![0.0; n],
+            covered: vec![0; n],
+            steps: 0,
+        }
+    }
+
+    /// Adds one step: at each node the mean velocity and pressure of the fluid and inlet
+    /// particles whose kernel covers it.
+    pub fn add(&mut self, cloud: &Cloud, f: &Fields) {
+        self.steps += 1;
+        let water: Vec<usize> = (0..cloud.x.len())
+            .filter(|&i| cloud.kind[i] != Kind::Wall)
+            .collect();
+        let Some(reach) = water.iter().map(|&i| cloud.h[i]).reduce(f64::max) else {
+            return;
+        };
+        // Bins of the largest kernel radius over the grid's extent.
+        let (nr, nz) = (self.r.len(), self.z.len());
+        let (r_end, z_end) = (self.r[nr - 1], self.z[nz - 1]);
+        let (br, bz) = (
+            (r_end / reach).floor() as usize + 1,
+            (z_end / reach).floor() as usize + 1,
+        );
+        let mut bins: Vec<Vec<usize>> = vec![Vec::new(); br * bz];
+        for &i in &water {
+            let [r, z] = cloud.x[i];
+            let (kr, kz) = ((r / reach).floor(), (z / reach).floor());
+            if kr >= -1.0 && kz >= -1.0 && kr <= br as f64 && kz <= bz as f64 {
+                // A particle just outside the grid can still cover its edge nodes.
+                let kr = (kr.max(0.0) as usize).min(br - 1);
+                let kz = (kz.max(0.0) as usize).min(bz - 1);
+                bins[kz * br + kr].push(i);
+            }
+        }
+        for j in 0..nz {
+            for i in 0..nr {
+                let (r, z) = (self.r[i], self.z[j]);
+                let (kr, kz) = (
+                    ((r / reach).floor() as usize).min(br - 1),
+                    ((z / reach).floor() as usize).min(bz - 1),
+                );
+                let (mut u, mut p, mut n) = ([0.0; 2], 0.0, 0u32);
+                for bz_ in kz.saturating_sub(1)..(kz + 2).min(bz) {
+                    for br_ in kr.saturating_sub(1)..(kr + 2).min(br) {
+                        for &q in &bins[bz_ * br + br_] {
+                            let [xr, xz] = cloud.x[q];
+                            if (xr - r).hypot(xz - z) < cloud.h[q] {
+                                u[0] += f.u[q][0];
+                                u[1] += f.u[q][1];
+                                p += f.p[q];
+                                n += 1;
+                            }
+                        }
+                    }
+                }
+                if n > 0 {
+                    let k = self.index(i, j);
+                    let w = 1.0 / n as f64;
+                    self.velocity[k][0] += u[0] * w;
+                    self.velocity[k][1] += u[1] * w;
+                    self.pressure[k] += p * w;
+                    self.covered[k] += 1;
+                }
+            }
+        }
+    }
+
+    fn index(&self, i: usize, j: usize) -> usize {
+        j * self.r.len() + i
+    }
+
+    /// Steps added so far.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The average so far.
+    pub fn field(&self) -> AxisymField {
+        let n = self.covered.len();
+        let mut out = AxisymField {
+            r: self.r.clone(),
+            z: self.z.clone(),
+            velocity: vec![[0.0; 2]; n],
+            pressure: vec![0.0; n],
+            liquid_fraction: vec![0.0; n],
+        };
+        for k in 0..n {
+            let c = self.covered[k];
+            if c > 0 {
+                out.velocity[k] = [
+                    self.velocity[k][0] / c as f64,
+                    self.velocity[k][1] / c as f64,
+                ];
+                out.pressure[k] = self.pressure[k] / c as f64;
+            }
+            out.liquid_fraction[k] = c as f64 / self.steps.max(1) as f64;
+        }
+        // The plate (z = 0) is a no-slip wall; on the axis the radial velocity vanishes.
+        for i in 0..self.r.len() {
+            out.velocity[i] = [0.0; 2];
+        }
+        for j in 0..self.z.len() {
+            out.velocity[self.index(0, j)][0] = 0.0;
+        }
+        out
+    }
+}

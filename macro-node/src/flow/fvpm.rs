@@ -1,0 +1,157 @@
+//! `[fluid] model = "fvpm"`: the paper's FVPM fluid computed before the sediments fly
+//! (one-way coupling, as the paper). The scene's jet — speed, radius, standoff, and the
+//! square plate's half diagonal as the plate radius (outside the field the water is at
+//! rest, and a grain leaves the plate at its corners) — runs in the `fluid` crate's axisymmetric solver
+//! until its plate force is steady; the flow averaged over one more window is written to
+//! the run's folder as a VTK wedge (`fluid-field.vtk`, for ParaView and for the transport)
+//! with its CSV beside it and the jet's report (`fluid.json`), and the transport reads the
+//! field back as an imported axisymmetric field. A run resumed in the same folder, or any
+//! later scene (`model = "imported"`, `file = ".../fluid-field.vtk"`, `axisymmetric =
+//! true`, `axis = [0, 1, 0]`, `volume_fraction = "alpha.water"`), reuses it.
+//!
+//! The fluid is laminar (its k–ε model is not built): the field carries no k or ε, so
+//! the eddy model has nothing to act on; the plate load `summary.json` reports comes
+//! from its pressure.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use fluid::axisym::jet::{JetError, JetSpec, Window, run};
+use serde::{Deserialize, Serialize};
+
+use crate::scene::Scene;
+
+/// The field's file in a run folder.
+pub const FIELD_FILE: &str = "fluid-field.vtk";
+/// Its CSV twin.
+pub const FIELD_CSV: &str = "fluid-field.csv";
+/// The jet's report.
+pub const REPORT_FILE: &str = "fluid.json";
+/// Half-angle of the written wedge, degrees.
+const WEDGE_DEG: f64 = 2.5;
+/// Longest simulated time allowed to reach a steady state, s.
+const MAX_TIME: f64 = 0.02;
+/// The steady-state tolerance on the window-averaged plate force.
+const TOLERANCE: f64 = 0.02;
+/// Fluid particles per jet diameter when the scene leaves it out.
+pub const DEFAULT_PER_DIAMETER: usize = 8;
+
+/// What the fluid computed (`fluid.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FluidReport {
+    /// Fluid particles per jet diameter.
+    pub particles_per_diameter: usize,
+    /// The fluid's force on the plate, averaged over the last window, N.
+    pub plate_force_n: f64,
+    /// The inlet's momentum flux ρQC0 as resolved, N.
+    pub momentum_flux_n: f64,
+    /// Their ratio (1 for a jet turned parallel to the plate).
+    pub plate_force_over_rho_q_c0: f64,
+    /// The radius of a uniform jet with the inlet's mass flux, m.
+    pub resolved_radius_m: f64,
+    /// Mean pressure of the fluid within a spacing of the plate's centre, Pa.
+    pub stagnation_pressure_pa: f64,
+    /// Over ½ρC0².
+    pub stagnation_over_half_rho_c2: f64,
+    /// Simulated time at which the flow was judged steady, s.
+    pub steady_at_s: f64,
+    /// Simulated time at the end, s.
+    pub simulated_s: f64,
+    /// Wall-clock time of the fluid, s.
+    pub wall_time_s: f64,
+    /// Time steps.
+    pub steps: u64,
+    /// Particle-steps.
+    pub particle_steps: u64,
+    /// Largest number of particles at once.
+    pub particles_max: usize,
+    /// Film thickness by volume (r, h), m.
+    pub film_thickness_m: Vec<[f64; 2]>,
+    /// The averaged field's grid: nodes along r and z.
+    pub field_nodes: [usize; 2],
+}
+
+/// Why the fluid gave no field.
+#[derive(Debug, thiserror::Error)]
+pub enum FvpmError {
+    /// The jet's parameters or its solver.
+    #[error("fluid (fvpm): {0}")]
+    Jet(#[from] JetError),
+    /// Writing or reading the run folder.
+    #[error("fluid (fvpm): {path}: {cause}")]
+    Io {
+        /// File.
+        path: String,
+        /// Cause.
+        cause: String,
+    },
+}
+
+/// The jet a scene describes.
+pub fn spec_of(scene: &Scene) -> JetSpec {
+    let f = &scene.fluid;
+    JetSpec {
+        speed: f.speed,
+        radius: f.radius,
+        standoff: f.standoff.unwrap_or(5.0 * f.radius),
+        // The film must cover the square plate to its corners, where a grain leaves it.
+        plate_radius: std::f64::consts::FRAC_1_SQRT_2 * scene.target.plate,
+        per_diameter: f.particles_per_diameter.unwrap_or(DEFAULT_PER_DIAMETER),
+        ..JetSpec::default()
+    }
+}
+
+/// The field in `dir`: reused when `reuse` and a report and field are there, otherwise
+/// computed (`progress` sees every window) and written. Returns the field's path.
+pub fn field_in(
+    scene: &Scene,
+    dir: &Path,
+    reuse: bool,
+    progress: impl FnMut(&Window),
+) -> Result<(PathBuf, FluidReport), FvpmError> {
+    let (field, report_path) = (dir.join(FIELD_FILE), dir.join(REPORT_FILE));
+    let io = |p: &Path, e: &dyn std::fmt::Display| FvpmError::Io {
+        path: p.display().to_string(),
+        cause: e.to_string(),
+    };
+    if reuse && field.exists() && report_path.exists() {
+        let text = std::fs::read_to_string(&report_path).map_err(|e| io(&report_path, &e))?;
+        let report: FluidReport = serde_json::from_str(&text).map_err(|e| io(&report_path, &e))?;
+        return Ok((field, report));
+    }
+    let spec = spec_of(scene);
+    let mut progress = progress;
+    let r = run(&spec, MAX_TIME, TOLERANCE, |w, _| progress(w))?;
+    let half = 0.5 * 998.2 * spec.speed * spec.speed;
+    let report = FluidReport {
+        particles_per_diameter: spec.per_diameter,
+        plate_force_n: r.plate_force_n,
+        momentum_flux_n: r.momentum_flux_n,
+        plate_force_over_rho_q_c0: r.plate_force_n / r.momentum_flux_n,
+        resolved_radius_m: r.resolved_radius_m,
+        stagnation_pressure_pa: r.stagnation_pressure_pa,
+        stagnation_over_half_rho_c2: r.stagnation_pressure_pa / half,
+        steady_at_s: r.steady_at_s,
+        simulated_s: r.simulated_s,
+        wall_time_s: r.fluid_wall_time_s,
+        steps: r.steps,
+        particle_steps: r.particle_steps,
+        particles_max: r.particles_max,
+        film_thickness_m: r.film_thickness_m.clone(),
+        field_nodes: [r.field.r.len(), r.field.z.len()],
+    };
+    let write = |path: &Path, what: &dyn Fn(&mut Vec<u8>) -> std::io::Result<()>| {
+        let mut bytes = Vec::new();
+        what(&mut bytes).map_err(|e| io(path, &e))?;
+        let tmp = path.with_extension("tmp-write");
+        protocol::files::replace_atomically(path, &tmp, &bytes).map_err(|e| io(path, &e))
+    };
+    write(&dir.join(FIELD_CSV), &|b| r.field.write_csv(b))?;
+    write(&field, &|b| r.field.write_vtk(b, WEDGE_DEG))?;
+    // The report last: its presence says the field beside it is whole.
+    write(&report_path, &|b| {
+        let text = serde_json::to_string_pretty(&report).map_err(std::io::Error::other)?;
+        b.write_all(text.as_bytes())
+    })?;
+    Ok((field, report))
+}
