@@ -6,14 +6,15 @@
 //! `cargo run --release -p fluid --example jet -- [--per-diameter N] [--unscaled]
 //! [--shift X] [--surface-shift tangential|full] [--max-time S] [--tolerance T]
 //! [--window W] [--plate-radius M] [--pressure-floor PA] [--wall-flux particle|mirror]
-//! [--wall-stop on|off] [--snapshots DIR] [--field FILE.vtk]`
+//! [--wall-stop on|off] [--k-epsilon] [--snapshots DIR] [--field FILE.vtk]`
 //!
 //! `--unscaled`: AUSM+-up without its low-Mach scaling; `--shift X`: the particle-velocity
 //! correction at X × C0 (default 0.05); `--pressure-floor PA`: the lowest gauge pressure
 //! (default 0; `-inf` for none); `--window W`: the steady-state windows in transit times
 //! (default 0.25); `--snapshots DIR`: the particles as CSV at every window; `--field
 //! FILE.vtk`: the flow averaged over the last window, as VTK (the macro-node's imported
-//! axisymmetric field, `U`, `p`, `alpha.water`) and as CSV beside it.
+//! axisymmetric field, `U`, `p`, `alpha.water`) and as CSV beside it; `--k-epsilon`: the
+//! standard k–ε model with wall functions (default laminar).
 
 use std::io::Write;
 
@@ -67,6 +68,7 @@ fn main() -> Result<()> {
             "--max-time" => max_time = number("--max-time")?,
             "--tolerance" => tolerance = number("--tolerance")?,
             "--unscaled" => spec.low_mach_scaling = false,
+            "--k-epsilon" => spec.turbulence = Some(fluid::axisym::turbulence::KEpsilon::default()),
             "--wall-stop" => {
                 spec.wall_stop = match value("--wall-stop")?.as_str() {
                     "on" => true,
@@ -77,7 +79,7 @@ fn main() -> Result<()> {
             "--snapshots" => snapshots = Some(std::path::PathBuf::from(value("--snapshots")?)),
             "--field" => field = Some(std::path::PathBuf::from(value("--field")?)),
             other => bail!(
-                "{other:?}: expected --per-diameter, --shift, --surface-shift, --window, --plate-radius, --pressure-floor, --wall-flux, --wall-stop, --snapshots, --field, --max-time, --tolerance or --unscaled"
+                "{other:?}: expected --per-diameter, --shift, --surface-shift, --window, --plate-radius, --pressure-floor, --wall-flux, --wall-stop, --snapshots, --field, --k-epsilon, --max-time, --tolerance or --unscaled"
             ),
         }
     }

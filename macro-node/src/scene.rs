@@ -5,7 +5,8 @@
 //! [fluid]
 //! model = "impinging-jet"    # or "fvpm", "imported", "uniform", "still"
 //! # fvpm: the FVPM fluid's axisymmetric jet is computed first (speed, radius, standoff,
-//! # the plate's half side as its radius), particles_per_diameter = 8 (4–128)
+//! # the plate's half diagonal as its radius), particles_per_diameter = 8 (4–128),
+//! # turbulence = "k-epsilon" (or "laminar")
 //! # imported: file = "internal.vtu" (relative to the scene), axisymmetric = true,
 //! # axis = [0, 1, 0], origin = [0, 0, 0], velocity = "U",
 //! # volume_fraction = "alpha.water", gas = "air", pressure = "p" (see FluidSection)
@@ -105,6 +106,10 @@ pub struct FluidSection {
     /// paper's 32; default 8, the coarsest that is steady).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub particles_per_diameter: Option<usize>,
+    /// `fvpm`: `k-epsilon` (the paper's standard k–ε with wall functions, the default) or
+    /// `laminar` (no turbulence, nothing paid for it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub turbulence: Option<String>,
 }
 
 fn water() -> String {
@@ -412,10 +417,18 @@ impl Scene {
                     return bad(
                         "fluid.intensity",
                         format!(
-                            "{}: the FVPM fluid is laminar (its k–ε model is not built), so \
-                             it gives no turbulence to set; leave it out",
+                            "{}: the FVPM fluid computes its own turbulence (fluid.turbulence \
+                             = \"k-epsilon\" or \"laminar\"); leave it out",
                             self.fluid.intensity
                         ),
+                    );
+                }
+                if let Some(t) = &self.fluid.turbulence
+                    && !matches!(t.as_str(), "k-epsilon" | "laminar")
+                {
+                    return bad(
+                        "fluid.turbulence",
+                        format!("{t:?}: expected k-epsilon or laminar"),
                     );
                 }
             }
@@ -425,6 +438,16 @@ impl Scene {
                     format!("{m:?}: expected impinging-jet, fvpm, imported, uniform or still"),
                 );
             }
+        }
+        if self.fluid.model != "fvpm" && self.fluid.turbulence.is_some() {
+            return bad(
+                "fluid.turbulence",
+                format!(
+                    "only for model = \"fvpm\" (this scene's is {:?}; the analytic jet's is \
+                     fluid.intensity)",
+                    self.fluid.model
+                ),
+            );
         }
         if self.fluid.model != "fvpm" && self.fluid.particles_per_diameter.is_some() {
             return bad(
@@ -629,7 +652,7 @@ mod tests {
             (
                 "model = \"impinging-jet\"",
                 "model = \"fvpm\"",
-                "the FVPM fluid is laminar",
+                "computes its own turbulence",
             ),
             // Impossible values name their limit.
             ("dt_factor = 0.05", "dt_factor = 100", "at most 0.25"),
@@ -668,7 +691,12 @@ mod tests {
             (
                 "standoff = 5e-3",
                 "standoff = 5e-3\nintensity = 0.05",
-                "the FVPM fluid is laminar",
+                "computes its own turbulence",
+            ),
+            (
+                "turbulence = \"k-epsilon\"",
+                "turbulence = \"k-omega\"",
+                "fluid.turbulence: \"k-omega\": expected k-epsilon or laminar",
             ),
             ("fluid = \"water\"", "fluid = \"air\"", "only \"water\""),
             (

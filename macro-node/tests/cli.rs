@@ -920,11 +920,12 @@ fn a_study_without_uniform_grids_says_it_did_not_search_them() {
 
 #[test]
 fn an_fvpm_fluid_runs_first_then_the_sediments_fly_through_its_field() {
-    // `[fluid] model = "fvpm"` at 8 particles per jet diameter (the fluid about 30 s on
-    // one thread): the plate force the fluid reports is ρQC0 within 3 %, its field read
+    // `[fluid] model = "fvpm"` at 8 particles per jet diameter with k–ε (the fluid about
+    // 30 s on one thread): the plate force the fluid reports is ρQC0 within 3 %, its field read
     // back as an imported wedge loads the plate with ρQV within 5 % (an independent
     // integral of its pressure over the scene's plate), the field's files are in the run
-    // folder, and the sediments fly (most leave the plate). A resumed run reuses the
+    // folder, its k and ε reach the eddy model, and the sediments fly (most leave the
+    // plate). A resumed run reuses the
     // field: the report is the same file, nothing recomputed.
     let d = dir("fvpm");
     let text = std::fs::read_to_string(concat!(
@@ -971,7 +972,7 @@ fn an_fvpm_fluid_runs_first_then_the_sediments_fly_through_its_field() {
         .as_f64()
         .unwrap();
     assert!((load - 1.0).abs() < 0.05, "imported plate load {load} ρQV");
-    assert_eq!(v["turbulence"], "laminar");
+    assert_eq!(v["turbulence"], "k-epsilon");
     let left = v["fates"]["left"].as_u64().unwrap_or(0);
     assert!(left > 100, "{}", v["fates"]);
     let g = v["global_erosion_rate_mg_per_kg"].as_f64().unwrap();

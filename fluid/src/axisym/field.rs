@@ -13,8 +13,8 @@
 //!
 //! [`AxisymField::write_vtk`] writes a legacy VTK unstructured grid of the field revolved
 //! by a small angle about the axis — a wedge, as OpenFOAM writes axisymmetric cases,
-//! hexahedra and prisms on the axis — with point arrays `U` (m/s), `p` (Pa) and
-//! `alpha.water`, the file's axis y from the plate into the water, the plate at y = 0:
+//! hexahedra and prisms on the axis — with point arrays `U` (m/s), `p` (Pa),
+//! `alpha.water` and, when turbulent, `k` (m²/s²) and `epsilon` (m²/s³), the file's axis y from the plate into the water, the plate at y = 0:
 //! the macro-node reads it as an imported axisymmetric field (`[fluid] model =
 //! "imported"`, `axisymmetric = true`, `axis = [0, 1, 0]`, `volume_fraction =
 //! "alpha.water"`).
@@ -48,6 +48,9 @@ pub struct AxisymField {
     pub pressure: Vec<f64>,
     /// Share of the averaged steps the node was in the water, 0–1.
     pub liquid_fraction: Vec<f64>,
+    /// Turbulent kinetic energy k and its dissipation ε per node, m²/s² and m²/s³ (none:
+    /// laminar).
+    pub turbulence: Option<Vec<[f64; 2]>>,
 }
 
 impl AxisymField {
@@ -60,6 +63,7 @@ impl AxisymField {
             velocity: vec![velocity; n],
             pressure: vec![pressure; n],
             liquid_fraction: vec![1.0; n],
+            turbulence: None,
         }
     }
 
@@ -174,16 +178,30 @@ impl AxisymField {
         for &(n, _) in &order {
             writeln!(out, "{:e}", self.liquid_fraction[n])?;
         }
+        if let Some(t) = &self.turbulence {
+            for (name, c) in [("k", 0), ("epsilon", 1)] {
+                writeln!(out, "SCALARS {name} double 1")?;
+                writeln!(out, "LOOKUP_TABLE default")?;
+                for &(n, _) in &order {
+                    writeln!(out, "{:e}", t[n][c])?;
+                }
+            }
+        }
         Ok(())
     }
 
-    /// Writes the nodes as CSV: `r_m,z_m,u_r_m_s,u_z_m_s,p_pa,liquid_fraction`.
+    /// Writes the nodes as CSV: `r_m,z_m,u_r_m_s,u_z_m_s,p_pa,liquid_fraction` and, when
+    /// turbulent, `k_m2_s2,epsilon_m2_s3`.
     pub fn write_csv(&self, out: &mut impl Write) -> std::io::Result<()> {
-        writeln!(out, "r_m,z_m,u_r_m_s,u_z_m_s,p_pa,liquid_fraction")?;
+        write!(out, "r_m,z_m,u_r_m_s,u_z_m_s,p_pa,liquid_fraction")?;
+        if self.turbulence.is_some() {
+            write!(out, ",k_m2_s2,epsilon_m2_s3")?;
+        }
+        writeln!(out)?;
         for j in 0..self.z.len() {
             for i in 0..self.r.len() {
                 let n = self.index(i, j);
-                writeln!(
+                write!(
                     out,
                     "{:e},{:e},{:e},{:e},{:e},{:e}",
                     self.r[i],
@@ -193,6 +211,10 @@ impl AxisymField {
                     self.pressure[n],
                     self.liquid_fraction[n]
                 )?;
+                if let Some(t) = &self.turbulence {
+                    write!(out, ",{:e},{:e}", t[n][0], t[n][1])?;
+                }
+                writeln!(out)?;
             }
         }
         Ok(())
@@ -207,6 +229,8 @@ pub struct Averager {
     z: Vec<f64>,
     velocity: Vec<P2>,
     pressure: Vec<f64>,
+    turbulence: Vec<[f64; 2]>,
+    turbulent: bool,
     covered: Vec<u64>,
     steps: u64,
 }
@@ -226,6 +250,8 @@ impl Averager {
             z,
             velocity: vec![[0.0; 2]; n],
             pressure: vec![0.0; n],
+            turbulence: vec![[0.0; 2]; n],
+            turbulent: false,
             covered: vec![0; n],
             steps: 0,
         }
@@ -235,6 +261,7 @@ impl Averager {
     /// particles whose kernel covers it.
     pub fn add(&mut self, cloud: &Cloud, f: &Fields) {
         self.steps += 1;
+        self.turbulent |= cloud.turbulence.is_some();
         let water: Vec<usize> = (0..cloud.x.len())
             .filter(|&i| cloud.kind[i] != Kind::Wall)
             .collect();
@@ -266,7 +293,7 @@ impl Averager {
                     ((r / reach).floor() as usize).min(br - 1),
                     ((z / reach).floor() as usize).min(bz - 1),
                 );
-                let (mut u, mut p, mut n) = ([0.0; 2], 0.0, 0u32);
+                let (mut u, mut p, mut t, mut n) = ([0.0; 2], 0.0, [0.0; 2], 0u32);
                 for bz_ in kz.saturating_sub(1)..(kz + 2).min(bz) {
                     for br_ in kr.saturating_sub(1)..(kr + 2).min(br) {
                         for &q in &bins[bz_ * br + br_] {
@@ -275,6 +302,8 @@ impl Averager {
                                 u[0] += f.u[q][0];
                                 u[1] += f.u[q][1];
                                 p += f.p[q];
+                                t[0] += cloud.k[q];
+                                t[1] += cloud.epsilon[q];
                                 n += 1;
                             }
                         }
@@ -286,6 +315,8 @@ impl Averager {
                     self.velocity[k][0] += u[0] * w;
                     self.velocity[k][1] += u[1] * w;
                     self.pressure[k] += p * w;
+                    self.turbulence[k][0] += t[0] * w;
+                    self.turbulence[k][1] += t[1] * w;
                     self.covered[k] += 1;
                 }
             }
@@ -310,6 +341,7 @@ impl Averager {
             velocity: vec![[0.0; 2]; n],
             pressure: vec![0.0; n],
             liquid_fraction: vec![0.0; n],
+            turbulence: self.turbulent.then(|| vec![[0.0; 2]; n]),
         };
         for k in 0..n {
             let c = self.covered[k];
@@ -319,6 +351,12 @@ impl Averager {
                     self.velocity[k][1] / c as f64,
                 ];
                 out.pressure[k] = self.pressure[k] / c as f64;
+                if let Some(t) = &mut out.turbulence {
+                    t[k] = [
+                        self.turbulence[k][0] / c as f64,
+                        self.turbulence[k][1] / c as f64,
+                    ];
+                }
             }
             out.liquid_fraction[k] = c as f64 / self.steps.max(1) as f64;
         }

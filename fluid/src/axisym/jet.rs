@@ -72,6 +72,7 @@ use std::time::Instant;
 
 use super::field::{Averager, AxisymField};
 use super::solver::{Cloud, Kernel, Kind, Physics, StepError, SurfaceShift, WallFlux};
+use super::turbulence::KEpsilon;
 use crate::tait::Tait;
 
 /// The jet and its numerics.
@@ -114,6 +115,10 @@ pub struct JetSpec {
     pub wall_stop: bool,
     /// The lowest gauge pressure, Pa ([`Physics::pressure_floor`]; −∞: none).
     pub pressure_floor: f64,
+    /// The standard k–ε model with wall functions ([`KEpsilon`]); none: laminar. The
+    /// inlet's k and ε are fully developed pipe flow's at the jet's Reynolds number
+    /// ([`KEpsilon::pipe_inlet`]).
+    pub turbulence: Option<KEpsilon>,
 }
 
 impl Default for JetSpec {
@@ -141,6 +146,7 @@ impl Default for JetSpec {
             wall_flux: WallFlux::Mirror,
             wall_stop: true,
             pressure_floor: 0.0,
+            turbulence: None,
         }
     }
 }
@@ -344,6 +350,18 @@ pub fn run(
     cloud.surface_shift = spec.surface_shift;
     cloud.wall_flux = spec.wall_flux;
     cloud.wall_stop = spec.wall_stop;
+    cloud.wall_spacing = dx;
+    cloud.turbulence = spec.turbulence;
+    let inlet_turbulence = match &spec.turbulence {
+        Some(m) => m.pipe_inlet(spec.speed, 2.0 * spec.radius, spec.viscosity / rho0),
+        None => [0.0; 2],
+    };
+    for i in 0..cloud.x.len() {
+        if cloud.kind[i] != Kind::Wall {
+            cloud.k[i] = inlet_turbulence[0];
+            cloud.epsilon[i] = inlet_turbulence[1];
+        }
+    }
     // Every column of the jet carries the mass of its particle in a row of the falling
     // column's middle: density ρ₀ there, the jet's edge at the cloud's edge (a kernel
     // radius outside its outer particles).
@@ -405,7 +423,7 @@ pub fn run(
             top += dx;
             for (k, &m) in column_mass.iter().enumerate() {
                 let r = (k as f64 + 0.5) * dx;
-                cloud.push([r, top], h, Kind::Inlet, m, jet_u);
+                cloud.push([r, top], h, Kind::Inlet, m, jet_u, inlet_turbulence);
             }
             changed = true;
         }

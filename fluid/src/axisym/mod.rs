@@ -6,3 +6,4 @@ pub mod field;
 pub mod geometry;
 pub mod jet;
 pub mod solver;
+pub mod turbulence;

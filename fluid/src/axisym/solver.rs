@@ -35,6 +35,7 @@ use rayon::prelude::*;
 
 use super::disc::{DiscError, disc_geometry};
 use super::geometry::{Geometry, GeometryError, P2, geometry};
+use super::turbulence::KEpsilon;
 use crate::ausm_plus::{State, flux, flux_up};
 use crate::tait::Tait;
 
@@ -177,6 +178,15 @@ pub struct Cloud {
     /// Without it nothing keeps fluid particles that move with the fluid out of the
     /// wall's layers.
     pub wall_stop: bool,
+    /// The turbulence model (none: laminar, and nothing is paid for it).
+    pub turbulence: Option<KEpsilon>,
+    /// Turbulent kinetic energy per particle, m²/s² (0 when laminar).
+    pub k: Vec<f64>,
+    /// Its dissipation rate per particle, m²/s³ (0 when laminar).
+    pub epsilon: Vec<f64>,
+    /// The wall particles' spacing, m: a fluid particle's distance to the wall surface
+    /// is its distance to the nearest wall particle less half of it (the wall function).
+    pub wall_spacing: f64,
     /// The fluid's pressure on each wall particle over the last step, Pa (0 for the other
     /// kinds): the normal part of the fluid's force on it (along Σ_j Γ_ij over its fluid
     /// neighbours) over its wetted area Σ_j |Γ_ij|.
@@ -255,6 +265,10 @@ impl Cloud {
             surface_shift: SurfaceShift::default(),
             wall_flux: WallFlux::default(),
             wall_stop: false,
+            turbulence: None,
+            k: vec![0.0; n],
+            epsilon: vec![0.0; n],
+            wall_spacing: 0.0,
             wall_pressure: vec![0.0; n],
         })
     }
@@ -309,6 +323,9 @@ impl Cloud {
         if moving {
             self.geometry = self.kernel.geometry(&self.x, &self.h)?;
         }
+        if let Some(model) = self.turbulence {
+            model.advance(self, dt, physics)?;
+        }
         self.wall_force = [
             0.5 * (k1.wall_force[0] + k2.wall_force[0]),
             0.5 * (k1.wall_force[1] + k2.wall_force[1]),
@@ -323,14 +340,17 @@ impl Cloud {
         Ok(())
     }
 
-    /// Adds a particle at `x` with kernel radius `h`, mass `mass` (kg per radian) and
-    /// velocity `u`; the geometry is rebuilt by [`Cloud::rebuild`].
-    pub fn push(&mut self, x: P2, h: f64, kind: Kind, mass: f64, u: P2) {
+    /// Adds a particle at `x` with kernel radius `h`, mass `mass` (kg per radian),
+    /// velocity `u` and turbulence (k, ε) (m²/s², m²/s³; zeros when laminar); the
+    /// geometry is rebuilt by [`Cloud::rebuild`].
+    pub fn push(&mut self, x: P2, h: f64, kind: Kind, mass: f64, u: P2, turbulence: [f64; 2]) {
         self.x.push(x);
         self.h.push(h);
         self.kind.push(kind);
         self.mass.push(mass);
         self.momentum.push([mass * u[0], mass * u[1]]);
+        self.k.push(turbulence[0]);
+        self.epsilon.push(turbulence[1]);
         self.wall_pressure.push(0.0);
     }
 
@@ -348,6 +368,8 @@ impl Cloud {
         by(&mut self.mass, keep);
         by(&mut self.momentum, keep);
         by(&mut self.wall_pressure, keep);
+        by(&mut self.k, keep);
+        by(&mut self.epsilon, keep);
     }
 
     /// Recomputes the geometry after particles were added or removed (the geometry depends
@@ -358,9 +380,13 @@ impl Cloud {
     }
 
     /// The largest stable step (s) at CFL number `cfl`: acoustic h/(a + |u|) and viscous
-    /// ρ h²/μ limits (mirror walls left out: their state is not used).
+    /// ρ h²/(μ + μ_t) limits (mirror walls left out: their state is not used).
     pub fn stable_step(&self, physics: &Physics, cfl: f64) -> Result<f64, StepError> {
         let f = self.fields(physics)?;
+        let mu_t = match &self.turbulence {
+            Some(m) => m.viscosity(self, &self.x, &self.geometry, &f, physics),
+            None => vec![0.0; self.x.len()],
+        };
         let mut dt = f64::INFINITY;
         for i in 0..self.x.len() {
             // A mirror wall's own state takes no part in the fluxes.
@@ -369,8 +395,9 @@ impl Cloud {
             }
             let speed = f.u[i][0].hypot(f.u[i][1]);
             dt = dt.min(cfl * self.h[i] / (f.a[i] + speed));
-            if physics.viscosity > 0.0 {
-                dt = dt.min(cfl * 0.5 * f.rho[i] * self.h[i] * self.h[i] / physics.viscosity);
+            let mu = physics.viscosity + mu_t[i];
+            if mu > 0.0 {
+                dt = dt.min(cfl * 0.5 * f.rho[i] * self.h[i] * self.h[i] / mu);
             }
         }
         Ok(dt)
@@ -441,37 +468,51 @@ struct Derivative {
     dq: Vec<P2>,
 }
 
-/// Deviatoric stress (s_rr, s_rz, s_zz, s_θθ) of every particle, Pa.
-fn stresses(x: &[P2], h: &[f64], g: &Geometry, f: &Fields, mu: f64) -> Vec<[f64; 4]> {
+/// The velocity gradient of particle `i`, grad[c][d] = ∂u_c/∂x_d, and its hoop strain
+/// u_r/r: ∇u_i = [Σ_j ½(u_i + u_j) ⊗ Γ_ij + u_i ⊗ Γ_i^b − (u_i ⊗ e_r) A_i]/V_i (exact for a
+/// uniform field).
+pub(crate) fn velocity_gradient(
+    i: usize,
+    x: &[P2],
+    h: &[f64],
+    g: &Geometry,
+    u: &[P2],
+) -> ([[f64; 2]; 2], f64) {
+    let ui = u[i];
+    let mut grad = [[0.0; 2]; 2];
+    let row = g.neighbours.row(i);
+    let gam = &g.gamma[g.neighbours.offset[i]..g.neighbours.offset[i + 1]];
+    for (&j, gij) in row.iter().zip(gam) {
+        let uj = u[j as usize];
+        for c in 0..2 {
+            for d in 0..2 {
+                grad[c][d] += 0.5 * (ui[c] + uj[c]) * gij[d];
+            }
+        }
+    }
+    for c in 0..2 {
+        for d in 0..2 {
+            grad[c][d] += ui[c] * g.boundary[i][d];
+        }
+        grad[c][0] -= ui[c] * g.area[i];
+    }
+    let v = g.volume[i];
+    for row in &mut grad {
+        for e in row.iter_mut() {
+            *e /= v;
+        }
+    }
+    (grad, ui[0] / x[i][0].max(0.5 * h[i]))
+}
+
+/// Deviatoric stress (s_rr, s_rz, s_zz, s_θθ) of every particle, Pa, with its dynamic
+/// viscosity `mu[i]` (molecular plus eddy, Pa s).
+fn stresses(x: &[P2], h: &[f64], g: &Geometry, f: &Fields, mu: &[f64]) -> Vec<[f64; 4]> {
     (0..x.len())
         .into_par_iter()
         .map(|i| {
-            let ui = f.u[i];
-            // ∇u as grad[c][d] = ∂u_c/∂x_d.
-            let mut grad = [[0.0; 2]; 2];
-            let row = g.neighbours.row(i);
-            let gam = &g.gamma[g.neighbours.offset[i]..g.neighbours.offset[i + 1]];
-            for (&j, gij) in row.iter().zip(gam) {
-                let uj = f.u[j as usize];
-                for c in 0..2 {
-                    for d in 0..2 {
-                        grad[c][d] += 0.5 * (ui[c] + uj[c]) * gij[d];
-                    }
-                }
-            }
-            for c in 0..2 {
-                for d in 0..2 {
-                    grad[c][d] += ui[c] * g.boundary[i][d];
-                }
-                grad[c][0] -= ui[c] * g.area[i];
-            }
-            let v = g.volume[i];
-            for row in &mut grad {
-                for e in row.iter_mut() {
-                    *e /= v;
-                }
-            }
-            let hoop = ui[0] / x[i][0].max(0.5 * h[i]);
+            let (grad, hoop) = velocity_gradient(i, x, h, g, &f.u);
+            let mu = mu[i];
             let div = grad[0][0] + grad[1][1] + hoop;
             [
                 2.0 * mu * (grad[0][0] - div / 3.0),
@@ -495,8 +536,16 @@ fn derivative(
     let kind = &c.kind;
     let moving = c.kernel == Kernel::Disc;
     let f = fields_at(x, g, kind, mass, momentum, physics)?;
-    let s = if physics.viscosity > 0.0 {
-        Some(stresses(x, &c.h, g, &f, physics.viscosity))
+    let s = if physics.viscosity > 0.0 || c.turbulence.is_some() {
+        let mu: Vec<f64> = match &c.turbulence {
+            Some(model) => model
+                .viscosity(c, x, g, &f, physics)
+                .into_iter()
+                .map(|mu_t| physics.viscosity + mu_t)
+                .collect(),
+            None => vec![physics.viscosity; x.len()],
+        };
+        Some(stresses(x, &c.h, g, &f, &mu))
     } else {
         None
     };

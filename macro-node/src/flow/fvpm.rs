@@ -9,9 +9,10 @@
 //! later scene (`model = "imported"`, `file = ".../fluid-field.vtk"`, `axisymmetric =
 //! true`, `axis = [0, 1, 0]`, `volume_fraction = "alpha.water"`), reuses it.
 //!
-//! The fluid is laminar (its k–ε model is not built): the field carries no k or ε, so
-//! the eddy model has nothing to act on; the plate load `summary.json` reports comes
-//! from its pressure.
+//! Turbulence: the standard k–ε model with wall functions by default (`turbulence =
+//! "laminar"` switches it off), the inlet at fully developed pipe flow's k and ε; the
+//! field carries k and ε, so the eddy model takes them. The plate load `summary.json`
+//! reports comes from the field's pressure.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -69,6 +70,8 @@ pub struct FluidReport {
     pub film_thickness_m: Vec<[f64; 2]>,
     /// The averaged field's grid: nodes along r and z.
     pub field_nodes: [usize; 2],
+    /// `k-epsilon` or `laminar`.
+    pub turbulence: String,
 }
 
 /// Why the fluid gave no field.
@@ -97,6 +100,8 @@ pub fn spec_of(scene: &Scene) -> JetSpec {
         // The film must cover the square plate to its corners, where a grain leaves it.
         plate_radius: std::f64::consts::FRAC_1_SQRT_2 * scene.target.plate,
         per_diameter: f.particles_per_diameter.unwrap_or(DEFAULT_PER_DIAMETER),
+        turbulence: (f.turbulence.as_deref() != Some("laminar"))
+            .then(fluid::axisym::turbulence::KEpsilon::default),
         ..JetSpec::default()
     }
 }
@@ -139,6 +144,11 @@ pub fn field_in(
         particles_max: r.particles_max,
         film_thickness_m: r.film_thickness_m.clone(),
         field_nodes: [r.field.r.len(), r.field.z.len()],
+        turbulence: if spec.turbulence.is_some() {
+            "k-epsilon".into()
+        } else {
+            "laminar".into()
+        },
     };
     let write = |path: &Path, what: &dyn Fn(&mut Vec<u8>) -> std::io::Result<()>| {
         let mut bytes = Vec::new();

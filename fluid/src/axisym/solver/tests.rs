@@ -421,3 +421,59 @@ fn a_tangential_correction_does_not_push_a_surface_particle_out() {
         "tangential: {tangential} m/s"
     );
 }
+
+#[test]
+fn k_epsilon_decays_as_homogeneous_turbulence_does() {
+    // A block of water at rest, no gravity, uniform k₀ and ε₀, far from any wall: no
+    // production, no diffusion, so dk/dt = −ε, dε/dt = −C₂ε²/k, whose solution is
+    // k = k₀ (1 + (C₂ − 1) ε₀ t/k₀)^(−1/(C₂ − 1)). After one eddy turnover k₀/ε₀ in
+    // 2000 steps the semi-implicit update is within 0.2 % (first order in Δt), and a
+    // laminar cloud carries no k at all.
+    let physics = Physics {
+        gravity: [0.0, 0.0],
+        viscosity: 0.0,
+        ..physics()
+    };
+    let dx = 1e-3;
+    let mut x = Vec::new();
+    for l in 0..6 {
+        for k in 0..6 {
+            x.push([(k as f64 + 10.5) * dx, (l as f64 + 0.5) * dx]);
+        }
+    }
+    let n = x.len();
+    let mut c = Cloud::at_rest(
+        x,
+        vec![1.2 * dx; n],
+        vec![Kind::Fluid; n],
+        &vec![physics.eos.rho0; n],
+        Kernel::Disc,
+    )
+    .unwrap();
+    let model = crate::axisym::turbulence::KEpsilon::default();
+    c.turbulence = Some(model);
+    let (k0, e0) = (1.0e-4, 1.0e-3);
+    c.k = vec![k0; n];
+    c.epsilon = vec![e0; n];
+    let t = k0 / e0;
+    let steps = 2000;
+    for _ in 0..steps {
+        model.advance(&mut c, t / steps as f64, &physics).unwrap();
+    }
+    let want = k0 * (1.0 + (model.c2 - 1.0) * e0 * t / k0).powf(-1.0 / (model.c2 - 1.0));
+    for &k in &c.k {
+        assert!((k - want).abs() / want < 2e-3, "k {k} against {want}");
+    }
+    let laminar = disc_tank(4, 4, dx, 1.2, true, &physics);
+    assert!(laminar.turbulence.is_none() && laminar.k.iter().all(|&k| k == 0.0));
+}
+
+#[test]
+fn the_pipe_inlet_has_the_hydraulic_diameter_estimate() {
+    // physics.md §7.5 at the paper's jet: U = 10 m/s, D = 3 mm, ν = 1e-6 m²/s (Re = 3e4):
+    // λ = 1/(1.8 log₁₀ 3e4 − 1.64)² = 0.02426, u*² = 0.3032, k = 1.011 m²/s²,
+    // ε = u*³/(κ D/10) = 1357 m²/s³.
+    let [k, e] = crate::axisym::turbulence::KEpsilon::default().pipe_inlet(10.0, 3e-3, 1e-6);
+    assert!((k - 1.011).abs() < 2e-3, "k {k}");
+    assert!((e - 1357.0).abs() < 3.0, "ε {e}");
+}

@@ -1,0 +1,275 @@
+//! The standard k–ε model with the standard wall function (paper §II.A.1, eqs. 5–6;
+//! physics.md §7.2–7.3), on the particles of the axisymmetric fluid.
+//!
+//! Each fluid particle carries k and ε, moving with it (the particles move with the
+//! water, so their advection is the particles' own motion; what the velocity correction
+//! moves across faces is left out, 5 % of C0 at most). After every fluid step, with the
+//! step's end state:
+//!
+//! * production P = μ_t Φ, Φ = 2(∂u_r/∂r² + ∂u_z/∂z² + (u_r/r)²) + (∂u_r/∂z + ∂u_z/∂r)²
+//!   − ⅔ (∇·u)², μ_t = ρ C_μ k²/ε;
+//! * diffusion between fluid particles, two-point: Σ_j (μ + μ̄_t/σ) |Γ_ij| (φ_j − φ_i)/d_ij
+//!   over m_i (no flux to walls: ∂k/∂n = 0 there, nor to the cloud's edge);
+//! * k ← (k + Δt(P/ρ + D_k))/(1 + Δt ε/k), ε ← (ε + Δt(C₁ε P/(ρk) + D_ε))/(1 + Δt C₂ε/k):
+//!   the sinks implicit, so k and ε stay positive whatever the step.
+//!
+//! Next to a wall (a wall particle within 0.4 (h_i + h_j), as the wall stop): the
+//! distance to the wall surface y_P is the distance to the nearest wall particle less
+//! half the wall spacing; u_τ = C_μ^¼ k^½, y* = u_τ y_P/ν; above y⁺_lam = 11.53 the wall
+//! stress is τ_w = ρ u_τ κ U_P/ln(E y*) (U_P the particle's speed along the wall), the
+//! production P = τ_w u_τ/(κ y_P), ε = C_μ^¾ k^{3/2}/(κ y_P), and the particle's eddy
+//! viscosity is what carries τ_w over y_P (μ + μ_t = τ_w y_P/U_P); below it the sublayer
+//! is laminar (μ_t = 0, no production). Wall particles take the mean eddy viscosity of
+//! their fluid neighbours next to them, so a fluid–wall face carries the wall stress.
+//!
+//! The isotropic part −⅔ρk of the Reynolds stress is left in the pressure (a modified
+//! pressure, as usual for incompressible k–ε).
+
+use rayon::prelude::*;
+
+use super::geometry::{Geometry, P2};
+use super::solver::{Cloud, Fields, Kind, Physics, StepError, velocity_gradient};
+
+/// The model's constants.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KEpsilon {
+    /// C_μ.
+    pub c_mu: f64,
+    /// C₁ε.
+    pub c1: f64,
+    /// C₂ε.
+    pub c2: f64,
+    /// σ_k.
+    pub sigma_k: f64,
+    /// σ_ε.
+    pub sigma_e: f64,
+    /// von Kármán's κ.
+    pub kappa: f64,
+    /// The log law's E.
+    pub e: f64,
+}
+
+impl Default for KEpsilon {
+    /// The standard constants (physics.md §7.2–7.3): C_μ 0.09, C₁ε 1.44, C₂ε 1.92, σ_k 1.0,
+    /// σ_ε 1.3, κ 0.41, E 9.8.
+    fn default() -> Self {
+        Self {
+            c_mu: 0.09,
+            c1: 1.44,
+            c2: 1.92,
+            sigma_k: 1.0,
+            sigma_e: 1.3,
+            kappa: 0.41,
+            e: 9.8,
+        }
+    }
+}
+
+/// The smallest k and ε kept, m²/s² and m²/s³ (quiescent water).
+const K_MIN: f64 = 1e-12;
+const E_MIN: f64 = 1e-12;
+
+/// y⁺ where the log law meets the linear sublayer for κ = 0.41, E = 9.8 (physics.md §7.3).
+const Y_PLUS_LAM: f64 = 11.53;
+
+/// What a fluid particle next to a wall sees: y_P (m) and the wall's unit normal (into
+/// the wall, as Σ Γ_ij over its wall neighbours points).
+fn near_wall(i: usize, c: &Cloud, x: &[P2], g: &Geometry) -> Option<(f64, P2)> {
+    let (mut nearest, mut normal) = (f64::INFINITY, [0.0; 2]);
+    let gam = &g.gamma[g.neighbours.offset[i]..g.neighbours.offset[i + 1]];
+    for (&j, gij) in g.neighbours.row(i).iter().zip(gam) {
+        let j = j as usize;
+        if c.kind[j] != Kind::Wall {
+            continue;
+        }
+        normal[0] += gij[0];
+        normal[1] += gij[1];
+        let d = (x[j][0] - x[i][0]).hypot(x[j][1] - x[i][1]);
+        if d < 0.4 * (c.h[i] + c.h[j]) {
+            nearest = nearest.min(d);
+        }
+    }
+    let len = normal[0].hypot(normal[1]);
+    (nearest.is_finite() && len > 0.0).then(|| {
+        let y = (nearest - 0.5 * c.wall_spacing).max(0.05 * c.wall_spacing.max(1e-12));
+        (y, [normal[0] / len, normal[1] / len])
+    })
+}
+
+/// The wall function at a near-wall particle: (τ_w in Pa, the eddy viscosity that carries
+/// it in Pa s, the production in W/m³, ε in m²/s³).
+fn wall_law(
+    m: &KEpsilon,
+    k: f64,
+    rho: f64,
+    u: P2,
+    y: f64,
+    n: P2,
+    physics: &Physics,
+) -> (f64, f64, f64, f64) {
+    let nu = physics.viscosity / rho;
+    let u_tau = m.c_mu.powf(0.25) * k.max(0.0).sqrt();
+    let along = u[0] * n[0] + u[1] * n[1];
+    let tangential = [u[0] - along * n[0], u[1] - along * n[1]];
+    let up = tangential[0].hypot(tangential[1]);
+    let y_star = u_tau * y / nu.max(1e-300);
+    let eps = (m.c_mu.powf(0.75) * k.max(0.0).powf(1.5) / (m.kappa * y)).max(E_MIN);
+    if y_star > Y_PLUS_LAM {
+        let tau = rho * u_tau * m.kappa * up / (m.e * y_star).ln();
+        let mu_t = if up > 0.0 {
+            (tau * y / up - physics.viscosity).max(0.0)
+        } else {
+            0.0
+        };
+        (tau, mu_t, tau * u_tau / (m.kappa * y), eps)
+    } else {
+        (physics.viscosity * up / y, 0.0, 0.0, eps)
+    }
+}
+
+impl KEpsilon {
+    /// The eddy viscosity μ_t of every particle at positions `x` (geometry `g`, fields
+    /// `f`), Pa s: ρ C_μ k²/ε in the water, the wall function's next to a wall, the mean
+    /// of those for a wall particle, 0 elsewhere.
+    pub fn viscosity(
+        &self,
+        c: &Cloud,
+        x: &[P2],
+        g: &Geometry,
+        f: &Fields,
+        physics: &Physics,
+    ) -> Vec<f64> {
+        let n = x.len();
+        let mut mu: Vec<f64> = (0..n)
+            .into_par_iter()
+            .map(|i| match c.kind[i] {
+                Kind::Wall => 0.0,
+                Kind::Inlet => self.bulk(f.rho[i], c.k[i], c.epsilon[i]),
+                Kind::Fluid => match near_wall(i, c, x, g) {
+                    Some((y, nrm)) => wall_law(self, c.k[i], f.rho[i], f.u[i], y, nrm, physics).1,
+                    None => self.bulk(f.rho[i], c.k[i], c.epsilon[i]),
+                },
+            })
+            .collect();
+        let wall: Vec<(usize, f64)> = (0..n)
+            .into_par_iter()
+            .filter(|&i| c.kind[i] == Kind::Wall)
+            .map(|i| {
+                let (mut sum, mut count) = (0.0, 0u32);
+                for &j in g.neighbours.row(i) {
+                    let j = j as usize;
+                    if c.kind[j] == Kind::Fluid {
+                        let d = (x[j][0] - x[i][0]).hypot(x[j][1] - x[i][1]);
+                        if d < 0.4 * (c.h[i] + c.h[j]) {
+                            sum += mu[j];
+                            count += 1;
+                        }
+                    }
+                }
+                (i, if count > 0 { sum / count as f64 } else { 0.0 })
+            })
+            .collect();
+        for (i, m) in wall {
+            mu[i] = m;
+        }
+        mu
+    }
+
+    fn bulk(&self, rho: f64, k: f64, eps: f64) -> f64 {
+        if eps > 0.0 {
+            rho * self.c_mu * k * k / eps
+        } else {
+            0.0
+        }
+    }
+
+    /// Advances k and ε of the fluid particles by `dt` (s) from the cloud's current state
+    /// (module docs); inlet particles keep theirs.
+    pub fn advance(&self, c: &mut Cloud, dt: f64, physics: &Physics) -> Result<(), StepError> {
+        let f = c.fields(physics)?;
+        let (x, g) = (&c.x, &c.geometry);
+        let mu_t = self.viscosity(c, x, g, &f, physics);
+        let cloud: &Cloud = c;
+        let next: Vec<(f64, f64)> = (0..x.len())
+            .into_par_iter()
+            .map(|i| {
+                let (k, e) = (cloud.k[i], cloud.epsilon[i]);
+                if cloud.kind[i] != Kind::Fluid {
+                    return (k, e);
+                }
+                let rho = f.rho[i];
+                let wall = near_wall(i, cloud, x, g);
+                let (production, eps_wall) = match wall {
+                    Some((y, n)) => {
+                        let (_, _, p, eps) = wall_law(self, k, rho, f.u[i], y, n, physics);
+                        (p, Some(eps))
+                    }
+                    None => {
+                        let (grad, hoop) = velocity_gradient(i, x, &cloud.h, g, &f.u);
+                        let div = grad[0][0] + grad[1][1] + hoop;
+                        let shear = grad[0][1] + grad[1][0];
+                        let phi = 2.0 * (grad[0][0].powi(2) + grad[1][1].powi(2) + hoop * hoop)
+                            + shear * shear
+                            - 2.0 / 3.0 * div * div;
+                        (mu_t[i] * phi.max(0.0), None)
+                    }
+                };
+                // Diffusion among the water's particles.
+                let (mut dk, mut de) = (0.0, 0.0);
+                let gam = &g.gamma[g.neighbours.offset[i]..g.neighbours.offset[i + 1]];
+                for (&j, gij) in g.neighbours.row(i).iter().zip(gam) {
+                    let j = j as usize;
+                    if cloud.kind[j] == Kind::Wall {
+                        continue;
+                    }
+                    let d = (x[j][0] - x[i][0]).hypot(x[j][1] - x[i][1]);
+                    if d <= 0.0 {
+                        continue;
+                    }
+                    let w = gij[0].hypot(gij[1]) / d;
+                    let mt = 0.5 * (mu_t[i] + mu_t[j]);
+                    dk += (physics.viscosity + mt / self.sigma_k) * w * (cloud.k[j] - k);
+                    de += (physics.viscosity + mt / self.sigma_e) * w * (cloud.epsilon[j] - e);
+                }
+                let m = cloud.mass[i];
+                let (dk, de) = (dk / m, de / m);
+                let k_safe = k.max(K_MIN);
+                let k_new =
+                    ((k + dt * (production / rho + dk)) / (1.0 + dt * e / k_safe)).max(K_MIN);
+                let e_new = match eps_wall {
+                    Some(eps) => eps,
+                    None => ((e + dt * (self.c1 * e * production / (rho * k_safe) + de))
+                        / (1.0 + dt * self.c2 * e / k_safe))
+                        .max(E_MIN),
+                };
+                (k_new, e_new)
+            })
+            .collect();
+        for (i, (k, e)) in next.into_iter().enumerate() {
+            if !(k.is_finite() && e.is_finite()) {
+                return Err(StepError::Broken {
+                    i,
+                    x: c.x[i],
+                    what: "k or ε not finite",
+                });
+            }
+            c.k[i] = k;
+            c.epsilon[i] = e;
+        }
+        Ok(())
+    }
+
+    /// k and ε of fully developed pipe flow of mean speed `speed` (m/s) in a pipe of
+    /// diameter `diameter` (m) of a fluid of kinematic viscosity `nu` (m²/s), physics.md
+    /// §7.5 (code_saturne's hydraulic-diameter estimate): λ = 1/(1.8 log₁₀ Re − 1.64)²,
+    /// u*² = λU²/8, k = u*²/√C_μ, ε = u*³/(κ D/10).
+    pub fn pipe_inlet(&self, speed: f64, diameter: f64, nu: f64) -> [f64; 2] {
+        let re = speed * diameter / nu;
+        let lambda = 1.0 / (1.8 * re.log10() - 1.64).powi(2);
+        let u2 = lambda * speed * speed / 8.0;
+        [
+            u2 / self.c_mu.sqrt(),
+            u2.powf(1.5) / (self.kappa * diameter / 10.0),
+        ]
+    }
+}
