@@ -958,7 +958,7 @@ fn an_fvpm_fluid_runs_first_then_the_sediments_fly_through_its_field() {
     for f in [
         "fluid-field.vtk",
         "fluid-field.csv",
-        "fluid.json",
+        "flow.json",
         "summary.json",
     ] {
         assert!(out.join(f).exists(), "{f}");
@@ -977,7 +977,22 @@ fn an_fvpm_fluid_runs_first_then_the_sediments_fly_through_its_field() {
     assert!(left > 100, "{}", v["fates"]);
     let g = v["global_erosion_rate_mg_per_kg"].as_f64().unwrap();
     assert!(g.is_finite() && g > 0.0, "{g}");
-    let report = std::fs::read(out.join("fluid.json")).unwrap();
+    let report = std::fs::read(out.join("flow.json")).unwrap();
+    // The fields the checks read, in SI units.
+    let flow: serde_json::Value = serde_json::from_slice(&report).unwrap();
+    let f_n = flow["plate_force_n"].as_f64().unwrap();
+    assert!((f_n / flow["momentum_flux_n"].as_f64().unwrap() - force).abs() < 1e-12);
+    let p0 = flow["stagnation_pressure_pa"].as_f64().unwrap();
+    assert!(p0 > 0.2 * 0.5 * 998.2 * 100.0 && p0 < 2.0 * 0.5 * 998.2 * 100.0, "{p0} Pa");
+    let film = flow["film_thickness_m"].as_array().unwrap();
+    assert!(film.len() > 3, "{film:?}");
+    for pair in film {
+        let (r, h) = (pair[0].as_f64().unwrap(), pair[1].as_f64().unwrap());
+        assert!(r >= 1.5e-3 && r < 0.02 && h > 0.0 && h < 5e-3, "{r} m, {h} m");
+    }
+    let steady = flow["steady_at_s"].as_f64().unwrap();
+    assert!(steady > 0.0 && steady < 0.02, "{steady} s");
+    assert!(flow["fluid_wall_time_s"].as_f64().unwrap() > 0.0);
     // The fluid is reused when the same folder's run is resumed.
     let rep = macro_node::flow::fvpm::field_in(
         &macro_node::scene::Scene::load(&scene).unwrap(),
@@ -986,7 +1001,7 @@ fn an_fvpm_fluid_runs_first_then_the_sediments_fly_through_its_field() {
         |_| panic!("recomputed"),
     )
     .unwrap();
-    assert_eq!(std::fs::read(out.join("fluid.json")).unwrap(), report);
+    assert_eq!(std::fs::read(out.join("flow.json")).unwrap(), report);
     assert_eq!(rep.1.plate_force_over_rho_q_c0, force);
     let _ = std::fs::remove_dir_all(&d);
 }

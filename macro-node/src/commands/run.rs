@@ -105,7 +105,7 @@ struct Summary {
     steps_by_fate: std::collections::BTreeMap<String, u64>,
     /// An imported field: what was read.
     flow_import: Option<String>,
-    /// `[fluid] model = "fvpm"`: what the FVPM fluid computed (also `fluid.json`).
+    /// `[fluid] model = "fvpm"`: what the FVPM fluid computed (also `flow.json`).
     fluid_fvpm: Option<macro_node::flow::fvpm::FluidReport>,
     /// An imported field with a pressure: its load on the plate.
     plate_load: Option<macro_node::flow::PlateLoad>,
@@ -543,7 +543,7 @@ pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
             "fluid: steady at {:.2} ms, plate force {:.3} ρQC0, {:.0} s; the field: {}",
             report.steady_at_s * 1e3,
             report.plate_force_over_rho_q_c0,
-            report.wall_time_s,
+            report.fluid_wall_time_s,
             path.display()
         );
         scene.fluid.file = Some(path.display().to_string());

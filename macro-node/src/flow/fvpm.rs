@@ -4,7 +4,7 @@
 //! rest, and a grain leaves the plate at its corners) — runs in the `fluid` crate's axisymmetric solver
 //! until its plate force is steady; the flow averaged over one more window is written to
 //! the run's folder as a VTK wedge (`fluid-field.vtk`, for ParaView and for the transport)
-//! with its CSV beside it and the jet's report (`fluid.json`), and the transport reads the
+//! with its CSV beside it and the jet's report (`flow.json`), and the transport reads the
 //! field back as an imported axisymmetric field. A run resumed in the same folder, or any
 //! later scene (`model = "imported"`, `file = ".../fluid-field.vtk"`, `axisymmetric =
 //! true`, `axis = [0, 1, 0]`, `volume_fraction = "alpha.water"`), reuses it.
@@ -27,17 +27,18 @@ pub const FIELD_FILE: &str = "fluid-field.vtk";
 /// Its CSV twin.
 pub const FIELD_CSV: &str = "fluid-field.csv";
 /// The jet's report.
-pub const REPORT_FILE: &str = "fluid.json";
+pub const REPORT_FILE: &str = "flow.json";
 /// Half-angle of the written wedge, degrees.
 const WEDGE_DEG: f64 = 2.5;
-/// Longest simulated time allowed to reach a steady state, s.
-const MAX_TIME: f64 = 0.02;
+/// Longest simulated time allowed to reach a steady state, in transit times
+/// ((standoff + plate radius)/C0): the jets measured were steady by 1.5–2.
+const MAX_TRANSITS: f64 = 10.0;
 /// The steady-state tolerance on the window-averaged plate force.
 const TOLERANCE: f64 = 0.02;
 /// Fluid particles per jet diameter when the scene leaves it out.
 pub const DEFAULT_PER_DIAMETER: usize = 8;
 
-/// What the fluid computed (`fluid.json`).
+/// What the fluid computed (`flow.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FluidReport {
     /// Fluid particles per jet diameter.
@@ -50,16 +51,17 @@ pub struct FluidReport {
     pub plate_force_over_rho_q_c0: f64,
     /// The radius of a uniform jet with the inlet's mass flux, m.
     pub resolved_radius_m: f64,
-    /// Mean pressure of the fluid within a spacing of the plate's centre, Pa.
-    pub stagnation_pressure_pa: f64,
+    /// Mean gauge pressure of the fluid within a spacing of the plate's centre, Pa
+    /// (null when no fluid particle was there).
+    pub stagnation_pressure_pa: Option<f64>,
     /// Over ½ρC0².
-    pub stagnation_over_half_rho_c2: f64,
+    pub stagnation_over_half_rho_c2: Option<f64>,
     /// Simulated time at which the flow was judged steady, s.
     pub steady_at_s: f64,
     /// Simulated time at the end, s.
     pub simulated_s: f64,
     /// Wall-clock time of the fluid, s.
-    pub wall_time_s: f64,
+    pub fluid_wall_time_s: f64,
     /// Time steps.
     pub steps: u64,
     /// Particle-steps.
@@ -106,6 +108,10 @@ pub fn spec_of(scene: &Scene) -> JetSpec {
     }
 }
 
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
 /// The field in `dir`: reused when `reuse` and a report and field are there, otherwise
 /// computed (`progress` sees every window) and written. Returns the field's path.
 pub fn field_in(
@@ -126,19 +132,20 @@ pub fn field_in(
     }
     let spec = spec_of(scene);
     let mut progress = progress;
-    let r = run(&spec, MAX_TIME, TOLERANCE, |w, _| progress(w))?;
-    let half = 0.5 * 998.2 * spec.speed * spec.speed;
+    let transit = (spec.standoff + spec.plate_radius) / spec.speed;
+    let r = run(&spec, MAX_TRANSITS * transit, TOLERANCE, |w, _| progress(w))?;
+    let half = 0.5 * spec.physics().eos.rho0 * spec.speed * spec.speed;
     let report = FluidReport {
         particles_per_diameter: spec.per_diameter,
         plate_force_n: r.plate_force_n,
         momentum_flux_n: r.momentum_flux_n,
         plate_force_over_rho_q_c0: r.plate_force_n / r.momentum_flux_n,
         resolved_radius_m: r.resolved_radius_m,
-        stagnation_pressure_pa: r.stagnation_pressure_pa,
-        stagnation_over_half_rho_c2: r.stagnation_pressure_pa / half,
+        stagnation_pressure_pa: finite(r.stagnation_pressure_pa),
+        stagnation_over_half_rho_c2: finite(r.stagnation_pressure_pa / half),
         steady_at_s: r.steady_at_s,
         simulated_s: r.simulated_s,
-        wall_time_s: r.fluid_wall_time_s,
+        fluid_wall_time_s: r.fluid_wall_time_s,
         steps: r.steps,
         particle_steps: r.particle_steps,
         particles_max: r.particles_max,
