@@ -6,7 +6,8 @@
 //! `cargo run --release -p fluid --example jet -- [--per-diameter N] [--unscaled]
 //! [--shift X] [--surface-shift tangential|full] [--max-time S] [--tolerance T]
 //! [--window W] [--plate-radius M] [--pressure-floor PA] [--wall-flux particle|mirror]
-//! [--wall-stop on|off] [--k-epsilon] [--snapshots DIR] [--field FILE.vtk]`
+//! [--wall-stop on|off] [--k-epsilon] [--inlet-width nominal|particles] [--pipe N]
+//! [--snapshots DIR] [--field FILE.vtk]`
 //!
 //! `--unscaled`: AUSM+-up without its low-Mach scaling; `--shift X`: the particle-velocity
 //! correction at X × C0 (default 0.05); `--pressure-floor PA`: the lowest gauge pressure
@@ -14,12 +15,15 @@
 //! (default 0.25); `--snapshots DIR`: the particles as CSV at every window; `--field
 //! FILE.vtk`: the flow averaged over the last window, as VTK (the macro-node's imported
 //! axisymmetric field, `U`, `p`, `alpha.water`) and as CSV beside it; `--k-epsilon`: the
-//! standard k–ε model with wall functions (default laminar).
+//! standard k–ε model with wall functions (default laminar); `--inlet-width particles`:
+//! the inlet's columns one spacing apart across r ≤ r0 (the resolved jet a kernel radius
+//! less half a spacing wider; default: its edge at r0); `--pipe N`: the inlet at the
+//! pipe's power-law profile (1 − r/r0)^(1/N) (default uniform).
 
 use std::io::Write;
 
 use anyhow::{Context, Result, bail};
-use fluid::axisym::jet::{JetSpec, run};
+use fluid::axisym::jet::{InletProfile, InletWidth, JetSpec, run};
 use fluid::axisym::solver::{Cloud, Physics, SurfaceShift, WallFlux};
 
 fn main() -> Result<()> {
@@ -68,6 +72,18 @@ fn main() -> Result<()> {
             "--max-time" => max_time = number("--max-time")?,
             "--tolerance" => tolerance = number("--tolerance")?,
             "--unscaled" => spec.low_mach_scaling = false,
+            "--inlet-width" => {
+                spec.inlet_width = match value("--inlet-width")?.as_str() {
+                    "nominal" => InletWidth::Nominal,
+                    "particles" => InletWidth::Particles,
+                    v => bail!("--inlet-width {v:?}: expected nominal or particles"),
+                }
+            }
+            "--pipe" => {
+                spec.inlet_profile = InletProfile::Pipe {
+                    exponent: number("--pipe")?,
+                }
+            }
             "--k-epsilon" => spec.turbulence = Some(fluid::axisym::turbulence::KEpsilon::default()),
             "--wall-stop" => {
                 spec.wall_stop = match value("--wall-stop")?.as_str() {
@@ -131,12 +147,17 @@ fn main() -> Result<()> {
         );
     }
     println!(
-        "resolved jet radius {:.4} mm; plate force {:.4} N = {:.3} ρQC0; stagnation {:.0} Pa = {:.3} ½ρC0²; steady at {:.2e} s; {} steps, {} particle-steps, {:.1} s",
+        "resolved jet radius {:.4} mm; plate force {:.4} N = {:.3} ρQC0 = {:.3} of the inlet's momentum flux; stagnation on the plate {:.0} Pa = {:.3} ½ρC0² (the fluid by the centre {:.3}); steady at {:.2e} s; {} steps, {} particle-steps, {:.1} s",
         r.resolved_radius_m * 1e3,
         r.plate_force_n,
+        r.plate_force_n
+            / (spec.physics().eos.rho0
+                * std::f64::consts::PI
+                * (r.resolved_radius_m * spec.speed).powi(2)),
         r.plate_force_n / r.momentum_flux_n,
         r.stagnation_pressure_pa,
         r.stagnation_pressure_pa / half_rho_c2,
+        r.centre_fluid_pressure_pa / half_rho_c2,
         r.steady_at_s,
         r.steps,
         r.particle_steps,

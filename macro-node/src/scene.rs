@@ -6,7 +6,7 @@
 //! model = "impinging-jet"    # or "fvpm", "imported", "uniform", "still"
 //! # fvpm: the FVPM fluid's axisymmetric jet is computed first (speed, radius, standoff,
 //! # the plate's half diagonal as its radius), particles_per_diameter = 8 (4–128),
-//! # turbulence = "k-epsilon" (or "laminar")
+//! # turbulence = "k-epsilon" (or "laminar"), inlet_profile = "uniform" (or "pipe")
 //! # imported: file = "internal.vtu" (relative to the scene), axisymmetric = true,
 //! # axis = [0, 1, 0], origin = [0, 0, 0], velocity = "U",
 //! # volume_fraction = "alpha.water", gas = "air", pressure = "p" (see FluidSection)
@@ -110,6 +110,10 @@ pub struct FluidSection {
     /// `laminar` (no turbulence, nothing paid for it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub turbulence: Option<String>,
+    /// `fvpm`: the inlet's velocity across the jet, `uniform` (C0, default) or `pipe`
+    /// (fully developed turbulent pipe flow, (1 − r/r0)^(1/7), bulk speed C0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inlet_profile: Option<String>,
 }
 
 fn water() -> String {
@@ -431,6 +435,14 @@ impl Scene {
                         format!("{t:?}: expected k-epsilon or laminar"),
                     );
                 }
+                if let Some(t) = &self.fluid.inlet_profile
+                    && !matches!(t.as_str(), "uniform" | "pipe")
+                {
+                    return bad(
+                        "fluid.inlet_profile",
+                        format!("{t:?}: expected uniform or pipe"),
+                    );
+                }
             }
             m => {
                 return bad(
@@ -445,6 +457,15 @@ impl Scene {
                 format!(
                     "only for model = \"fvpm\" (this scene's is {:?}; the analytic jet's is \
                      fluid.intensity)",
+                    self.fluid.model
+                ),
+            );
+        }
+        if self.fluid.model != "fvpm" && self.fluid.inlet_profile.is_some() {
+            return bad(
+                "fluid.inlet_profile",
+                format!(
+                    "only for model = \"fvpm\" (this scene's is {:?})",
                     self.fluid.model
                 ),
             );
@@ -699,6 +720,11 @@ mod tests {
                 "fluid.turbulence: \"k-omega\": expected k-epsilon or laminar",
             ),
             ("fluid = \"water\"", "fluid = \"air\"", "only \"water\""),
+            (
+                "inlet_profile = \"uniform\"",
+                "inlet_profile = \"parabolic\"",
+                "fluid.inlet_profile: \"parabolic\": expected uniform or pipe",
+            ),
             (
                 "standoff = 5e-3",
                 "standoff = 5e-3\nfile = \"f.vtk\"",

@@ -983,12 +983,23 @@ fn an_fvpm_fluid_runs_first_then_the_sediments_fly_through_its_field() {
     let f_n = flow["plate_force_n"].as_f64().unwrap();
     assert!((f_n / flow["momentum_flux_n"].as_f64().unwrap() - force).abs() < 1e-12);
     let p0 = flow["stagnation_pressure_pa"].as_f64().unwrap();
-    assert!(p0 > 0.2 * 0.5 * 998.2 * 100.0 && p0 < 2.0 * 0.5 * 998.2 * 100.0, "{p0} Pa");
+    // On the plate (its load on the innermost wall column): measured 0.92 ½ρC0² at 8 per
+    // diameter; the field's plate row carries the same load to the transport.
+    let half = 0.5 * 998.2 * 100.0;
+    assert!((p0 / half - 0.92).abs() < 0.05, "{p0} Pa");
+    let p_field = v["plate_load"]["stagnation_pressure_pa"].as_f64().unwrap();
+    assert!(
+        (p_field / p0 - 1.0).abs() < 0.05,
+        "{p_field} Pa against {p0} Pa"
+    );
     let film = flow["film_thickness_m"].as_array().unwrap();
     assert!(film.len() > 3, "{film:?}");
     for pair in film {
         let (r, h) = (pair[0].as_f64().unwrap(), pair[1].as_f64().unwrap());
-        assert!(r >= 1.5e-3 && r < 0.02 && h > 0.0 && h < 5e-3, "{r} m, {h} m");
+        assert!(
+            r >= 1.5e-3 && r < 0.02 && h > 0.0 && h < 5e-3,
+            "{r} m, {h} m"
+        );
     }
     let steady = flow["steady_at_s"].as_f64().unwrap();
     assert!(steady > 0.0 && steady < 0.02, "{steady} s");

@@ -8,8 +8,10 @@
 //! node no particle covers is outside the water (the free surface is the cloud's edge,
 //! as the solver sees it). Averaged over steps, the velocity and the pressure are means
 //! over the steps the node was covered; the liquid fraction is the share of steps it was.
-//! The nodes on the plate (z = 0) take the no-slip wall's velocity, 0, and those on the
-//! axis no radial velocity (symmetry).
+//! The nodes on the plate (z = 0) take the no-slip wall's velocity, 0, and the wall's
+//! own pressure (the fluid's force on each column of wall particles over the column's
+//! ring, which integrates to the plate force; the particles next to the wall read about
+//! 0.65 of it on the jet), and those on the axis no radial velocity (symmetry).
 //!
 //! [`AxisymField::write_vtk`] writes a legacy VTK unstructured grid of the field revolved
 //! by a small angle about the axis — a wedge, as OpenFOAM writes axisymmetric cases,
@@ -286,6 +288,24 @@ impl Averager {
                 bins[kz * br + kr].push(i);
             }
         }
+        // The plate's own pressure: the fluid's force toward the plate on each column of
+        // wall particles (its layers together) over the column's ring, interpolated
+        // linearly in r (held at the ends), so that it integrates to the plate force. The
+        // particles next to the wall read less (about 0.65 of it on the jet): the
+        // interface pressure adds the fluid's push toward the wall.
+        let plate = cloud.plate_pressure();
+        let plate_pressure = |r: f64| -> Option<f64> {
+            let (first, last) = (plate.first()?, plate.last()?);
+            if r <= first.0 {
+                return Some(first.1);
+            }
+            if r >= last.0 {
+                return Some(last.1);
+            }
+            let k = plate.partition_point(|q| q.0 <= r);
+            let (a, b) = (plate[k - 1], plate[k]);
+            Some(a.1 + (b.1 - a.1) * (r - a.0) / (b.0 - a.0))
+        };
         for j in 0..nz {
             for i in 0..nr {
                 let (r, z) = (self.r[i], self.z[j]);
@@ -310,6 +330,11 @@ impl Averager {
                     }
                 }
                 if n > 0 {
+                    if j == 0
+                        && let Some(pw) = plate_pressure(r)
+                    {
+                        p = pw * n as f64;
+                    }
                     let k = self.index(i, j);
                     let w = 1.0 / n as f64;
                     self.velocity[k][0] += u[0] * w;

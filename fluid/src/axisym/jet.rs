@@ -1,11 +1,12 @@
 //! The paper's validation flow in the r–z plane (§III.A, Fig. 2): a round water jet of
 //! speed C0 and radius r0 leaves an inlet at the standoff height and falls onto a plate.
 //!
-//! * Inlet: rows of [`Kind::Inlet`] particles across r ≤ r0 above the standoff, moving at
-//!   −C0 at the reference density (a free jet carries no pressure); a row that has moved
-//!   below the standoff becomes fluid and a new row enters on top. The velocity profile is
-//!   uniform (laminar, inviscid core; the fully developed turbulent pipe profile comes with
-//!   the k–ε model).
+//! * Inlet: columns of [`Kind::Inlet`] particles above the standoff, set across the jet so
+//!   that the cloud's edge is at r0 ([`InletWidth`]), moving at their column's speed at
+//!   the reference density (a free jet carries no pressure); a particle that has moved
+//!   below the standoff becomes fluid and a new one enters on top of its column. The
+//!   velocity profile is uniform (a nozzle's core, default) or fully developed turbulent
+//!   pipe flow's power law ([`InletProfile`]).
 //! * Plate: two layers of wall particles under z = 0 (one layer leaves the fluid layer next
 //!   to it 12.5 % short of support), out past the outlet radius.
 //! * Outlet: fluid three kernel radii beyond the plate radius leaves (the plate runs two
@@ -119,6 +120,40 @@ pub struct JetSpec {
     /// inlet's k and ε are fully developed pipe flow's at the jet's Reynolds number
     /// ([`KEpsilon::pipe_inlet`]).
     pub turbulence: Option<KEpsilon>,
+    /// Where the inlet's particles sit across the jet ([`InletWidth`]).
+    pub inlet_width: InletWidth,
+    /// The inlet's velocity across the jet ([`InletProfile`]).
+    pub inlet_profile: InletProfile,
+}
+
+/// Where the inlet's columns of particles sit across the jet. A particle's disc reaches a
+/// kernel radius out, so the cloud's edge — the jet's surface — lies a kernel radius
+/// outside its outer column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum InletWidth {
+    /// The jet as resolved is the scene's: the columns' radial spacing (within 0.7–1.5
+    /// spacings; one column within a kernel radius of the axis) is chosen so that the inlet's mass flux at the reference density is
+    /// ρπr0²C0 to 10⁻⁴, so the plate force and the impact statistics compare with r0's.
+    #[default]
+    Nominal,
+    /// Columns one spacing apart filling r ≤ r0: the resolved jet is wider than r0 by a
+    /// kernel radius less half a spacing (1.75 mm for r0 = 1.5 mm at 8 per diameter).
+    Particles,
+}
+
+/// The inlet's velocity across the jet; its mass-flux-weighted mean is C0 either way.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum InletProfile {
+    /// C0 everywhere (a nozzle's flat core).
+    #[default]
+    Uniform,
+    /// Fully developed turbulent pipe flow, u/U_max = (1 − r/r0)^(1/n) (physics.md §7.5:
+    /// n ≈ 6.5–7 at Re_D = 3 × 10⁴); its momentum flux is about 1.02 ρQC0 at n = 7 and
+    /// its centreline 1.22 C0.
+    Pipe {
+        /// The power law's n.
+        exponent: f64,
+    },
 }
 
 impl Default for JetSpec {
@@ -147,6 +182,8 @@ impl Default for JetSpec {
             wall_stop: true,
             pressure_floor: 0.0,
             turbulence: None,
+            inlet_width: InletWidth::Nominal,
+            inlet_profile: InletProfile::Uniform,
         }
     }
 }
@@ -156,14 +193,20 @@ impl Default for JetSpec {
 pub struct JetReport {
     /// Force of the fluid on the plate, N (averaged over the last window).
     pub plate_force_n: f64,
-    /// The inlet's momentum flux ρ Q C0 as resolved, N.
+    /// The inlet's momentum flux as resolved, N (ρQC0 for a uniform inlet; about 2 %
+    /// more for the pipe's profile).
     pub momentum_flux_n: f64,
     /// The radius of a uniform jet with the inlet's mass flux, m (the particles' jet: its
     /// edge is the cloud's, a kernel radius outside its outer particles).
     pub resolved_radius_m: f64,
-    /// Pressure at the plate's centre, Pa: the mean over the last window of the fluid
-    /// particles within a spacing of it (r < Δx, 0 ≤ z < 1.5 Δx; NaN if none was there).
+    /// Pressure on the plate at its centre, Pa: the fluid's load on the wall's innermost
+    /// column of particles over its disc (r < Δx; [`Cloud::plate_pressure`]), averaged
+    /// over the last window.
     pub stagnation_pressure_pa: f64,
+    /// The fluid particles' own pressure there, Pa: their mean within a spacing of the
+    /// centre (r < Δx, 0 ≤ z < 1.5 Δx; NaN if none was there), over the last window —
+    /// below the plate's (the interface pressure adds their push toward the wall).
+    pub centre_fluid_pressure_pa: f64,
     /// Film thickness by volume, (r, h) in m, at annuli one spacing wide from r0 outward.
     pub film_thickness_m: Vec<[f64; 2]>,
     /// Simulated time at which the flow was judged steady, s.
@@ -279,6 +322,13 @@ impl JetSpec {
                 self.pressure_floor
             )));
         }
+        if let InletProfile::Pipe { exponent } = self.inlet_profile
+            && !(exponent.is_finite() && (1.0..=20.0).contains(&exponent))
+        {
+            return Err(JetError::Spec(format!(
+                "pipe profile exponent n = {exponent}: the range is 1–20 (physics.md §7.5: 6–10)"
+            )));
+        }
         if !(self.viscosity >= 0.0 && self.gravity >= 0.0 && self.cfl <= 1.0) {
             return Err(JetError::Spec(
                 "viscosity and gravity must be >= 0 and the CFL number <= 1".into(),
@@ -318,8 +368,8 @@ pub fn run(
     let h = spec.kernel_ratio * dx;
     let physics = spec.physics();
     let rho0 = physics.eos.rho0;
-    let cols = spec.per_diameter / 2;
-    let jet_u = [0.0, -spec.speed];
+    let columns = inlet_columns(spec, dx, h)?;
+    let cols = columns.len();
     // Plate, a few spacings past the outlet; the inlet's rows; a column of falling water
     // under them down to half the standoff.
     // The fluid leaves three kernel radii past the plate radius (a removal makes its
@@ -338,8 +388,8 @@ pub fn run(
     let fill = ((0.5 * spec.standoff) / dx).floor() as usize;
     for l in 0..fill + inlet_rows {
         let z = spec.standoff - (fill as f64 - l as f64 - 0.5) * dx;
-        for k in 0..cols {
-            x.push([(k as f64 + 0.5) * dx, z]);
+        for &r in &columns {
+            x.push([r, z]);
             kind.push(if l < fill { Kind::Fluid } else { Kind::Inlet });
         }
     }
@@ -368,15 +418,26 @@ pub fn run(
     let first = 2 * plate_cols;
     let middle = first + (fill / 2) * cols;
     let column_mass: Vec<f64> = (0..cols).map(|k| cloud.mass[middle + k]).collect();
+    let column_speed = inlet_speeds(spec, &columns, &column_mass);
     for i in first..cloud.x.len() {
         let k = (i - first) % cols;
         cloud.mass[i] = column_mass[k];
-        cloud.momentum[i] = [column_mass[k] * jet_u[0], column_mass[k] * jet_u[1]];
+        cloud.momentum[i] = [0.0, -column_mass[k] * column_speed[k]];
     }
-    // The jet as resolved: its mass flux and the radius of a uniform jet that carries it.
-    let mass_flux = TAU * column_mass.iter().sum::<f64>() * spec.speed / dx;
+    // The jet as resolved (each column's particles enter one spacing apart at its
+    // speed): its mass and momentum fluxes, and the radius of a uniform jet at C0 that
+    // carries its mass.
+    let mass_flux = TAU * dot(&column_mass, &column_speed) / dx;
+    let momentum_flux = TAU
+        * column_mass
+            .iter()
+            .zip(&column_speed)
+            .map(|(m, u)| m * u * u)
+            .sum::<f64>()
+        / dx;
     let resolved_radius = (mass_flux / (rho0 * std::f64::consts::PI * spec.speed)).sqrt();
-    let mut top = spec.standoff + (inlet_rows as f64 - 0.5) * dx;
+    // Each column's top row, moving with it.
+    let mut top = vec![spec.standoff + (inlet_rows as f64 - 0.5) * dx; cols];
     let transit = (spec.standoff + spec.plate_radius) / spec.speed;
     let window = spec.window_over_transit * transit;
     // Calm windows that make the flow steady: two, and at least two transit times of them.
@@ -384,6 +445,7 @@ pub fn run(
     let (mut steps, mut particle_steps, mut particles_max) = (0u64, 0u64, 0usize);
     let (mut window_force, mut window_p, mut window_n) = (0.0, 0.0, 0u64);
     let mut window_p_n = 0u64;
+    let mut window_plate_p = 0.0;
     let mut previous: Option<f64> = None;
     let mut steady_at: Option<f64> = None;
     let mut window_end = window;
@@ -410,7 +472,9 @@ pub fn run(
         steps += 1;
         particle_steps += cloud.x.len() as u64;
         particles_max = particles_max.max(cloud.x.len());
-        top -= spec.speed * dt;
+        for (t, u) in top.iter_mut().zip(&column_speed) {
+            *t -= u * dt;
+        }
         // Inlet rows that passed the standoff become water (no change of geometry); a new
         // row enters on top.
         for (k, x) in cloud.kind.iter_mut().zip(&cloud.x) {
@@ -419,16 +483,18 @@ pub fn run(
             }
         }
         let mut changed = false;
-        while top + dx < spec.standoff + inlet_rows as f64 * dx {
-            top += dx;
-            for (k, &m) in column_mass.iter().enumerate() {
-                let r = (k as f64 + 0.5) * dx;
-                cloud.push([r, top], h, Kind::Inlet, m, jet_u, inlet_turbulence);
+        for k in 0..cols {
+            while top[k] + dx < spec.standoff + inlet_rows as f64 * dx {
+                top[k] += dx;
+                let u = [0.0, -column_speed[k]];
+                let m = column_mass[k];
+                cloud.push([columns[k], top[k]], h, Kind::Inlet, m, u, inlet_turbulence);
+                changed = true;
             }
-            changed = true;
         }
         // The outlet, and water thrown clear of the plate.
-        let (out_r, floor, ceiling) = (outlet, -3.0 * dx, top + 2.0 * dx);
+        let highest = top.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b));
+        let (out_r, floor, ceiling) = (outlet, -3.0 * dx, highest + 2.0 * dx);
         let keep: Vec<bool> = cloud
             .kind
             .iter()
@@ -442,8 +508,8 @@ pub fn run(
         if changed {
             cloud.rebuild().map_err(err)?;
         }
-        // Averages over the current window; the stagnation pressure is the mean of the
-        // fluid particles within a spacing of the plate's centre (r < Δx, 0 ≤ z < 1.5 Δx).
+        // Averages over the current window: the plate's pressure at its centre, and the
+        // mean of the fluid particles within a spacing of it (r < Δx, 0 ≤ z < 1.5 Δx).
         window_force += -TAU * cloud.wall_force[1];
         let (mut centre_p, mut centre_n) = (0.0, 0u32);
         for i in 0..cloud.x.len() {
@@ -458,6 +524,7 @@ pub fn run(
             window_p += centre_p / centre_n as f64;
             window_p_n += 1;
         }
+        window_plate_p += cloud.plate_pressure().first().map_or(0.0, |c| c.1);
         window_n += 1;
         if steady_at.is_some() {
             let mut volume = vec![0.0; bins.len()];
@@ -479,9 +546,10 @@ pub fn run(
             if let Some(at) = steady_at {
                 return Ok(JetReport {
                     plate_force_n: mean,
-                    momentum_flux_n: mass_flux * spec.speed,
+                    momentum_flux_n: momentum_flux,
                     resolved_radius_m: resolved_radius,
-                    stagnation_pressure_pa: if window_p_n > 0 {
+                    stagnation_pressure_pa: window_plate_p / window_n as f64,
+                    centre_fluid_pressure_pa: if window_p_n > 0 {
                         window_p / window_p_n as f64
                     } else {
                         f64::NAN
@@ -524,6 +592,7 @@ pub fn run(
             previous = Some(mean);
             window_force = 0.0;
             window_p = 0.0;
+            window_plate_p = 0.0;
             window_p_n = 0;
             window_n = 0;
             window_end = cloud.time + window;
@@ -534,6 +603,83 @@ pub fn run(
                 change: 100.0 * last_change,
                 tolerance: 100.0 * tolerance,
             });
+        }
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Ring masses of a falling column's middle row at the reference density, with its
+/// columns at `columns` and rows one spacing `dx` apart.
+fn ring_masses(columns: &[f64], dx: f64, h: f64, rho0: f64) -> Result<Vec<f64>, JetError> {
+    let rows = 2 * (h / dx).ceil() as usize + 3;
+    let x: Vec<[f64; 2]> = (0..rows)
+        .flat_map(|l| columns.iter().map(move |&r| [r, l as f64 * dx]))
+        .collect();
+    let n = x.len();
+    let cloud = Cloud::at_rest(
+        x,
+        vec![h; n],
+        vec![Kind::Fluid; n],
+        &vec![rho0; n],
+        Kernel::Disc,
+    )
+    .map_err(|source| JetError::Step { t: 0.0, source })?;
+    let middle = (rows / 2) * columns.len();
+    Ok(cloud.mass[middle..middle + columns.len()].to_vec())
+}
+
+/// The inlet columns' radii ([`InletWidth`]).
+fn inlet_columns(spec: &JetSpec, dx: f64, h: f64) -> Result<Vec<f64>, JetError> {
+    let at = |n: usize, s: f64| (0..n).map(|k| (k as f64 + 0.5) * s).collect::<Vec<_>>();
+    if spec.inlet_width == InletWidth::Particles {
+        return Ok(at(spec.per_diameter / 2, dx));
+    }
+    // The outer column a kernel radius inside r0, the spacing then mended (Newton on the
+    // resolved radius, whose slope in the spacing is the outer column's index + ½) for
+    // the scalloped edge of the discs' union.
+    let rho0 = spec.physics().eos.rho0;
+    let n = (((spec.radius - h) / dx + 0.5).round() as usize).max(1);
+    let mut s = (spec.radius - h).max(0.5 * dx) / (n as f64 - 0.5);
+    for _ in 0..8 {
+        let m = ring_masses(&at(n, s), dx, h, rho0)?;
+        let resolved = (TAU * m.iter().sum::<f64>() / (dx * rho0 * std::f64::consts::PI)).sqrt();
+        let miss = spec.radius - resolved;
+        if (miss / spec.radius).abs() < 1e-5 {
+            break;
+        }
+        s += miss / (n as f64 - 0.5);
+    }
+    // One column: its disc and its mirror image through the axis must overlap.
+    let fits = if n == 1 {
+        0.5 * s < h
+    } else {
+        (0.7 * dx..=1.5 * dx).contains(&s)
+    };
+    if !fits {
+        return Err(JetError::Spec(format!(
+            "{} particles per diameter: the inlet's columns would be {:.2} spacings apart to \
+             give the jet its radius (the range is 0.7–1.5); use another resolution",
+            spec.per_diameter,
+            s / dx
+        )));
+    }
+    Ok(at(n, s))
+}
+
+/// The inlet columns' speeds ([`InletProfile`]): mass-flux-weighted mean C0.
+fn inlet_speeds(spec: &JetSpec, columns: &[f64], mass: &[f64]) -> Vec<f64> {
+    match spec.inlet_profile {
+        InletProfile::Uniform => vec![spec.speed; columns.len()],
+        InletProfile::Pipe { exponent } => {
+            let shape: Vec<f64> = columns
+                .iter()
+                .map(|r| (1.0 - r / spec.radius).max(0.0).powf(1.0 / exponent))
+                .collect();
+            let scale = spec.speed * mass.iter().sum::<f64>() / dot(mass, &shape);
+            shape.iter().map(|f| scale * f).collect()
         }
     }
 }

@@ -191,6 +191,9 @@ pub struct Cloud {
     /// kinds): the normal part of the fluid's force on it (along Σ_j Γ_ij over its fluid
     /// neighbours) over its wetted area Σ_j |Γ_ij|.
     pub wall_pressure: Vec<f64>,
+    /// The fluid's force on each wall particle over the last step (r, z), N per radian
+    /// (0 for the other kinds); their sum is [`Cloud::wall_force`].
+    pub wall_load: Vec<P2>,
 }
 
 /// The flux between a fluid (or inlet) particle and a wall particle.
@@ -270,6 +273,7 @@ impl Cloud {
             epsilon: vec![0.0; n],
             wall_spacing: 0.0,
             wall_pressure: vec![0.0; n],
+            wall_load: vec![[0.0; 2]; n],
         })
     }
 
@@ -336,6 +340,12 @@ impl Cloud {
             .zip(&k2.wall_pressure)
             .map(|(a, b)| 0.5 * (a + b))
             .collect();
+        self.wall_load = k1
+            .wall_load
+            .iter()
+            .zip(&k2.wall_load)
+            .map(|(a, b)| [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])])
+            .collect();
         self.time += dt;
         Ok(())
     }
@@ -352,6 +362,7 @@ impl Cloud {
         self.k.push(turbulence[0]);
         self.epsilon.push(turbulence[1]);
         self.wall_pressure.push(0.0);
+        self.wall_load.push([0.0; 2]);
     }
 
     /// Keeps the particles whose `keep` entry is true (the geometry is rebuilt by
@@ -368,8 +379,45 @@ impl Cloud {
         by(&mut self.mass, keep);
         by(&mut self.momentum, keep);
         by(&mut self.wall_pressure, keep);
+        by(&mut self.wall_load, keep);
         by(&mut self.k, keep);
         by(&mut self.epsilon, keep);
+    }
+
+    /// The pressure on a wall of particle columns (the jet's plate): per column of wall
+    /// particles at one r, sorted by r, the fluid's force toward the wall (−z) on all its
+    /// layers over the column's ring (between the midpoints to its neighbours; the first
+    /// from the axis), Pa — so that 2π Σ p ring = the wall's load along −z. The fluid
+    /// particles next to the wall read less than this (the interface pressure adds
+    /// their push toward the wall).
+    pub fn plate_pressure(&self) -> Vec<(f64, f64)> {
+        let mut walls: Vec<(f64, f64)> = (0..self.x.len())
+            .filter(|&i| self.kind[i] == Kind::Wall)
+            .map(|i| (self.x[i][0], -self.wall_load[i][1]))
+            .collect();
+        walls.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut columns: Vec<(f64, f64)> = Vec::new();
+        for (r, f) in walls {
+            match columns.last_mut() {
+                Some(c) if c.0 == r => c.1 += f,
+                _ => columns.push((r, f)),
+            }
+        }
+        (0..columns.len())
+            .map(|k| {
+                let r = columns[k].0;
+                let inner = if k == 0 {
+                    0.0
+                } else {
+                    0.5 * (columns[k - 1].0 + r)
+                };
+                let outer = match columns.get(k + 1) {
+                    Some(c) => 0.5 * (r + c.0),
+                    None => 2.0 * r - inner,
+                };
+                (r, columns[k].1 / (0.5 * (outer * outer - inner * inner)))
+            })
+            .collect()
     }
 
     /// Recomputes the geometry after particles were added or removed (the geometry depends
@@ -463,6 +511,8 @@ struct Derivative {
     wall_force: P2,
     /// The fluid's pressure on each wall particle, Pa ([`Cloud::wall_pressure`]).
     wall_pressure: Vec<f64>,
+    /// The fluid's force on each wall particle, N per radian ([`Cloud::wall_load`]).
+    wall_load: Vec<P2>,
     dx: Vec<P2>,
     dm: Vec<f64>,
     dq: Vec<P2>,
@@ -710,6 +760,7 @@ fn derivative(
     let mut d = Derivative {
         wall_force: [0.0; 2],
         wall_pressure: vec![0.0; x.len()],
+        wall_load: vec![[0.0; 2]; x.len()],
         dx: vec![[0.0; 2]; x.len()],
         dm: Vec::with_capacity(x.len()),
         dq: vec![[0.0; 2]; x.len()],
@@ -730,6 +781,7 @@ fn derivative(
                 ];
                 d.wall_force[0] += force[0];
                 d.wall_force[1] += force[1];
+                d.wall_load[i] = force;
                 let nd = wet_dir[0].hypot(wet_dir[1]);
                 if wet > 0.0 && nd > 0.0 {
                     d.wall_pressure[i] =

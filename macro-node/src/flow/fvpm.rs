@@ -17,7 +17,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use fluid::axisym::jet::{JetError, JetSpec, Window, run};
+use fluid::axisym::jet::{InletProfile, JetError, JetSpec, Window, run};
 use serde::{Deserialize, Serialize};
 
 use crate::scene::Scene;
@@ -35,6 +35,9 @@ const WEDGE_DEG: f64 = 2.5;
 const MAX_TRANSITS: f64 = 10.0;
 /// The steady-state tolerance on the window-averaged plate force.
 const TOLERANCE: f64 = 0.02;
+/// The pipe profile's power-law exponent (physics.md §7.5: n ≈ 6.5–7 at the jet's
+/// Re_D = 3 × 10⁴).
+const PIPE_EXPONENT: f64 = 7.0;
 /// Fluid particles per jet diameter when the scene leaves it out.
 pub const DEFAULT_PER_DIAMETER: usize = 8;
 
@@ -45,17 +48,25 @@ pub struct FluidReport {
     pub particles_per_diameter: usize,
     /// The fluid's force on the plate, averaged over the last window, N.
     pub plate_force_n: f64,
-    /// The inlet's momentum flux ρQC0 as resolved, N.
+    /// The inlet's momentum flux as resolved, N (ρQC0 for a uniform inlet).
     pub momentum_flux_n: f64,
-    /// Their ratio (1 for a jet turned parallel to the plate).
+    /// The plate force over ρQC0 = ρπr²C0² with r the resolved radius (1 for a uniform
+    /// jet turned parallel to the plate).
     pub plate_force_over_rho_q_c0: f64,
-    /// The radius of a uniform jet with the inlet's mass flux, m.
+    /// The radius of a uniform jet at C0 with the inlet's mass flux, m (the scene's r0:
+    /// the inlet's columns are set so).
     pub resolved_radius_m: f64,
-    /// Mean gauge pressure of the fluid within a spacing of the plate's centre, Pa
-    /// (null when no fluid particle was there).
+    /// `uniform` or `pipe`.
+    pub inlet_profile: String,
+    /// Gauge pressure on the plate at its centre, Pa: the fluid's load on the wall's
+    /// innermost column of particles over its disc (r < one spacing).
     pub stagnation_pressure_pa: Option<f64>,
     /// Over ½ρC0².
     pub stagnation_over_half_rho_c2: Option<f64>,
+    /// Mean gauge pressure of the fluid particles within a spacing of the plate's centre,
+    /// Pa (null when none was there): below the plate's, the interface pressure adding
+    /// their push toward the wall.
+    pub centre_fluid_pressure_pa: Option<f64>,
     /// Simulated time at which the flow was judged steady, s.
     pub steady_at_s: f64,
     /// Simulated time at the end, s.
@@ -104,6 +115,12 @@ pub fn spec_of(scene: &Scene) -> JetSpec {
         per_diameter: f.particles_per_diameter.unwrap_or(DEFAULT_PER_DIAMETER),
         turbulence: (f.turbulence.as_deref() != Some("laminar"))
             .then(fluid::axisym::turbulence::KEpsilon::default),
+        inlet_profile: match f.inlet_profile.as_deref() {
+            Some("pipe") => InletProfile::Pipe {
+                exponent: PIPE_EXPONENT,
+            },
+            _ => InletProfile::Uniform,
+        },
         ..JetSpec::default()
     }
 }
@@ -139,10 +156,18 @@ pub fn field_in(
         particles_per_diameter: spec.per_diameter,
         plate_force_n: r.plate_force_n,
         momentum_flux_n: r.momentum_flux_n,
-        plate_force_over_rho_q_c0: r.plate_force_n / r.momentum_flux_n,
+        plate_force_over_rho_q_c0: r.plate_force_n
+            / (spec.physics().eos.rho0
+                * std::f64::consts::PI
+                * (r.resolved_radius_m * spec.speed).powi(2)),
+        inlet_profile: match spec.inlet_profile {
+            InletProfile::Uniform => "uniform".into(),
+            InletProfile::Pipe { .. } => "pipe".into(),
+        },
         resolved_radius_m: r.resolved_radius_m,
         stagnation_pressure_pa: finite(r.stagnation_pressure_pa),
         stagnation_over_half_rho_c2: finite(r.stagnation_pressure_pa / half),
+        centre_fluid_pressure_pa: finite(r.centre_fluid_pressure_pa),
         steady_at_s: r.steady_at_s,
         simulated_s: r.simulated_s,
         fluid_wall_time_s: r.fluid_wall_time_s,

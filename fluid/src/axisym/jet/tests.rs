@@ -93,25 +93,109 @@ fn a_jet_stopped_before_its_windows_settle_is_a_typed_not_steady() {
 
 #[test]
 fn the_jet_at_8_per_diameter_turns_its_momentum_flux_on_the_plate() {
-    // The defaults at 8 per diameter (README: 38 s on one thread): steady by 4 ms, and
+    // The defaults at 8 per diameter (README: 21 s on one thread): steady by 4 ms, and
     // the plate takes the jet's momentum flux ρQC0 within 3 % (a jet turned parallel to
-    // the plate gives it all; measured 1.014). The stagnation pressure is pinned as
-    // measured at this resolution, 0.74 of ½ρC0² (fluid particles within a spacing of the
-    // centre, 0.375 mm here; 16 per diameter reads the particles next to the wall at
-    // 1.0–1.2 of it), and the film is 3–5 times the inviscid r0²/(2r): both are the
-    // coarse resolution's, not validated.
+    // the plate gives it all; measured 1.011). The stagnation pressure on the plate (its
+    // load on the innermost wall column, r < 0.375 mm here) is pinned as measured at this
+    // resolution, 0.93 of ½ρC0² (the fluid particles by the centre read 0.70); the film
+    // is 3–5 times the inviscid r0²/(2r): the coarse resolution's, not validated.
     let spec = JetSpec {
         per_diameter: 8,
         ..JetSpec::default()
     };
     let r = run(&spec, 4e-3, 0.02, |_, _| {}).unwrap();
-    let force = r.plate_force_n / r.momentum_flux_n;
+    // The inlet's columns put the jet's edge at r0: ρQC0 is the scene's, ρπr0²C0².
+    assert!((r.resolved_radius_m / spec.radius - 1.0).abs() < 1e-4);
+    let rho_q_c0 = 998.2 * std::f64::consts::PI * (spec.radius * spec.speed).powi(2);
+    assert!((r.momentum_flux_n / rho_q_c0 - 1.0).abs() < 1e-3);
+    let force = r.plate_force_n / rho_q_c0;
     assert!((force - 1.0).abs() < 0.03, "plate force {force} ρQC0");
     let half = 0.5 * 998.2 * spec.speed * spec.speed;
     let stagnation = r.stagnation_pressure_pa / half;
+    let fluid = r.centre_fluid_pressure_pa / half;
     assert!(
-        (stagnation - 0.74).abs() < 0.05,
+        (fluid - 0.70).abs() < 0.05,
+        "the fluid by the centre {fluid} ½ρC0²"
+    );
+    assert!(
+        (stagnation - 0.93).abs() < 0.05,
         "stagnation {stagnation} ½ρC0²"
     );
     assert!(r.steady_at_s <= 4e-3, "{}", r.steady_at_s);
+}
+
+#[test]
+fn the_inlet_carries_the_scenes_jet_at_every_resolution() {
+    // Nominal width: the columns' spacing makes the inlet's mass flux at ρ0 that of a
+    // jet of radius r0 (to 10⁻⁵ of r0), within 0.7–1.5 spacings; the former width (one
+    // spacing apart across r ≤ r0) is a kernel radius less half a spacing wider, within
+    // the scalloped edge's 0.1 spacing.
+    let rho0 = JetSpec::default().physics().eos.rho0;
+    for n in [4, 8, 12, 16, 32] {
+        for width in [InletWidth::Nominal, InletWidth::Particles] {
+            let spec = JetSpec {
+                per_diameter: n,
+                inlet_width: width,
+                ..JetSpec::default()
+            };
+            let dx = 2.0 * spec.radius / n as f64;
+            let h = spec.kernel_ratio * dx;
+            let c = inlet_columns(&spec, dx, h).unwrap();
+            let m = ring_masses(&c, dx, h, rho0).unwrap();
+            let r = (TAU * m.iter().sum::<f64>() / (dx * rho0 * std::f64::consts::PI)).sqrt();
+            match width {
+                InletWidth::Nominal => {
+                    assert!((r / spec.radius - 1.0).abs() < 1e-5, "{n}: {r}");
+                    if c.len() > 1 {
+                        let s = c[1] - c[0];
+                        assert!((0.7 * dx..=1.5 * dx).contains(&s), "{n}: {}", s / dx);
+                    } else {
+                        assert!(c[0] < h, "{n}: {}", c[0] / dx);
+                    }
+                }
+                InletWidth::Particles => {
+                    let wider = (r - spec.radius) / dx;
+                    assert!(
+                        (wider - (spec.kernel_ratio - 0.5)).abs() < 0.1,
+                        "{n}: {wider}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn the_pipe_profile_keeps_the_bulk_speed_and_carries_more_momentum() {
+    // (1 − r/r0)^(1/7) on 16 columns: mass-flux-weighted mean C0 exactly, the centre
+    // faster than C0 and the edge slower, and a momentum flux above ρQC0 by about the
+    // continuous profile's 2 % (β = (n+1)(2n+1)²/(4n²(n+2)) = 1.020 for n = 7).
+    let spec = JetSpec {
+        per_diameter: 32,
+        inlet_profile: InletProfile::Pipe { exponent: 7.0 },
+        ..JetSpec::default()
+    };
+    let dx = 2.0 * spec.radius / 32.0;
+    let h = spec.kernel_ratio * dx;
+    let c = inlet_columns(&spec, dx, h).unwrap();
+    let m = ring_masses(&c, dx, h, spec.physics().eos.rho0).unwrap();
+    let u = inlet_speeds(&spec, &c, &m);
+    assert!((dot(&m, &u) / m.iter().sum::<f64>() / spec.speed - 1.0).abs() < 1e-12);
+    assert!(
+        u[0] > 1.1 * spec.speed && *u.last().unwrap() < 0.85 * spec.speed,
+        "{u:?}"
+    );
+    let beta = m.iter().zip(&u).map(|(m, u)| m * u * u).sum::<f64>() / (dot(&m, &u) * spec.speed);
+    assert!(beta > 1.005 && beta < 1.035, "{beta}");
+    let e = run(
+        &JetSpec {
+            inlet_profile: InletProfile::Pipe { exponent: 0.5 },
+            ..spec
+        },
+        1e-3,
+        0.02,
+        |_, _| {},
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("exponent"), "{e}");
 }
