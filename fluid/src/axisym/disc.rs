@@ -45,10 +45,10 @@ pub enum DiscError {
     },
 }
 
-/// The primitive at θ = `t` of ∫ n r dl and ∫ (r²/2) n_r dl on the circle about (a, ·) of
-/// radius `rad`: an arc's integrals are the difference of its ends' primitives.
-fn arc_primitive(a: f64, rad: f64, t: f64) -> (P2, f64) {
-    let (s, c) = t.sin_cos();
+/// The primitive at θ = `t` (`s`, `c` its sine and cosine) of ∫ n r dl and ∫ (r²/2) n_r dl
+/// on the circle about (a, ·) of radius `rad`: an arc's integrals are the difference of
+/// its ends' primitives.
+fn arc_primitive(a: f64, rad: f64, t: f64, s: f64, c: f64) -> (P2, f64) {
     let s2 = 2.0 * s * c;
     let n_r = rad * (a * s + rad * (0.5 * t + 0.25 * s2));
     let n_z = rad * (-a * c + rad * 0.5 * s * s);
@@ -138,7 +138,9 @@ fn own_row(i: usize, x: &[P2], h: &[f64], row: &[u32]) -> Row {
     // disc that holds the whole circle covers every arc; one inside it or apart none; the
     // others cover the arc [φ − α, φ + α]. Toggles at the same angle commute, so ties need
     // no order (the arcs between them have no length).
-    let mut events: Vec<(f64, u32)> = Vec::with_capacity(2 * row.len() + 2);
+    // An event: its angle, who toggles there, and the angle's sine and cosine (from the
+    // centres' offsets and the law of cosines: no trigonometric call but the angle's).
+    let mut events: Vec<(f64, u32, f64, f64)> = Vec::with_capacity(2 * row.len() + 2);
     let mut covering: Vec<u32> = Vec::with_capacity(row.len());
     for (e, &j) in row.iter().enumerate() {
         let j = j as usize;
@@ -152,24 +154,36 @@ fn own_row(i: usize, x: &[P2], h: &[f64], row: &[u32]) -> Row {
             continue;
         }
         let phi = dz.atan2(dr);
-        let alpha = ((rad * rad + d * d - h[j] * h[j]) / (2.0 * rad * d))
-            .clamp(-1.0, 1.0)
-            .acos();
+        let cos_alpha = ((rad * rad + d * d - h[j] * h[j]) / (2.0 * rad * d)).clamp(-1.0, 1.0);
+        let alpha = cos_alpha.acos();
+        let sin_alpha = (1.0 - cos_alpha * cos_alpha).max(0.0).sqrt();
+        let (sin_phi, cos_phi) = (dz / d, dr / d);
         let (t0, t1) = (angle(phi - alpha), angle(phi + alpha));
         if t0 > t1 || (t0 == t1 && alpha > 0.5 * std::f64::consts::PI) {
             covering.push(e as u32);
         }
-        events.push((t0, e as u32));
-        events.push((t1, e as u32));
+        events.push((
+            t0,
+            e as u32,
+            sin_phi * cos_alpha - cos_phi * sin_alpha,
+            cos_phi * cos_alpha + sin_phi * sin_alpha,
+        ));
+        events.push((
+            t1,
+            e as u32,
+            sin_phi * cos_alpha + cos_phi * sin_alpha,
+            cos_phi * cos_alpha - sin_phi * sin_alpha,
+        ));
     }
     // The axis: the circle leaves r ≥ 0 where cos θ < −a/R.
     if ci[0] < rad {
-        let t = (-ci[0] / rad).acos();
-        events.push((t, AXIS));
-        events.push((TAU - t, AXIS));
+        let c = -ci[0] / rad;
+        let (t, s) = (c.acos(), (1.0 - c * c).max(0.0).sqrt());
+        events.push((t, AXIS, s, c));
+        events.push((TAU - t, AXIS, -s, c));
     }
-    events.sort_by(|a, b| a.0.total_cmp(&b.0));
-    events.push((TAU, END));
+    events.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+    events.push((TAU, END, 0.0, 1.0));
     let mut out = Row {
         a: vec![[0.0; 2]; row.len()],
         b: vec![0.0; row.len()],
@@ -179,10 +193,10 @@ fn own_row(i: usize, x: &[P2], h: &[f64], row: &[u32]) -> Row {
         boundary: [0.0; 2],
     };
     let mut off_axis = false;
-    let (mut t0, mut p0) = (0.0, arc_primitive(ci[0], rad, 0.0));
-    for &(t1, who) in &events {
+    let (mut t0, mut p0) = (0.0, arc_primitive(ci[0], rad, 0.0, 0.0, 1.0));
+    for &(t1, who, s1, c1) in &events {
         if t1 > t0 {
-            let p1 = arc_primitive(ci[0], rad, t1);
+            let p1 = arc_primitive(ci[0], rad, t1, s1, c1);
             if !off_axis {
                 let nr = [p1.0[0] - p0.0[0], p1.0[1] - p0.0[1]];
                 let v = p1.1 - p0.1;

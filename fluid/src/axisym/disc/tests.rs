@@ -221,7 +221,13 @@ fn own_row_by_midpoints(i: usize, x: &[P2], h: &[f64], row: &[u32]) -> Row {
         boundary: [0.0; 2],
     };
     let mut covering = Vec::with_capacity(row.len());
-    let prims: Vec<(P2, f64)> = cuts.iter().map(|&t| arc_primitive(ci[0], rad, t)).collect();
+    let prims: Vec<(P2, f64)> = cuts
+        .iter()
+        .map(|&t| {
+            let (s, c) = t.sin_cos();
+            arc_primitive(ci[0], rad, t, s, c)
+        })
+        .collect();
     for (w, pw) in cuts.windows(2).zip(prims.windows(2)) {
         let (t0, t1) = (w[0], w[1]);
         if t1 <= t0 {
