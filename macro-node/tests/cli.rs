@@ -997,7 +997,7 @@ fn an_fvpm_fluid_runs_first_then_the_sediments_fly_through_its_field() {
     for pair in film {
         let (r, h) = (pair[0].as_f64().unwrap(), pair[1].as_f64().unwrap());
         assert!(
-            r >= 1.5e-3 && r < 0.02 && h > 0.0 && h < 5e-3,
+            (1.5e-3..0.02).contains(&r) && h > 0.0 && h < 5e-3,
             "{r} m, {h} m"
         );
     }
