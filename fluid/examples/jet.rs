@@ -147,7 +147,7 @@ fn main() -> Result<()> {
         );
     }
     println!(
-        "resolved jet radius {:.4} mm; plate force {:.4} N = {:.3} ρQC0 = {:.3} of the inlet's momentum flux; stagnation on the plate {:.0} Pa = {:.3} ½ρC0² (the fluid by the centre {:.3}); steady at {:.2e} s; {} steps, {} particle-steps, {:.1} s",
+        "resolved jet radius {:.4} mm; plate force {:.4} N = {:.3} ρQC0 = {:.3} of the inlet's momentum flux; stagnation on the plate {:.0} Pa = {:.3} ½ρC0² (the fluid by the centre {:.3}); ∂u_r/∂r at the stagnation point {:.3} C0/r0; steady at {:.2e} s; {} steps, {} particle-steps, {:.1} s",
         r.resolved_radius_m * 1e3,
         r.plate_force_n,
         r.plate_force_n
@@ -158,6 +158,7 @@ fn main() -> Result<()> {
         r.stagnation_pressure_pa,
         r.stagnation_pressure_pa / half_rho_c2,
         r.centre_fluid_pressure_pa / half_rho_c2,
+        r.stagnation_gradient_per_s * spec.radius / spec.speed,
         r.steady_at_s,
         r.steps,
         r.particle_steps,

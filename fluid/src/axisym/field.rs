@@ -70,6 +70,21 @@ impl AxisymField {
     }
 
     /// The node index of (`i`, `j`).
+    /// The radial velocity gradient ∂u_r/∂r at the axis on row `j`, 1/s: the least-squares
+    /// slope through the origin of u_r against r over the nodes with 0 < r ≤ `r_max`
+    /// (None with no such node in the water).
+    pub fn radial_gradient(&self, j: usize, r_max: f64) -> Option<f64> {
+        let (mut ru, mut rr) = (0.0, 0.0);
+        for (i, &r) in self.r.iter().enumerate() {
+            let k = self.index(i, j);
+            if r > 0.0 && r <= r_max && self.liquid_fraction[k] > 0.0 {
+                ru += r * self.velocity[k][0];
+                rr += r * r;
+            }
+        }
+        (rr > 0.0).then(|| ru / rr)
+    }
+
     pub fn index(&self, i: usize, j: usize) -> usize {
         j * self.r.len() + i
     }

@@ -207,6 +207,10 @@ pub struct JetReport {
     /// centre (r < Δx, 0 ≤ z < 1.5 Δx; NaN if none was there), over the last window —
     /// below the plate's (the interface pressure adds their push toward the wall).
     pub centre_fluid_pressure_pa: f64,
+    /// The radial velocity gradient at the stagnation point, 1/s: ∂u_r/∂r of the averaged
+    /// field one spacing above the plate over r ≤ r0/2 ([`AxisymField::radial_gradient`];
+    /// free-jet theory: about 0.9 C0/r0). NaN if no water was there.
+    pub stagnation_gradient_per_s: f64,
     /// Film thickness by volume, (r, h) in m, at annuli one spacing wide from r0 outward.
     pub film_thickness_m: Vec<[f64; 2]>,
     /// Simulated time at which the flow was judged steady, s.
@@ -544,6 +548,7 @@ pub fn run(
         if cloud.time >= window_end {
             let mean = window_force / window_n as f64;
             if let Some(at) = steady_at {
+                let field = averager.field();
                 return Ok(JetReport {
                     plate_force_n: mean,
                     momentum_flux_n: momentum_flux,
@@ -565,7 +570,10 @@ pub fn run(
                     steps,
                     particle_steps,
                     particles_max,
-                    field: averager.field(),
+                    stagnation_gradient_per_s: field
+                        .radial_gradient(1, 0.5 * spec.radius)
+                        .unwrap_or(f64::NAN),
+                    field,
                 });
             }
             if let Some(p) = previous {

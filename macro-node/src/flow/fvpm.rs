@@ -67,6 +67,11 @@ pub struct FluidReport {
     /// Pa (null when none was there): below the plate's, the interface pressure adding
     /// their push toward the wall.
     pub centre_fluid_pressure_pa: Option<f64>,
+    /// ∂u_r/∂r at the stagnation point one spacing above the plate, 1/s (null if no
+    /// water was there; free-jet theory: about 0.9 C0/r0).
+    pub stagnation_gradient_per_s: Option<f64>,
+    /// Over C0/r0.
+    pub stagnation_gradient_over_c0_per_r0: Option<f64>,
     /// Simulated time at which the flow was judged steady, s.
     pub steady_at_s: f64,
     /// Simulated time at the end, s.
@@ -168,6 +173,10 @@ pub fn field_in(
         stagnation_pressure_pa: finite(r.stagnation_pressure_pa),
         stagnation_over_half_rho_c2: finite(r.stagnation_pressure_pa / half),
         centre_fluid_pressure_pa: finite(r.centre_fluid_pressure_pa),
+        stagnation_gradient_per_s: finite(r.stagnation_gradient_per_s),
+        stagnation_gradient_over_c0_per_r0: finite(
+            r.stagnation_gradient_per_s * spec.radius / spec.speed,
+        ),
         steady_at_s: r.steady_at_s,
         simulated_s: r.simulated_s,
         fluid_wall_time_s: r.fluid_wall_time_s,
