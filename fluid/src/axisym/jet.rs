@@ -22,12 +22,14 @@
 //! is measured by volume: the fluid's volume over an annulus of the plate divided by the
 //! annulus' area, which needs no choice of where a particle's surface is.
 //!
-//! **Steady, not validated** (the macro-node's `[fluid] model = "fvpm"` runs it). With the defaults (a 0.05 C0
+//! **Plate force and stagnation pressure validated, the film not** (the macro-node's
+//! `[fluid] model = "fvpm"` runs it). With the defaults (the inlet's edge at r0, a 0.05 C0
 //! particle-velocity correction, mirror walls, the wall stop, no gauge pressure below 0)
-//! the plate force is 1.014 ρQC0 at 8 particles per diameter and 1.002 at 16, steady by
-//! 3 ms; the film is 3–5 times the inviscid thickness (README). The path there, measured
-//! at 8 particles per jet diameter (`cargo run --release -p fluid --example jet`; the jet
-//! as resolved has radius 1.75 mm, the cloud's edge a kernel radius outside the outer
+//! the plate force is 1.011, 1.000 and 0.995 ρQC0 at 8, 16 and 32 particles per diameter
+//! and the stagnation pressure on the plate 0.93, 1.03 and 1.00 ½ρC0², steady by 3.25 ms;
+//! the film is 2–8 times the inviscid thickness (README). The path there, measured at 8
+//! particles per jet diameter (`cargo run --release -p fluid --example jet`; the jet then
+//! as resolved had radius 1.75 mm, the cloud's edge a kernel radius outside the outer
 //! particles, ρQC0 = 0.960 N; ½ρC0² = 49.9 kPa), with the switches as they were:
 //!
 //! * AUSM+-up unscaled (f_a = 1), outlet at the plate radius: steady by 6 ms, plate force
