@@ -1,7 +1,7 @@
 //! The paper's impinging jet in the r–z plane, printed against ρQC0, ½ρC0² and the
-//! inviscid film r0²/(2r). The jet is steady but not validated (the module
-//! `fluid::axisym::jet` and the README give what it measured). At 8 per diameter about
-//! 40 s, at 16 about 3 min:
+//! inviscid film r0²/(2r). Its plate force and stagnation pressure are validated, its film
+//! not (the module `fluid::axisym::jet` and the README give what it measured). At 8 per
+//! diameter about 20 s, at 16 about 3 min, at 32 about 26 min:
 //!
 //! `cargo run --release -p fluid --example jet -- [--per-diameter N] [--unscaled]
 //! [--shift X] [--surface-shift tangential|full] [--max-time S] [--tolerance T]
@@ -164,12 +164,13 @@ fn main() -> Result<()> {
         r.particle_steps,
         r.fluid_wall_time_s
     );
-    for [rr, hh] in &r.film_thickness_m {
+    for ([rr, hh], [_, hv]) in r.film_thickness_m.iter().zip(&r.film_volume_thickness_m) {
         let inviscid = r.resolved_radius_m.powi(2) / (2.0 * rr);
         println!(
-            "  r {:.3} mm: film {:.3} mm, inviscid {:.3} mm",
+            "  r {:.3} mm: film {:.3} mm (by volume {:.3} mm), inviscid {:.3} mm",
             rr * 1e3,
             hh * 1e3,
+            hv * 1e3,
             inviscid * 1e3
         );
     }

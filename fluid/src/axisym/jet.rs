@@ -19,8 +19,10 @@
 //!
 //! Reported against physics.md §1.3 and §11.1: the plate force ρQC0 = ρπr0²C0², the
 //! stagnation pressure ½ρC0², the film thickness r0²/(2r) of an inviscid film. The film
-//! is measured by volume: the fluid's volume over an annulus of the plate divided by the
-//! annulus' area, which needs no choice of where a particle's surface is.
+//! is the water's depth: the fluid's mass over an annulus of the plate divided by ρ0 and
+//! the annulus' area, which needs no choice of where a particle's surface is; its depth
+//! by the particles' volume is reported beside it (larger where the film, at no gauge
+//! pressure, has spread below ρ0: 0.65–0.86 ρ0 at 8 per diameter).
 //!
 //! **Plate force and stagnation pressure validated, the film not** (the macro-node's
 //! `[fluid] model = "fvpm"` runs it). With the defaults (the inlet's edge at r0, a 0.05 C0
@@ -213,8 +215,11 @@ pub struct JetReport {
     /// field one spacing above the plate over r ≤ r0/2 ([`AxisymField::radial_gradient`];
     /// free-jet theory: about 0.9 C0/r0). NaN if no water was there.
     pub stagnation_gradient_per_s: f64,
-    /// Film thickness by volume, (r, h) in m, at annuli one spacing wide from r0 outward.
+    /// Film thickness, the water's depth (mass over ρ0 and area), (r, h) in m, at annuli
+    /// one spacing wide from r0 outward.
     pub film_thickness_m: Vec<[f64; 2]>,
+    /// The same by the particles' volume, (r, h) in m.
+    pub film_volume_thickness_m: Vec<[f64; 2]>,
     /// Simulated time at which the flow was judged steady, s.
     pub steady_at_s: f64,
     /// Simulated time at the end, s.
@@ -464,7 +469,7 @@ pub fn run(
         }
         v
     };
-    let mut film = vec![0.0; bins.len()];
+    let mut film = vec![[0.0; 2]; bins.len()];
     let mut film_n = 0u64;
     let mut averager = Averager::new(dx, spec.plate_radius, spec.standoff);
     let mut last_change = f64::INFINITY;
@@ -533,15 +538,18 @@ pub fn run(
         window_plate_p += cloud.plate_pressure().first().map_or(0.0, |c| c.1);
         window_n += 1;
         if steady_at.is_some() {
-            let mut volume = vec![0.0; bins.len()];
+            let mut volume = vec![[0.0; 2]; bins.len()];
             for (i, x) in cloud.x.iter().enumerate() {
                 let b = ((x[0] - spec.radius) / dx).floor();
                 if cloud.kind[i] == Kind::Fluid && b >= 0.0 && (b as usize) < bins.len() {
-                    volume[b as usize] += cloud.geometry.volume[i];
+                    volume[b as usize][0] += cloud.mass[i] / rho0;
+                    volume[b as usize][1] += cloud.geometry.volume[i];
                 }
             }
             for ((f, v), r0) in film.iter_mut().zip(&volume).zip(&bins) {
-                *f += v / (0.5 * ((r0 + dx).powi(2) - r0 * r0));
+                let area = 0.5 * ((r0 + dx).powi(2) - r0 * r0);
+                f[0] += v[0] / area;
+                f[1] += v[1] / area;
             }
             film_n += 1;
             let f = cloud.fields(&physics).map_err(err)?;
@@ -564,7 +572,12 @@ pub fn run(
                     film_thickness_m: bins
                         .iter()
                         .zip(&film)
-                        .map(|(r, f)| [r + 0.5 * dx, f / film_n.max(1) as f64])
+                        .map(|(r, f)| [r + 0.5 * dx, f[0] / film_n.max(1) as f64])
+                        .collect(),
+                    film_volume_thickness_m: bins
+                        .iter()
+                        .zip(&film)
+                        .map(|(r, f)| [r + 0.5 * dx, f[1] / film_n.max(1) as f64])
                         .collect(),
                     steady_at_s: at,
                     simulated_s: cloud.time,

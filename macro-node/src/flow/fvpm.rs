@@ -84,8 +84,11 @@ pub struct FluidReport {
     pub particle_steps: u64,
     /// Largest number of particles at once.
     pub particles_max: usize,
-    /// Film thickness by volume (r, h), m.
+    /// Film thickness, the water's depth (mass over ρ0 and area) on annuli one spacing
+    /// wide from r0 out, (r, h) in m.
     pub film_thickness_m: Vec<[f64; 2]>,
+    /// The same by the particles' volume (r, h), m.
+    pub film_volume_thickness_m: Vec<[f64; 2]>,
     /// The averaged field's grid: nodes along r and z.
     pub field_nodes: [usize; 2],
     /// `k-epsilon` or `laminar`.
@@ -184,6 +187,7 @@ pub fn field_in(
         particle_steps: r.particle_steps,
         particles_max: r.particles_max,
         film_thickness_m: r.film_thickness_m.clone(),
+        film_volume_thickness_m: r.film_volume_thickness_m.clone(),
         field_nodes: [r.field.r.len(), r.field.z.len()],
         turbulence: if spec.turbulence.is_some() {
             "k-epsilon".into()
