@@ -6,7 +6,8 @@
 //! model = "impinging-jet"    # or "fvpm", "imported", "uniform", "still"
 //! # fvpm: the FVPM fluid's axisymmetric jet is computed first (speed, radius, standoff,
 //! # the plate's half diagonal as its radius), particles_per_diameter = 8 (4–128),
-//! # turbulence = "k-epsilon" (or "laminar"), inlet_profile = "uniform" (or "pipe")
+//! # turbulence = "k-epsilon" (or "laminar"), inlet_profile = "uniform" (or "pipe"),
+//! # particle_shift = 0.05 (× C0, 0–1)
 //! # imported: file = "internal.vtu" (relative to the scene), axisymmetric = true,
 //! # axis = [0, 1, 0], origin = [0, 0, 0], velocity = "U",
 //! # volume_fraction = "alpha.water", gas = "air", pressure = "p" (see FluidSection)
@@ -114,6 +115,12 @@ pub struct FluidSection {
     /// (fully developed turbulent pipe flow, (1 − r/r0)^(1/7), bulk speed C0).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub inlet_profile: Option<String>,
+    /// `fvpm`: the particle-velocity correction's speed over C0 (0–1, default 0.05): the
+    /// particles pushed apart where kernels crowd. It trades the film against the
+    /// stagnation pressure (README: less correction, a thinner film and a higher
+    /// stagnation pressure).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub particle_shift: Option<f64>,
 }
 
 fn water() -> String {
@@ -435,6 +442,14 @@ impl Scene {
                         format!("{t:?}: expected k-epsilon or laminar"),
                     );
                 }
+                if let Some(v) = self.fluid.particle_shift
+                    && !(0.0..=1.0).contains(&v)
+                {
+                    return bad(
+                        "fluid.particle_shift",
+                        format!("{v}: the range is 0–1 (times the jet speed)"),
+                    );
+                }
                 if let Some(t) = &self.fluid.inlet_profile
                     && !matches!(t.as_str(), "uniform" | "pipe")
                 {
@@ -457,6 +472,15 @@ impl Scene {
                 format!(
                     "only for model = \"fvpm\" (this scene's is {:?}; the analytic jet's is \
                      fluid.intensity)",
+                    self.fluid.model
+                ),
+            );
+        }
+        if self.fluid.model != "fvpm" && self.fluid.particle_shift.is_some() {
+            return bad(
+                "fluid.particle_shift",
+                format!(
+                    "only for model = \"fvpm\" (this scene's is {:?})",
                     self.fluid.model
                 ),
             );
@@ -724,6 +748,11 @@ mod tests {
                 "inlet_profile = \"uniform\"",
                 "inlet_profile = \"parabolic\"",
                 "fluid.inlet_profile: \"parabolic\": expected uniform or pipe",
+            ),
+            (
+                "particle_shift = 0.05",
+                "particle_shift = -0.1",
+                "fluid.particle_shift: -0.1: the range is 0–1",
             ),
             (
                 "standoff = 5e-3",

@@ -58,6 +58,8 @@ pub struct FluidReport {
     pub resolved_radius_m: f64,
     /// `uniform` or `pipe`.
     pub inlet_profile: String,
+    /// The particle-velocity correction's speed over C0.
+    pub particle_shift: f64,
     /// Gauge pressure on the plate at its centre, Pa: the fluid's load on the wall's
     /// innermost column of particles over its disc (r < one spacing).
     pub stagnation_pressure_pa: Option<f64>,
@@ -123,6 +125,9 @@ pub fn spec_of(scene: &Scene) -> JetSpec {
         per_diameter: f.particles_per_diameter.unwrap_or(DEFAULT_PER_DIAMETER),
         turbulence: (f.turbulence.as_deref() != Some("laminar"))
             .then(fluid::axisym::turbulence::KEpsilon::default),
+        shift_over_speed: f
+            .particle_shift
+            .unwrap_or(JetSpec::default().shift_over_speed),
         inlet_profile: match f.inlet_profile.as_deref() {
             Some("pipe") => InletProfile::Pipe {
                 exponent: PIPE_EXPONENT,
@@ -168,6 +173,7 @@ pub fn field_in(
             / (spec.physics().eos.rho0
                 * std::f64::consts::PI
                 * (r.resolved_radius_m * spec.speed).powi(2)),
+        particle_shift: spec.shift_over_speed,
         inlet_profile: match spec.inlet_profile {
             InletProfile::Uniform => "uniform".into(),
             InletProfile::Pipe { .. } => "pipe".into(),
