@@ -69,7 +69,6 @@ impl AxisymField {
         }
     }
 
-    /// The node index of (`i`, `j`).
     /// The radial velocity gradient ∂u_r/∂r at the axis on row `j`, 1/s: the least-squares
     /// slope through the origin of u_r against r over the nodes with 0 < r ≤ `r_max`
     /// (None with no such node in the water).
@@ -85,6 +84,7 @@ impl AxisymField {
         (rr > 0.0).then(|| ru / rr)
     }
 
+    /// The node index of (`i`, `j`).
     pub fn index(&self, i: usize, j: usize) -> usize {
         j * self.r.len() + i
     }
@@ -408,5 +408,37 @@ impl Averager {
             out.velocity[self.index(0, j)][0] = 0.0;
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_radial_gradient_of_a_stagnation_flow_is_its_strain_rate() {
+        // u_r = a r, u_z = −2 a z (axisymmetric stagnation flow, a = 4000 1/s) on a
+        // 0.1 mm grid: the slope over r ≤ 0.5 mm on any row is a to round-off; nodes out
+        // of the water or beyond r_max do not count, and a row with none gives None.
+        let a = 4000.0;
+        let r: Vec<f64> = (0..11).map(|k| k as f64 * 1e-4).collect();
+        let z: Vec<f64> = (0..4).map(|k| k as f64 * 1e-4).collect();
+        let mut f = AxisymField::uniform(r.clone(), z.clone(), [0.0; 2], 0.0);
+        for j in 0..z.len() {
+            for i in 0..r.len() {
+                let k = f.index(i, j);
+                f.velocity[k] = [a * r[i], -2.0 * a * z[j]];
+            }
+        }
+        // Beyond r_max the flow turns: it must not count.
+        let far = f.index(8, 1);
+        f.velocity[far][0] = -1.0;
+        let g = f.radial_gradient(1, 5.05e-4).unwrap();
+        assert!((g / a - 1.0).abs() < 1e-12, "{g}");
+        for i in 0..r.len() {
+            let k = f.index(i, 2);
+            f.liquid_fraction[k] = 0.0;
+        }
+        assert_eq!(f.radial_gradient(2, 5e-4), None);
     }
 }
