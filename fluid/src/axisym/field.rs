@@ -424,10 +424,10 @@ mod tests {
         let r: Vec<f64> = (0..11).map(|k| k as f64 * 1e-4).collect();
         let z: Vec<f64> = (0..4).map(|k| k as f64 * 1e-4).collect();
         let mut f = AxisymField::uniform(r.clone(), z.clone(), [0.0; 2], 0.0);
-        for j in 0..z.len() {
-            for i in 0..r.len() {
+        for (j, zj) in z.iter().enumerate() {
+            for (i, ri) in r.iter().enumerate() {
                 let k = f.index(i, j);
-                f.velocity[k] = [a * r[i], -2.0 * a * z[j]];
+                f.velocity[k] = [a * ri, -2.0 * a * zj];
             }
         }
         // Beyond r_max the flow turns: it must not count.
