@@ -466,42 +466,32 @@ impl Scene {
                 );
             }
         }
-        if self.fluid.model != "fvpm" && self.fluid.turbulence.is_some() {
-            return bad(
-                "fluid.turbulence",
-                format!(
-                    "only for model = \"fvpm\" (this scene's is {:?}; the analytic jet's is \
-                     fluid.intensity)",
-                    self.fluid.model
+        if self.fluid.model != "fvpm" {
+            let f = &self.fluid;
+            for (key, set, also) in [
+                (
+                    "fluid.turbulence",
+                    f.turbulence.is_some(),
+                    "; the analytic jet's is fluid.intensity",
                 ),
-            );
-        }
-        if self.fluid.model != "fvpm" && self.fluid.particle_shift.is_some() {
-            return bad(
-                "fluid.particle_shift",
-                format!(
-                    "only for model = \"fvpm\" (this scene's is {:?})",
-                    self.fluid.model
+                ("fluid.particle_shift", f.particle_shift.is_some(), ""),
+                ("fluid.inlet_profile", f.inlet_profile.is_some(), ""),
+                (
+                    "fluid.particles_per_diameter",
+                    f.particles_per_diameter.is_some(),
+                    "",
                 ),
-            );
-        }
-        if self.fluid.model != "fvpm" && self.fluid.inlet_profile.is_some() {
-            return bad(
-                "fluid.inlet_profile",
-                format!(
-                    "only for model = \"fvpm\" (this scene's is {:?})",
-                    self.fluid.model
-                ),
-            );
-        }
-        if self.fluid.model != "fvpm" && self.fluid.particles_per_diameter.is_some() {
-            return bad(
-                "fluid.particles_per_diameter",
-                format!(
-                    "only for model = \"fvpm\" (this scene's is {:?})",
-                    self.fluid.model
-                ),
-            );
+            ] {
+                if set {
+                    return bad(
+                        key,
+                        format!(
+                            "only for model = \"fvpm\" (this scene's is {:?}{also})",
+                            f.model
+                        ),
+                    );
+                }
+            }
         }
         if self.fluid.model != "imported" {
             let f = &self.fluid;
