@@ -477,3 +477,148 @@ fn the_pipe_inlet_has_the_hydraulic_diameter_estimate() {
     assert!((k - 1.011).abs() < 2e-3, "k {k}");
     assert!((e - 1357.0).abs() < 3.0, "ε {e}");
 }
+
+/// J0 and J1 by their power series (|x| ≤ 25 here: good to about 1e-7).
+fn bessel_j01(x: f64) -> (f64, f64) {
+    let q = -0.25 * x * x;
+    let (mut t0, mut t1) = (1.0, 0.5 * x);
+    let (mut j0, mut j1) = (t0, t1);
+    for k in 1..80 {
+        let k = k as f64;
+        t0 *= q / (k * k);
+        t1 *= q / (k * (k + 1.0));
+        j0 += t0;
+        j1 += t1;
+    }
+    (j0, j1)
+}
+
+/// The axial velocity of a pipe's water at rest at t = 0 under gravity g along −z, wall
+/// at r = R (no slip): Hagen–Poiseuille's start, the Bessel series
+/// u_z = −(gR²/4ν) [1 − (r/R)² − 8 Σ J0(λ_n r/R)/(λ_n³ J1(λ_n)) exp(−λ_n² ν t/R²)].
+fn poiseuille_start(r: f64, t: f64, radius: f64, nu: f64, g: f64) -> f64 {
+    const ZEROS: [f64; 8] = [
+        2.404_825_557_695_773,
+        5.520_078_110_286_311,
+        8.653_727_912_911_013,
+        11.791_534_439_014_28,
+        14.930_917_708_487_79,
+        18.071_063_967_910_92,
+        21.211_636_629_879_26,
+        24.352_471_530_749_30,
+    ];
+    let s = r / radius;
+    let series: f64 = ZEROS
+        .iter()
+        .map(|&l| {
+            let (j0, _) = bessel_j01(l * s);
+            let (_, j1) = bessel_j01(l);
+            j0 / (l * l * l * j1) * (-l * l * nu * t / (radius * radius)).exp()
+        })
+        .sum();
+    -(g * radius * radius / (4.0 * nu)) * (1.0 - s * s - 8.0 * series)
+}
+
+/// A column of water `nr` spacings wide and 6 radii tall inside a pipe of two wall layers
+/// (no ends: the column's top and bottom are free), at rest, falling under gravity from
+/// t = 0; returns the largest error of u_z over the middle third's particles against
+/// Hagen–Poiseuille's start at t (over the steady centreline speed), and that speed.
+fn pipe_start(
+    nr: usize,
+    radius: f64,
+    nu: f64,
+    t: f64,
+    wall_flux: WallFlux,
+    riemann: Riemann,
+    sound: f64,
+) -> (f64, f64) {
+    let dx = radius / nr as f64;
+    let nz = 6 * 2 * nr;
+    let (mut x, mut kind) = (Vec::new(), Vec::new());
+    for l in 0..nz {
+        for k in 0..nr {
+            x.push([(k as f64 + 0.5) * dx, (l as f64 + 0.5) * dx]);
+            kind.push(Kind::Fluid);
+        }
+    }
+    for w in 0..2 {
+        for l in 0..nz + 8 {
+            x.push([((nr + w) as f64 + 0.5) * dx, (l as f64 - 3.5) * dx]);
+            kind.push(Kind::Wall);
+        }
+    }
+    let physics = Physics {
+        eos: Tait::water(sound),
+        viscosity: nu * 998.2,
+        ..Physics::default()
+    };
+    let rho = vec![physics.eos.rho0; x.len()];
+    let h = vec![1.2 * dx; x.len()];
+    let mut c = Cloud::at_rest(x, h, kind, &rho, Kernel::Disc).unwrap();
+    c.wall_flux = wall_flux;
+    c.riemann = riemann;
+    let dt0 = c.stable_step(&physics, 0.25).unwrap();
+    let steps = (t / dt0).ceil() as usize;
+    let dt = t / steps as f64;
+    for _ in 0..steps {
+        c.step(dt, &physics).unwrap();
+    }
+    let f = c.fields(&physics).unwrap();
+    let g = -physics.gravity[1];
+    let scale = g * radius * radius / (4.0 * nu);
+    let mut err = 0.0f64;
+    for l in nz / 3..2 * nz / 3 {
+        for k in 0..nr {
+            let i = l * nr + k;
+            let want = poiseuille_start(c.x[i][0], t, radius, nu, g);
+            err = err.max((f.u[i][1] - want).abs() / scale);
+        }
+    }
+    (err, scale)
+}
+
+#[test]
+fn the_bessel_series_of_the_pipes_start_is_right() {
+    // J0(1) = 0.7651976866, J1(1) = 0.4400505857; the series at t = 0 is the water at
+    // rest (to the truncation), at large t the parabola.
+    let (j0, j1) = bessel_j01(1.0);
+    assert!((j0 - 0.765_197_686_6).abs() < 1e-9 && (j1 - 0.440_050_585_7).abs() < 1e-9);
+    for s in [0.0, 0.3, 0.7, 0.95] {
+        let at_rest = poiseuille_start(s * 1e-3, 0.0, 1e-3, 1e-3, 9.81);
+        let scale = 9.81 * 1e-6 / 4e-3;
+        assert!(at_rest.abs() < 0.02 * scale, "{s}: {at_rest}");
+        let steady = poiseuille_start(s * 1e-3, 10.0, 1e-3, 1e-3, 9.81);
+        let want = -9.81 * 1e-6 / 4e-3 * (1.0 - s * s);
+        assert!((steady / want - 1.0).abs() < 1e-9, "{s}: {steady}");
+    }
+}
+
+#[test]
+fn a_pipe_starts_slower_than_hagen_poiseuille_by_the_velocity_diffusion() {
+    // Measured and pinned (the fluid's open problem, README): a column of water 8
+    // particles across (R = 0.8 mm, ν = 6.4e-4 m²/s) in a pipe of mirror walls, falling
+    // from rest, against Hagen–Poiseuille's start at t = 0.25 R²/ν (the Bessel series).
+    // The largest error over the column's middle third is 0.126 of the steady centreline
+    // speed gR²/(4ν) with sound at 20 m/s and 0.243 at 40 m/s: the core lags, more with a
+    // faster sound — AUSM+-up's velocity diffusion, of order K_u a h (1.8e-3 m²/s at
+    // 20 m/s here, 2.8 times ν), acts as a viscosity that scales with the sound speed.
+    // (Particle walls: 0.144 at 4 and 8 across, no convergence.)
+    let (radius, nu) = (8e-4, 6.4e-4);
+    let t = 0.25 * radius * radius / nu;
+    let run = |sound| {
+        pipe_start(
+            8,
+            radius,
+            nu,
+            t,
+            WallFlux::Mirror,
+            Riemann::AusmPlusUp,
+            sound,
+        )
+    };
+    let (e20, scale) = run(20.0);
+    let (e40, _) = run(40.0);
+    eprintln!("pipe start: error {e20:.4} (a0 = 20 m/s), {e40:.4} (40 m/s) of {scale:.3e} m/s");
+    assert!((e20 - 0.126).abs() < 0.02, "{e20}");
+    assert!((e40 - 0.243).abs() < 0.02, "{e40}");
+}
