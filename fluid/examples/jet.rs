@@ -7,6 +7,7 @@
 //! [--shift X] [--surface-shift tangential|full] [--max-time S] [--tolerance T]
 //! [--window W] [--plate-radius M] [--pressure-floor PA] [--wall-flux particle|mirror]
 //! [--wall-stop on|off] [--k-epsilon] [--inlet-width nominal|particles] [--pipe N]
+//! [--velocity-diffusion K]
 //! [--snapshots DIR] [--field FILE.vtk]`
 //!
 //! `--unscaled`: AUSM+-up without its low-Mach scaling; `--shift X`: the particle-velocity
@@ -18,7 +19,8 @@
 //! standard k–ε model with wall functions (default laminar); `--inlet-width particles`:
 //! the inlet's columns one spacing apart across r ≤ r0 (the resolved jet a kernel radius
 //! less half a spacing wider; default: its edge at r0); `--pipe N`: the inlet at the
-//! pipe's power-law profile (1 − r/r0)^(1/N) (default uniform).
+//! pipe's power-law profile (1 − r/r0)^(1/N) (default uniform); `--velocity-diffusion K`:
+//! AUSM+-up's K_u (default 0.75).
 
 use std::io::Write;
 
@@ -79,6 +81,7 @@ fn main() -> Result<()> {
                     v => bail!("--inlet-width {v:?}: expected nominal or particles"),
                 }
             }
+            "--velocity-diffusion" => spec.velocity_diffusion = number("--velocity-diffusion")?,
             "--pipe" => {
                 spec.inlet_profile = InletProfile::Pipe {
                     exponent: number("--pipe")?,

@@ -116,6 +116,20 @@ pub fn flux_up<const D: usize>(
     hydrostatic: f64,
     mach_ref: f64,
 ) -> Flux<D> {
+    flux_up_with(l, r, n, w, hydrostatic, mach_ref, K_U)
+}
+
+/// [`flux_up`] with the velocity-diffusion coefficient `ku` in place of [`K_U`] (0: no
+/// velocity diffusion).
+pub fn flux_up_with<const D: usize>(
+    l: &State<D>,
+    r: &State<D>,
+    n: [f64; D],
+    w: [f64; D],
+    hydrostatic: f64,
+    mach_ref: f64,
+    ku: f64,
+) -> Flux<D> {
     flux_with(
         l,
         r,
@@ -123,7 +137,7 @@ pub fn flux_up<const D: usize>(
         w,
         Diffusion {
             kp: K_P,
-            ku: K_U,
+            ku,
             hydrostatic,
             mach_ref,
         },

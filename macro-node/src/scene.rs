@@ -7,7 +7,7 @@
 //! # fvpm: the FVPM fluid's axisymmetric jet is computed first (speed, radius, standoff,
 //! # the plate's half diagonal as its radius), particles_per_diameter = 8 (4–128),
 //! # turbulence = "k-epsilon" (or "laminar"), inlet_profile = "uniform" (or "pipe"),
-//! # particle_shift = 0.05 (× C0, 0–1)
+//! # particle_shift = 0.05 (× C0, 0–1), velocity_diffusion = 0.75 (AUSM+-up's K_u, 0–1)
 //! # imported: file = "internal.vtu" (relative to the scene), axisymmetric = true,
 //! # axis = [0, 1, 0], origin = [0, 0, 0], velocity = "U",
 //! # volume_fraction = "alpha.water", gas = "air", pressure = "p" (see FluidSection)
@@ -121,6 +121,10 @@ pub struct FluidSection {
     /// stagnation pressure).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub particle_shift: Option<f64>,
+    /// `fvpm`: AUSM+-up's velocity-diffusion coefficient K_u (0–1, default 0.75): a
+    /// numerical viscosity of order K_u f_a a h; less thins the film (README's trade).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocity_diffusion: Option<f64>,
 }
 
 fn water() -> String {
@@ -450,6 +454,14 @@ impl Scene {
                         format!("{v}: the range is 0–1 (times the jet speed)"),
                     );
                 }
+                if let Some(v) = self.fluid.velocity_diffusion
+                    && !(0.0..=1.0).contains(&v)
+                {
+                    return bad(
+                        "fluid.velocity_diffusion",
+                        format!("{v}: the range is 0–1 (AUSM+-up's K_u: 0.75)"),
+                    );
+                }
                 if let Some(t) = &self.fluid.inlet_profile
                     && !matches!(t.as_str(), "uniform" | "pipe")
                 {
@@ -475,6 +487,11 @@ impl Scene {
                     "; the analytic jet's is fluid.intensity",
                 ),
                 ("fluid.particle_shift", f.particle_shift.is_some(), ""),
+                (
+                    "fluid.velocity_diffusion",
+                    f.velocity_diffusion.is_some(),
+                    "",
+                ),
                 ("fluid.inlet_profile", f.inlet_profile.is_some(), ""),
                 (
                     "fluid.particles_per_diameter",
@@ -743,6 +760,11 @@ mod tests {
                 "particle_shift = 0.05",
                 "particle_shift = -0.1",
                 "fluid.particle_shift: -0.1: the range is 0–1",
+            ),
+            (
+                "velocity_diffusion = 0.75",
+                "velocity_diffusion = 2",
+                "fluid.velocity_diffusion: 2: the range is 0–1",
             ),
             (
                 "standoff = 5e-3",

@@ -124,6 +124,8 @@ pub struct JetSpec {
     /// inlet's k and ε are fully developed pipe flow's at the jet's Reynolds number
     /// ([`KEpsilon::pipe_inlet`]).
     pub turbulence: Option<KEpsilon>,
+    /// AUSM+-up's velocity-diffusion coefficient ([`Physics::velocity_diffusion`]).
+    pub velocity_diffusion: f64,
     /// Where the inlet's particles sit across the jet ([`InletWidth`]).
     pub inlet_width: InletWidth,
     /// The inlet's velocity across the jet ([`InletProfile`]).
@@ -186,6 +188,7 @@ impl Default for JetSpec {
             wall_stop: true,
             pressure_floor: 0.0,
             turbulence: None,
+            velocity_diffusion: crate::ausm_plus::K_U,
             inlet_width: InletWidth::Nominal,
             inlet_profile: InletProfile::Uniform,
         }
@@ -279,6 +282,7 @@ impl JetSpec {
                 1.0
             },
             pressure_floor: self.pressure_floor,
+            velocity_diffusion: self.velocity_diffusion,
         }
     }
 
@@ -331,6 +335,12 @@ impl JetSpec {
             return Err(JetError::Spec(format!(
                 "pressure floor {} Pa: must be at most 0 (gauge; −inf for none)",
                 self.pressure_floor
+            )));
+        }
+        if !(0.0..=1.0).contains(&self.velocity_diffusion) {
+            return Err(JetError::Spec(format!(
+                "velocity diffusion K_u = {}: the range is 0–1 (AUSM+-up's: 0.75)",
+                self.velocity_diffusion
             )));
         }
         if let InletProfile::Pipe { exponent } = self.inlet_profile

@@ -36,7 +36,7 @@ use rayon::prelude::*;
 use super::disc::{DiscError, disc_geometry};
 use super::geometry::{Geometry, GeometryError, P2, geometry};
 use super::turbulence::KEpsilon;
-use crate::ausm_plus::{State, flux, flux_up};
+use crate::ausm_plus::{State, flux, flux_up_with};
 use crate::tait::Tait;
 
 /// What a particle is.
@@ -69,6 +69,10 @@ pub struct Physics {
     /// particle's kernel volume reads when it is exposed (a thin film is all surface)
     /// does not pull the water together.
     pub pressure_floor: f64,
+    /// AUSM+-up's velocity-diffusion coefficient K_u (default [`crate::ausm_plus::K_U`],
+    /// 0.75): a viscosity of order K_u f_a a h that the pipe's start measures (README);
+    /// less thins the jet's film.
+    pub velocity_diffusion: f64,
 }
 
 impl Default for Physics {
@@ -80,6 +84,7 @@ impl Default for Physics {
             gravity: [0.0, -9.81],
             mach_ref: 1.0,
             pressure_floor: f64::NEG_INFINITY,
+            velocity_diffusion: crate::ausm_plus::K_U,
         }
     }
 }
@@ -684,7 +689,15 @@ fn derivative(
             ..me
         };
         if c.riemann == Riemann::AusmPlusUp {
-            flux_up(&me, &image, n, [0.0; 2], hydro, physics.mach_ref)
+            flux_up_with(
+                &me,
+                &image,
+                n,
+                [0.0; 2],
+                hydro,
+                physics.mach_ref,
+                physics.velocity_diffusion,
+            )
         } else {
             flux(&me, &image, n, [0.0; 2])
         }
@@ -733,7 +746,15 @@ fn derivative(
                         let rho = 0.5 * (f.rho[i] + f.rho[j]);
                         let g = physics.gravity;
                         let hydro = rho * (g[0] * (x[j][0] - x[i][0]) + g[1] * (x[j][1] - x[i][1]));
-                        flux_up(&me, &other, n, w, hydro, physics.mach_ref)
+                        flux_up_with(
+                            &me,
+                            &other,
+                            n,
+                            w,
+                            hydro,
+                            physics.mach_ref,
+                            physics.velocity_diffusion,
+                        )
                     } else {
                         flux(&me, &other, n, w)
                     }

@@ -60,6 +60,8 @@ pub struct FluidReport {
     pub inlet_profile: String,
     /// The particle-velocity correction's speed over C0.
     pub particle_shift: f64,
+    /// AUSM+-up's velocity-diffusion coefficient K_u.
+    pub velocity_diffusion: f64,
     /// Gauge pressure on the plate at its centre, Pa: the fluid's load on the wall's
     /// innermost column of particles over its disc (r < one spacing).
     pub stagnation_pressure_pa: Option<f64>,
@@ -128,6 +130,9 @@ pub fn spec_of(scene: &Scene) -> JetSpec {
         shift_over_speed: f
             .particle_shift
             .unwrap_or(JetSpec::default().shift_over_speed),
+        velocity_diffusion: f
+            .velocity_diffusion
+            .unwrap_or(JetSpec::default().velocity_diffusion),
         inlet_profile: match f.inlet_profile.as_deref() {
             Some("pipe") => InletProfile::Pipe {
                 exponent: PIPE_EXPONENT,
@@ -174,6 +179,7 @@ pub fn field_in(
                 * std::f64::consts::PI
                 * (r.resolved_radius_m * spec.speed).powi(2)),
         particle_shift: spec.shift_over_speed,
+        velocity_diffusion: spec.velocity_diffusion,
         inlet_profile: match spec.inlet_profile {
             InletProfile::Uniform => "uniform".into(),
             InletProfile::Pipe { .. } => "pipe".into(),

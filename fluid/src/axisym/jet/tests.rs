@@ -33,6 +33,13 @@ fn bad_jets_are_refused_naming_the_parameter() {
         ),
         (
             JetSpec {
+                velocity_diffusion: 1.5,
+                ..JetSpec::default()
+            },
+            "velocity diffusion K_u = 1.5",
+        ),
+        (
+            JetSpec {
                 speed: f64::NAN,
                 ..JetSpec::default()
             },
