@@ -275,7 +275,9 @@ impl Averager {
     }
 
     /// Adds one step: at each node the mean velocity and pressure of the fluid and inlet
-    /// particles whose kernel covers it.
+    /// particles whose kernel covers it; on the plate's row (z = 0) the pressure is the
+    /// wall's own ([`Cloud::plate_pressure`]: the wall particles are taken as a plate's
+    /// columns under z = 0, as the jet's are).
     pub fn add(&mut self, cloud: &Cloud, f: &Fields) {
         self.steps += 1;
         self.turbulent |= cloud.turbulence.is_some();

@@ -147,7 +147,7 @@ pub enum InletWidth {
     Particles,
 }
 
-/// The inlet's velocity across the jet; its mass-flux-weighted mean is C0 either way.
+/// The inlet's velocity across the jet; its bulk (mass-weighted) mean is C0 either way.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum InletProfile {
     /// C0 everywhere (a nozzle's flat core).
@@ -437,8 +437,9 @@ pub fn run(
     // column's middle: density ρ₀ there, the jet's edge at the cloud's edge (a kernel
     // radius outside its outer particles).
     let first = 2 * plate_cols;
-    let middle = first + (fill / 2) * cols;
-    let column_mass: Vec<f64> = (0..cols).map(|k| cloud.mass[middle + k]).collect();
+    // The masses the inlet's spacing was set with (a row with rows enough on both sides:
+    // the falling column's own middle row is one such only when the column is tall).
+    let column_mass = ring_masses(&columns, dx, h, rho0)?;
     let column_speed = inlet_speeds(spec, &columns, &column_mass);
     for i in first..cloud.x.len() {
         let k = (i - first) % cols;
@@ -676,14 +677,22 @@ fn inlet_columns(spec: &JetSpec, dx: f64, h: f64) -> Result<Vec<f64>, JetError> 
     let rho0 = spec.physics().eos.rho0;
     let n = (((spec.radius - h) / dx + 0.5).round() as usize).max(1);
     let mut s = (spec.radius - h).max(0.5 * dx) / (n as f64 - 0.5);
-    for _ in 0..8 {
+    let mut converged = false;
+    for _ in 0..12 {
         let m = ring_masses(&at(n, s), dx, h, rho0)?;
         let resolved = (TAU * m.iter().sum::<f64>() / (dx * rho0 * std::f64::consts::PI)).sqrt();
         let miss = spec.radius - resolved;
         if (miss / spec.radius).abs() < 1e-5 {
+            converged = true;
             break;
         }
         s += miss / (n as f64 - 0.5);
+    }
+    if !converged {
+        return Err(JetError::Spec(format!(
+            "{} particles per diameter: no inlet spacing gives the jet its radius {} m",
+            spec.per_diameter, spec.radius
+        )));
     }
     // One column: its disc and its mirror image through the axis must overlap.
     let fits = if n == 1 {
@@ -702,7 +711,8 @@ fn inlet_columns(spec: &JetSpec, dx: f64, h: f64) -> Result<Vec<f64>, JetError> 
     Ok(at(n, s))
 }
 
-/// The inlet columns' speeds ([`InletProfile`]): mass-flux-weighted mean C0.
+/// The inlet columns' speeds ([`InletProfile`]): bulk (mass-weighted) mean C0, so the
+/// mass flux is a uniform jet's at C0.
 fn inlet_speeds(spec: &JetSpec, columns: &[f64], mass: &[f64]) -> Vec<f64> {
     match spec.inlet_profile {
         InletProfile::Uniform => vec![spec.speed; columns.len()],

@@ -31,7 +31,8 @@ pub const REPORT_FILE: &str = "flow.json";
 /// Half-angle of the written wedge, degrees.
 const WEDGE_DEG: f64 = 2.5;
 /// Longest simulated time allowed to reach a steady state, in transit times
-/// ((standoff + plate radius)/C0): the jets measured were steady by 1.5–2.
+/// ((standoff + plate radius)/C0): the jets measured were judged steady by 2.25–3.5 (the
+/// test needs two transits and then its calm windows).
 const MAX_TRANSITS: f64 = 10.0;
 /// The steady-state tolerance on the window-averaged plate force.
 const TOLERANCE: f64 = 0.02;
@@ -162,8 +163,15 @@ pub fn field_in(
     };
     if reuse && field.exists() && report_path.exists() {
         let text = std::fs::read_to_string(&report_path).map_err(|e| io(&report_path, &e))?;
-        let report: FluidReport = serde_json::from_str(&text).map_err(|e| io(&report_path, &e))?;
-        return Ok((field, report));
+        match serde_json::from_str::<FluidReport>(&text) {
+            Ok(report) => return Ok((field, report)),
+            // A report this build cannot read (torn, or an older layout): the fluid is
+            // computed again, and both files replaced, rather than trusted.
+            Err(e) => eprintln!(
+                "fluid (fvpm): {}: not readable ({e}); computing the fluid again",
+                report_path.display()
+            ),
+        }
     }
     let spec = spec_of(scene);
     let mut progress = progress;

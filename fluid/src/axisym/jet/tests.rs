@@ -174,7 +174,7 @@ fn the_inlet_carries_the_scenes_jet_at_every_resolution() {
 
 #[test]
 fn the_pipe_profile_keeps_the_bulk_speed_and_carries_more_momentum() {
-    // (1 − r/r0)^(1/7) on 16 columns: mass-flux-weighted mean C0 exactly, the centre
+    // (1 − r/r0)^(1/7) on 15 columns: bulk (mass-weighted) mean C0 exactly, the centre
     // faster than C0 and the edge slower, and a momentum flux above ρQC0 by about the
     // continuous profile's 2 % (β = (n+1)(2n+1)²/(4n²(n+2)) = 1.020 for n = 7).
     let spec = JetSpec {

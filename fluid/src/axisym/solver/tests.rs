@@ -529,8 +529,8 @@ fn pipe_start(
     nu: f64,
     t: f64,
     wall_flux: WallFlux,
-    riemann: Riemann,
     sound: f64,
+    ku: f64,
 ) -> (f64, f64) {
     let dx = radius / nr as f64;
     let nz = 6 * 2 * nr;
@@ -550,13 +550,13 @@ fn pipe_start(
     let physics = Physics {
         eos: Tait::water(sound),
         viscosity: nu * 998.2,
+        velocity_diffusion: ku,
         ..Physics::default()
     };
     let rho = vec![physics.eos.rho0; x.len()];
     let h = vec![1.2 * dx; x.len()];
     let mut c = Cloud::at_rest(x, h, kind, &rho, Kernel::Disc).unwrap();
     c.wall_flux = wall_flux;
-    c.riemann = riemann;
     let dt0 = c.stable_step(&physics, 0.25).unwrap();
     let steps = (t / dt0).ceil() as usize;
     let dt = t / steps as f64;
@@ -594,31 +594,82 @@ fn the_bessel_series_of_the_pipes_start_is_right() {
 }
 
 #[test]
-fn a_pipe_starts_slower_than_hagen_poiseuille_by_the_velocity_diffusion() {
+fn a_pipe_starts_slower_than_hagen_poiseuille_the_more_so_with_faster_sound() {
     // Measured and pinned (the fluid's open problem, README): a column of water 8
     // particles across (R = 0.8 mm, ν = 6.4e-4 m²/s) in a pipe of mirror walls, falling
     // from rest, against Hagen–Poiseuille's start at t = 0.25 R²/ν (the Bessel series).
     // The largest error over the column's middle third is 0.126 of the steady centreline
-    // speed gR²/(4ν) with sound at 20 m/s and 0.243 at 40 m/s: the core lags, more with a
-    // faster sound — AUSM+-up's velocity diffusion, of order K_u a h (1.8e-3 m²/s at
-    // 20 m/s here, 2.8 times ν), acts as a viscosity that scales with the sound speed.
-    // (Particle walls: 0.144 at 4 and 8 across, no convergence.)
+    // speed gR²/(4ν) with sound at 20 m/s and 0.243 at 40 m/s: the core lags, twice as
+    // much with sound twice as fast — an error per step (dt ∝ h/a), not per simulated
+    // time. AUSM+-up's velocity diffusion is a small part of it: K_u = 0.3 in place of
+    // 0.75 gives 0.112. (Particle walls: 0.144 at 4 and 8 across, no convergence.)
     let (radius, nu) = (8e-4, 6.4e-4);
     let t = 0.25 * radius * radius / nu;
-    let run = |sound| {
-        pipe_start(
-            8,
-            radius,
-            nu,
-            t,
-            WallFlux::Mirror,
-            Riemann::AusmPlusUp,
-            sound,
-        )
-    };
-    let (e20, scale) = run(20.0);
-    let (e40, _) = run(40.0);
-    eprintln!("pipe start: error {e20:.4} (a0 = 20 m/s), {e40:.4} (40 m/s) of {scale:.3e} m/s");
+    let run = |sound, ku| pipe_start(8, radius, nu, t, WallFlux::Mirror, sound, ku);
+    let (e20, scale) = run(20.0, crate::ausm_plus::K_U);
+    let (e40, _) = run(40.0, crate::ausm_plus::K_U);
+    let (e20_less, _) = run(20.0, 0.3);
+    eprintln!(
+        "pipe start: error {e20:.4} (a0 = 20 m/s), {e40:.4} (40 m/s), {e20_less:.4} (20 m/s, \
+         K_u = 0.3) of {scale:.3e} m/s"
+    );
     assert!((e20 - 0.126).abs() < 0.02, "{e20}");
     assert!((e40 - 0.243).abs() < 0.02, "{e40}");
+    // Less velocity diffusion, a little less lag: it is a part of the error, not most of
+    // it (the rest grows with the steps taken, dt ∝ h/a).
+    assert!(
+        (e20_less - 0.112).abs() < 0.01 && e20_less < e20,
+        "{e20_less} against {e20}"
+    );
+}
+
+#[test]
+fn the_plate_pressure_carries_the_walls_load() {
+    // An open tank (6 × 12 discs, the free surface a kernel radius above the top
+    // particles) after one step: the wall particles' loads sum to the wall force, the
+    // columns' pressures over their rings (midpoint rings from the axis) integrate to its
+    // −z part, and the bottom's pressure under the water is ρ₀ g H within 5 %.
+    let physics = physics();
+    let (nr, nz, dx) = (6, 12, 1e-3);
+    let surface = (nz as f64 - 0.5 + 1.2) * dx;
+    let c0 = disc_tank(nr, nz, dx, 1.2, false, &physics);
+    let g = -physics.gravity[1];
+    let rho: Vec<f64> =
+        c0.x.iter()
+            .map(|p| physics.eos.density(physics.eos.rho0 * g * (surface - p[1])))
+            .collect();
+    let mut c = Cloud::at_rest(c0.x, c0.h, c0.kind, &rho, Kernel::Disc).unwrap();
+    let dt = c.stable_step(&physics, 0.25).unwrap();
+    c.step(dt, &physics).unwrap();
+    let sum = c
+        .wall_load
+        .iter()
+        .fold([0.0; 2], |a, l| [a[0] + l[0], a[1] + l[1]]);
+    for d in 0..2 {
+        assert!(
+            (sum[d] - c.wall_force[d]).abs() <= 1e-12 * c.wall_force[1].abs(),
+            "{d}"
+        );
+    }
+    let plate = c.plate_pressure();
+    let mut integral = 0.0;
+    for k in 0..plate.len() {
+        let inner = if k == 0 {
+            0.0
+        } else {
+            0.5 * (plate[k - 1].0 + plate[k].0)
+        };
+        let outer = plate
+            .get(k + 1)
+            .map_or(2.0 * plate[k].0 - inner, |n| 0.5 * (plate[k].0 + n.0));
+        integral += plate[k].1 * 0.5 * (outer * outer - inner * inner);
+    }
+    assert!((integral + c.wall_force[1]).abs() <= 1e-9 * c.wall_force[1].abs());
+    let want = physics.eos.rho0 * g * surface;
+    for &(r, p) in &plate[..nr] {
+        assert!(
+            (p / want - 1.0).abs() < 0.05,
+            "r {r}: {p} Pa against {want} Pa"
+        );
+    }
 }
