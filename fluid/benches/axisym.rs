@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use fluid::axisym::disc::disc_geometry;
 use fluid::axisym::geometry::{P2, geometry};
-use fluid::axisym::solver::{Cloud, Kernel, Kind, Physics};
+use fluid::axisym::solver::{Cloud, Kernel, Kind, Physics, VelocityJump};
 
 fn lattice(cols: usize, rows: usize, dx: f64) -> (Vec<P2>, Vec<Kind>) {
     let (mut x, mut kind) = (Vec::new(), Vec::new());
@@ -65,14 +65,21 @@ fn main() {
             let square = rate(n, || {
                 geometry(&x, &h).expect("square geometry");
             });
-            let physics = Physics::default();
-            let rho = vec![physics.eos.rho0; n];
-            let mut cloud = Cloud::at_rest(x.clone(), h.clone(), kind.clone(), &rho, Kernel::Disc)
-                .expect("a cloud");
-            let dt = cloud.stable_step(&physics, 0.25).expect("a step");
-            let steps = rate(n, || cloud.step(dt, &physics).expect("a step"));
+            let step_rate = |physics: Physics| {
+                let rho = vec![physics.eos.rho0; n];
+                let mut cloud =
+                    Cloud::at_rest(x.clone(), h.clone(), kind.clone(), &rho, Kernel::Disc)
+                        .expect("a cloud");
+                let dt = cloud.stable_step(&physics, 0.25).expect("a step");
+                rate(n, || cloud.step(dt, &physics).expect("a step"))
+            };
+            let steps = step_rate(Physics::default());
+            let raw = step_rate(Physics {
+                velocity_jump: VelocityJump::Raw,
+                ..Physics::default()
+            });
             println!(
-                "{threads} thread(s): disc geometry {disc:.3e} particles/s, square geometry {square:.3e} particles/s, Heun step (moving discs) {steps:.3e} particle-steps/s, {:.0} % of it in the two disc geometries",
+                "{threads} thread(s): disc geometry {disc:.3e} particles/s, square geometry {square:.3e} particles/s, Heun step (moving discs) {steps:.3e} particle-steps/s ({raw:.3e} on the raw jump), {:.0} % of it in the two disc geometries",
                 100.0 * 2.0 * steps / disc
             );
         });

@@ -7,7 +7,7 @@
 //! [--shift X] [--surface-shift tangential|full] [--max-time S] [--tolerance T]
 //! [--window W] [--plate-radius M] [--pressure-floor PA] [--wall-flux particle|mirror]
 //! [--wall-stop on|off] [--k-epsilon] [--inlet-width nominal|particles] [--pipe N]
-//! [--velocity-diffusion K]
+//! [--velocity-diffusion K] [--velocity-jump reconstructed|raw]
 //! [--snapshots DIR] [--field FILE.vtk]`
 //!
 //! `--unscaled`: AUSM+-up without its low-Mach scaling; `--shift X`: the particle-velocity
@@ -82,6 +82,13 @@ fn main() -> Result<()> {
                 }
             }
             "--velocity-diffusion" => spec.velocity_diffusion = number("--velocity-diffusion")?,
+            "--velocity-jump" => {
+                spec.velocity_jump = match value("--velocity-jump")?.as_str() {
+                    "reconstructed" => fluid::axisym::solver::VelocityJump::Reconstructed,
+                    "raw" => fluid::axisym::solver::VelocityJump::Raw,
+                    v => bail!("--velocity-jump {v:?}: expected reconstructed or raw"),
+                }
+            }
             "--pipe" => {
                 spec.inlet_profile = InletProfile::Pipe {
                     exponent: number("--pipe")?,
@@ -149,6 +156,20 @@ fn main() -> Result<()> {
             path.with_extension("csv").display()
         );
     }
+    let b = &r.budget;
+    println!(
+        "momentum toward the plate over the last window (N): inlet rows {:.4} + weight {:.4} − outlet {:.4} − below the plate {:.4} − thrown clear {:.4} − change {:.4} − plate {:.4} − the wall past it {:.4} = {:.4} ({:.2} % of the plate's)",
+        b.inlet_n,
+        b.weight_n,
+        b.outlet_n,
+        b.below_plate_n,
+        b.thrown_clear_n,
+        b.change_n,
+        b.plate_n,
+        b.beyond_plate_n,
+        b.residual_n,
+        100.0 * b.residual_n / b.plate_n
+    );
     println!(
         "resolved jet radius {:.4} mm; plate force {:.4} N = {:.3} ρQC0 = {:.3} of the inlet's momentum flux; stagnation on the plate {:.0} Pa = {:.3} ½ρC0² (the fluid by the centre {:.3}); ∂u_r/∂r at the stagnation point {:.3} C0/r0; steady at {:.2e} s; {} steps, {} particle-steps, {:.1} s",
         r.resolved_radius_m * 1e3,

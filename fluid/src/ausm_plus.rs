@@ -140,6 +140,38 @@ pub fn flux_up_with<const D: usize>(
             ku,
             hydrostatic,
             mach_ref,
+            jump: None,
+        },
+    )
+}
+
+/// [`flux_up_with`] whose velocity diffusion acts on `jump` (m/s) in place of the states'
+/// (u_R − u_L)·n: the jump of the velocities reconstructed to the interface from each
+/// side's gradient, which vanishes for a linear field, so that the diffusion damps the
+/// particle-scale noise it is there for and not a smooth shear (on a face oblique to a
+/// shear flow the raw jump is the shear's, and K_u f_a a h its viscosity).
+#[allow(clippy::too_many_arguments)]
+pub fn flux_up_jump<const D: usize>(
+    l: &State<D>,
+    r: &State<D>,
+    n: [f64; D],
+    w: [f64; D],
+    hydrostatic: f64,
+    mach_ref: f64,
+    ku: f64,
+    jump: f64,
+) -> Flux<D> {
+    flux_with(
+        l,
+        r,
+        n,
+        w,
+        Diffusion {
+            kp: K_P,
+            ku,
+            hydrostatic,
+            mach_ref,
+            jump: Some(jump),
         },
     )
 }
@@ -152,6 +184,8 @@ struct Diffusion {
     ku: f64,
     hydrostatic: f64,
     mach_ref: f64,
+    /// The normal velocity jump the velocity diffusion acts on (none: the states').
+    jump: Option<f64>,
 }
 
 impl Diffusion {
@@ -161,6 +195,7 @@ impl Diffusion {
         ku: 0.0,
         hydrostatic: 0.0,
         mach_ref: 1.0,
+        jump: None,
     };
 }
 
@@ -176,6 +211,7 @@ fn flux_with<const D: usize>(
         ku,
         hydrostatic,
         mach_ref,
+        jump,
     } = d;
     let a = 0.5 * (l.a + r.a);
     let ml = (dot(&l.u, &n) - dot(&w, &n)) / a;
@@ -192,7 +228,8 @@ fn flux_with<const D: usize>(
     let mp = -kp / fa * (1.0 - mean_m2).max(0.0) * (r.p - l.p - hydrostatic) / (rho * a * a);
     let m = m_plus(ml) + m_minus(mr) + mp;
     let (pl, pr) = (p_plus(ml, alpha), p_minus(mr, alpha));
-    let pu = -ku * pl * pr * (l.rho + r.rho) * fa * a * (mr - ml) * a;
+    let du = jump.unwrap_or((mr - ml) * a);
+    let pu = -ku * pl * pr * (l.rho + r.rho) * fa * a * du;
     let p = pl * l.p + pr * r.p + pu;
     let (up, down) = (0.5 * (m + m.abs()) * a, 0.5 * (m - m.abs()) * a);
     Flux {
@@ -274,6 +311,24 @@ mod tests {
         // ρ g Δz = 998.2 · (−9.81) · 1e-3 = −9.79 Pa: in balance, no mass moves.
         let f = flux_up(&l, &r, n, [0.0; 2], 998.2 * -9.81 * 1e-3, 1.0);
         assert!(f.mass.abs() < 1e-4 * want, "{}", f.mass);
+    }
+
+    #[test]
+    fn the_velocity_diffusion_acts_on_the_jump_it_is_given() {
+        // The states' own jump gives AUSM+-up's flux; no jump leaves the pressure without
+        // its velocity diffusion (a compression at zero pressure: none at all).
+        let (l, r) = (
+            state(1000.0, [0.5, 0.3], 0.0),
+            state(1000.0, [-0.5, 0.3], 0.0),
+        );
+        let n = [1.0, 0.0];
+        let up = flux_up_with(&l, &r, n, [0.0; 2], 0.0, 1.0, K_U);
+        let same = flux_up_jump(&l, &r, n, [0.0; 2], 0.0, 1.0, K_U, -1.0);
+        assert!((up.momentum[0] - same.momentum[0]).abs() < 1e-9 * up.momentum[0].abs());
+        assert!(up.momentum[0] > 0.0);
+        let none = flux_up_jump(&l, &r, n, [0.0; 2], 0.0, 1.0, K_U, 0.0);
+        let plain = flux_up_with(&l, &r, n, [0.0; 2], 0.0, 1.0, 0.0);
+        assert_eq!(none, plain);
     }
 
     #[test]

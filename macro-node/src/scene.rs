@@ -7,7 +7,8 @@
 //! # fvpm: the FVPM fluid's axisymmetric jet is computed first (speed, radius, standoff,
 //! # the plate's half diagonal as its radius), particles_per_diameter = 8 (4–128),
 //! # turbulence = "k-epsilon" (or "laminar"), inlet_profile = "uniform" (or "pipe"),
-//! # particle_shift = 0.05 (× C0, 0–1), velocity_diffusion = 0.75 (AUSM+-up's K_u, 0–1)
+//! # particle_shift = 0.05 (× C0, 0–1), velocity_diffusion = 0.75 (AUSM+-up's K_u, 0–1),
+//! # velocity_jump = "reconstructed" (or "raw": what K_u acts on)
 //! # imported: file = "internal.vtu" (relative to the scene), axisymmetric = true,
 //! # axis = [0, 1, 0], origin = [0, 0, 0], velocity = "U",
 //! # volume_fraction = "alpha.water", gas = "air", pressure = "p" (see FluidSection)
@@ -125,6 +126,12 @@ pub struct FluidSection {
     /// numerical viscosity of order K_u f_a a h; less thins the film (README's trade).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub velocity_diffusion: Option<f64>,
+    /// `fvpm`: what the velocity diffusion acts on between fluid particles,
+    /// `reconstructed` (default: the jump between velocities reconstructed to the face,
+    /// zero for a smooth flow) or `raw` (the particles' own velocities: a viscosity of
+    /// order K_u a h on every sheared pair, README).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocity_jump: Option<String>,
 }
 
 fn water() -> String {
@@ -462,6 +469,14 @@ impl Scene {
                         format!("{v}: the range is 0–1 (AUSM+-up's K_u: 0.75)"),
                     );
                 }
+                if let Some(t) = &self.fluid.velocity_jump
+                    && !matches!(t.as_str(), "reconstructed" | "raw")
+                {
+                    return bad(
+                        "fluid.velocity_jump",
+                        format!("{t:?}: expected reconstructed or raw"),
+                    );
+                }
                 if let Some(t) = &self.fluid.inlet_profile
                     && !matches!(t.as_str(), "uniform" | "pipe")
                 {
@@ -492,6 +507,7 @@ impl Scene {
                     f.velocity_diffusion.is_some(),
                     "",
                 ),
+                ("fluid.velocity_jump", f.velocity_jump.is_some(), ""),
                 ("fluid.inlet_profile", f.inlet_profile.is_some(), ""),
                 (
                     "fluid.particles_per_diameter",
@@ -765,6 +781,11 @@ mod tests {
                 "velocity_diffusion = 0.75",
                 "velocity_diffusion = 2",
                 "fluid.velocity_diffusion: 2: the range is 0–1",
+            ),
+            (
+                "velocity_jump = \"reconstructed\"",
+                "velocity_jump = \"limited\"",
+                "fluid.velocity_jump: \"limited\": expected reconstructed or raw",
             ),
             (
                 "standoff = 5e-3",

@@ -24,15 +24,18 @@
 //! by the particles' volume is reported beside it (larger where the film, at no gauge
 //! pressure, has spread below ρ0: 0.65–0.86 ρ0 at 8 per diameter).
 //!
-//! **Plate force and stagnation pressure validated, the film not** (the macro-node's
-//! `[fluid] model = "fvpm"` runs it). With the defaults (the inlet's edge at r0, a 0.05 C0
-//! particle-velocity correction, mirror walls, the wall stop, no gauge pressure below 0)
-//! the plate force is 1.011, 1.000 and 0.995 ρQC0 at 8, 16 and 32 particles per diameter
-//! and the stagnation pressure on the plate 0.93, 1.03 and 1.00 ½ρC0², steady by 3.25 ms;
-//! the film is 2–8 times the inviscid thickness (README). The path there, measured at 8
-//! particles per jet diameter (`cargo run --release -p fluid --example jet`; the jet then
-//! as resolved had radius 1.75 mm, the cloud's edge a kernel radius outside the outer
-//! particles, ρQC0 = 0.960 N; ½ρC0² = 49.9 kPa), with the switches as they were:
+//! **Plate force and film validated at 32 per diameter, the stagnation pressure 6 % high**
+//! (the macro-node's `[fluid] model = "fvpm"` runs it). With the defaults (the inlet's
+//! edge at r0, a 0.05 C0 particle-velocity correction, mirror walls, the wall stop, no
+//! gauge pressure below 0, the velocity diffusion on the reconstructed jump) the plate
+//! force (r ≤ the plate radius) is 0.995, 0.990 and 0.982 ρQC0 at 8, 16 and 32 particles
+//! per diameter, the stagnation pressure on the plate 1.02, 1.07 and 1.07 ½ρC0², the
+//! film (water's depth) 1.63, 1.19 and 1.08 times the inviscid r0²/(2r) at r = 2r0,
+//! steady by 2.75 ms (README; on the raw jump the film was 2–8 times). The path there,
+//! measured at 8 particles per jet diameter (`cargo run --release -p fluid --example
+//! jet`; the jet then as resolved had radius 1.75 mm, the cloud's edge a kernel radius
+//! outside the outer particles, ρQC0 = 0.960 N; ½ρC0² = 49.9 kPa), with the switches as
+//! they were:
 //!
 //! * AUSM+-up unscaled (f_a = 1), outlet at the plate radius: steady by 6 ms, plate force
 //!   1.08 ρQC0, stagnation pressure 0.56 ½ρC0² (the axis wall's density then), a film 4–5 times the inviscid thickness
@@ -76,7 +79,9 @@ use std::f64::consts::TAU;
 use std::time::Instant;
 
 use super::field::{Averager, AxisymField};
-use super::solver::{Cloud, Kernel, Kind, Physics, StepError, SurfaceShift, WallFlux};
+use super::solver::{
+    Cloud, Kernel, Kind, Physics, StepError, SurfaceShift, VelocityJump, WallFlux,
+};
 use super::turbulence::KEpsilon;
 use crate::tait::Tait;
 
@@ -126,6 +131,8 @@ pub struct JetSpec {
     pub turbulence: Option<KEpsilon>,
     /// AUSM+-up's velocity-diffusion coefficient ([`Physics::velocity_diffusion`]).
     pub velocity_diffusion: f64,
+    /// What the velocity diffusion acts on ([`Physics::velocity_jump`]).
+    pub velocity_jump: VelocityJump,
     /// Where the inlet's particles sit across the jet ([`InletWidth`]).
     pub inlet_width: InletWidth,
     /// The inlet's velocity across the jet ([`InletProfile`]).
@@ -189,6 +196,7 @@ impl Default for JetSpec {
             pressure_floor: 0.0,
             turbulence: None,
             velocity_diffusion: crate::ausm_plus::K_U,
+            velocity_jump: VelocityJump::default(),
             inlet_width: InletWidth::Nominal,
             inlet_profile: InletProfile::Uniform,
         }
@@ -198,7 +206,8 @@ impl Default for JetSpec {
 /// What the jet run measured.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JetReport {
-    /// Force of the fluid on the plate, N (averaged over the last window).
+    /// Force of the fluid on the plate (its wall particles out to the plate radius), N
+    /// (averaged over the last window).
     pub plate_force_n: f64,
     /// The inlet's momentum flux as resolved, N (ρQC0 for a uniform inlet; about 2 %
     /// more for the pipe's profile).
@@ -235,9 +244,40 @@ pub struct JetReport {
     pub particle_steps: u64,
     /// Largest number of particles at once.
     pub particles_max: usize,
+    /// The fluid's axial momentum balance over the last window ([`MomentumBudget`]).
+    pub budget: MomentumBudget,
     /// The flow averaged over the last window on a grid of one particle spacing over the
     /// plate (r ≤ plate radius) up to the inlet (z ≤ standoff), [`AxisymField`].
     pub field: AxisymField,
+}
+
+/// The fluid's axial (toward the plate) momentum balance over a window, N (rates over the
+/// full circle): what the inlet's rows bring as they become water, what leaves with the
+/// particles removed, the water's weight, the change of the momentum held, and the plate's
+/// force and the wall's past it. `residual` = inlet + weight − removed − change − plate −
+/// beyond: what the fluxes between
+/// the inlet's rows and the water add (their pressure), and any defect of conservation.
+/// Measured (README): within 0.1 % of the plate force at 8 and 16 per diameter.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MomentumBudget {
+    /// Momentum of the inlet rows that became water, per second, N.
+    pub inlet_n: f64,
+    /// Momentum removed with water past the outlet radius, per second, N.
+    pub outlet_n: f64,
+    /// Removed with water that went below the plate's wall layers, per second, N.
+    pub below_plate_n: f64,
+    /// Removed with water thrown above the inlet, per second, N.
+    pub thrown_clear_n: f64,
+    /// The water's weight (mean over the window), N.
+    pub weight_n: f64,
+    /// The change of the water's momentum over the window, per second, N.
+    pub change_n: f64,
+    /// The plate force (mean over the window; r ≤ the plate radius), N.
+    pub plate_n: f64,
+    /// The force on the wall past the plate radius, out to the outlet (mean), N.
+    pub beyond_plate_n: f64,
+    /// inlet + weight − removed − change − plate − beyond, N.
+    pub residual_n: f64,
 }
 
 /// Why the jet did not give a result.
@@ -283,6 +323,7 @@ impl JetSpec {
             },
             pressure_floor: self.pressure_floor,
             velocity_diffusion: self.velocity_diffusion,
+            velocity_jump: self.velocity_jump,
         }
     }
 
@@ -466,6 +507,7 @@ pub fn run(
     let calm_needed = (2.0 / spec.window_over_transit).ceil().max(2.0) as u32;
     let (mut steps, mut particle_steps, mut particles_max) = (0u64, 0u64, 0usize);
     let (mut window_force, mut window_p, mut window_n) = (0.0, 0.0, 0u64);
+    let mut window_beyond = 0.0;
     let mut window_p_n = 0u64;
     let mut window_plate_p = 0.0;
     let mut previous: Option<f64> = None;
@@ -486,6 +528,16 @@ pub fn run(
     let mut last_change = f64::INFINITY;
     // Successive windows whose force changed by less than the tolerance.
     let mut calm = 0u32;
+    // The window's momentum balance: sums (N s) and the water's momentum at its start.
+    let toward = |c: &Cloud| -> f64 {
+        (0..c.x.len())
+            .filter(|&i| c.kind[i] == Kind::Fluid)
+            .map(|i| -TAU * c.momentum[i][1])
+            .sum()
+    };
+    let mut flow_in = [0.0; 4]; // inlet, outlet, below the plate, thrown clear
+    let mut weight = 0.0;
+    let (mut held_at_start, mut window_start) = (toward(&cloud), cloud.time);
     loop {
         let t = cloud.time;
         let err = |source| JetError::Step { t, source };
@@ -499,9 +551,10 @@ pub fn run(
         }
         // Inlet rows that passed the standoff become water (no change of geometry); a new
         // row enters on top.
-        for (k, x) in cloud.kind.iter_mut().zip(&cloud.x) {
+        for ((k, x), q) in cloud.kind.iter_mut().zip(&cloud.x).zip(&cloud.momentum) {
             if *k == Kind::Inlet && x[1] < spec.standoff {
                 *k = Kind::Fluid;
+                flow_in[0] += -TAU * q[1];
             }
         }
         let mut changed = false;
@@ -524,6 +577,17 @@ pub fn run(
             .map(|(k, x)| *k != Kind::Fluid || (x[0] <= out_r && x[1] > floor && x[1] < ceiling))
             .collect();
         if keep.contains(&false) {
+            for (i, _) in keep.iter().enumerate().filter(|(_, k)| !**k) {
+                let [r, z] = cloud.x[i];
+                let slot = if r > out_r {
+                    1
+                } else if z <= floor {
+                    2
+                } else {
+                    3
+                };
+                flow_in[slot] += -TAU * cloud.momentum[i][1];
+            }
             cloud.retain(&keep);
             changed = true;
         }
@@ -532,7 +596,20 @@ pub fn run(
         }
         // Averages over the current window: the plate's pressure at its centre, and the
         // mean of the fluid particles within a spacing of it (r < Δx, 0 ≤ z < 1.5 Δx).
-        window_force += -TAU * cloud.wall_force[1];
+        // The plate's force: its particles' out to the plate radius. Past it the wall
+        // only carries the film to the outlet, where the water's edge (its neighbours
+        // removed) presses on it: 3.5 % of ρQC0 at 16 per diameter, and the film's
+        // bottom leaves there rising at ~0.5 m/s (the momentum balance, [`MomentumBudget`]).
+        let on_plate: f64 = (0..cloud.x.len())
+            .filter(|&i| cloud.kind[i] == Kind::Wall && cloud.x[i][0] <= spec.plate_radius)
+            .map(|i| -TAU * cloud.wall_load[i][1])
+            .sum();
+        window_force += on_plate;
+        window_beyond += -TAU * cloud.wall_force[1] - on_plate;
+        weight += (0..cloud.x.len())
+            .filter(|&i| cloud.kind[i] == Kind::Fluid)
+            .map(|i| -TAU * cloud.mass[i] * physics.gravity[1])
+            .sum::<f64>();
         let (mut centre_p, mut centre_n) = (0.0, 0u32);
         for i in 0..cloud.x.len() {
             let [r, z] = cloud.x[i];
@@ -568,6 +645,30 @@ pub fn run(
         }
         if cloud.time >= window_end {
             let mean = window_force / window_n as f64;
+            let span = cloud.time - window_start;
+            let held = toward(&cloud);
+            let budget = {
+                let [inlet_n, outlet_n, below_plate_n, thrown_clear_n] = flow_in.map(|f| f / span);
+                let weight_n = weight / window_n as f64;
+                let change_n = (held - held_at_start) / span;
+                MomentumBudget {
+                    inlet_n,
+                    outlet_n,
+                    below_plate_n,
+                    thrown_clear_n,
+                    weight_n,
+                    change_n,
+                    plate_n: mean,
+                    beyond_plate_n: window_beyond / window_n as f64,
+                    residual_n: inlet_n + weight_n
+                        - outlet_n
+                        - below_plate_n
+                        - thrown_clear_n
+                        - change_n
+                        - mean
+                        - window_beyond / window_n as f64,
+                }
+            };
             if let Some(at) = steady_at {
                 let field = averager.field();
                 return Ok(JetReport {
@@ -596,6 +697,7 @@ pub fn run(
                     steps,
                     particle_steps,
                     particles_max,
+                    budget,
                     stagnation_gradient_per_s: field
                         .radial_gradient(1, 0.5 * spec.radius)
                         .unwrap_or(f64::NAN),
@@ -625,11 +727,16 @@ pub fn run(
             }
             previous = Some(mean);
             window_force = 0.0;
+            window_beyond = 0.0;
             window_p = 0.0;
             window_plate_p = 0.0;
             window_p_n = 0;
             window_n = 0;
             window_end = cloud.time + window;
+            flow_in = [0.0; 4];
+            weight = 0.0;
+            held_at_start = held;
+            window_start = cloud.time;
         }
         if cloud.time > max_time && steady_at.is_none() {
             return Err(JetError::NotSteady {

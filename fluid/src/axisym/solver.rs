@@ -36,7 +36,7 @@ use rayon::prelude::*;
 use super::disc::{DiscError, disc_geometry};
 use super::geometry::{Geometry, GeometryError, P2, geometry};
 use super::turbulence::KEpsilon;
-use crate::ausm_plus::{State, flux, flux_up_with};
+use crate::ausm_plus::{State, flux, flux_up_jump, flux_up_with};
 use crate::tait::Tait;
 
 /// What a particle is.
@@ -70,9 +70,28 @@ pub struct Physics {
     /// does not pull the water together.
     pub pressure_floor: f64,
     /// AUSM+-up's velocity-diffusion coefficient K_u (default [`crate::ausm_plus::K_U`],
-    /// 0.75): a viscosity of order K_u f_a a h that the pipe's start measures (README);
-    /// less thins the jet's film.
+    /// 0.75). On the raw jump ([`VelocityJump::Raw`]) it is a viscosity of order
+    /// K_u f_a a h that the pipe's start measures (README); on the reconstructed one it
+    /// damps the particle-scale noise only.
     pub velocity_diffusion: f64,
+    /// What the velocity diffusion acts on between two fluid particles ([`VelocityJump`]).
+    pub velocity_jump: VelocityJump,
+}
+
+/// The velocity jump AUSM+-up's velocity diffusion damps between fluid particles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum VelocityJump {
+    /// The particles' own velocities' difference along the pair's normal. On the many
+    /// faces oblique to a shear flow this is the shear's, and the diffusion a viscosity of
+    /// order K_u a h (sound, not flow, speed): the pipe's start lagged by 0.126 of
+    /// gR²/4ν with sound at 20 m/s and 0.243 at 40 m/s, and the jet's film was 3.5–8
+    /// times the inviscid thickness (README).
+    Raw,
+    /// The jump between the velocities reconstructed to the interface's midpoint from
+    /// each side's gradient (zero for a linear field): the diffusion damps the
+    /// particle-scale noise and leaves a smooth flow to the fluid's own viscosity.
+    #[default]
+    Reconstructed,
 }
 
 impl Default for Physics {
@@ -85,6 +104,7 @@ impl Default for Physics {
             mach_ref: 1.0,
             pressure_floor: f64::NEG_INFINITY,
             velocity_diffusion: crate::ausm_plus::K_U,
+            velocity_jump: VelocityJump::default(),
         }
     }
 }
@@ -211,10 +231,15 @@ pub enum WallFlux {
     #[default]
     Particle,
     /// The wall is a mirror at rest: the flux is AUSM+'s between the fluid particle and its
-    /// no-slip image (density and sound speed its own, velocity reversed, pressure its own
-    /// plus the hydrostatic difference ρ g·(x_wall − x_i)) through an interface at rest.
-    /// No mass crosses it, whatever the fluid particle's motion; the wall's own mass and
-    /// density stay as they were (wall–wall pairs exchange nothing).
+    /// image (density and sound speed its own, pressure its own plus the hydrostatic
+    /// difference ρ g·(x_wall − x_i), velocity its approach along the wall's normal n_w =
+    /// Σ Γ_ij over its wall neighbours, reversed — reconstructed at the wall's surface and
+    /// limited by the particle's own when the velocity diffusion acts on the reconstructed
+    /// jump) through an interface at rest. No mass crosses it, whatever the fluid
+    /// particle's motion; the wall's own mass and density stay as they were (wall–wall
+    /// pairs exchange nothing). No slip: the wall's traction on the fluid particle is
+    /// −(μ + μ_t) u_t / y over each wall face's share Γ_ij · n_w of the wall (u_t its
+    /// velocity along the wall, y its distance to the wall's surface, [`Cloud::wall_spacing`]).
     Mirror,
 }
 /// The particle-velocity correction at the cloud's edge (the free surface).
@@ -523,6 +548,42 @@ struct Derivative {
     dq: Vec<P2>,
 }
 
+/// A fluid particle next to a mirror wall.
+struct MirrorWall {
+    /// The wall's unit normal, into the wall: Σ Γ_ij over the wall neighbours.
+    normal: P2,
+    /// The distance to the wall's surface, m: to the nearest wall particle less half the
+    /// wall spacing ([`Cloud::wall_spacing`]; half the distance when that is unset, the
+    /// mirror's own surface halfway to its image), at least 5 % of that distance.
+    distance: f64,
+}
+
+fn mirror_wall(i: usize, c: &Cloud, x: &[P2], g: &Geometry) -> Option<MirrorWall> {
+    let (mut nearest, mut normal) = (f64::INFINITY, [0.0; 2]);
+    let gam = &g.gamma[g.neighbours.offset[i]..g.neighbours.offset[i + 1]];
+    for (&j, gij) in g.neighbours.row(i).iter().zip(gam) {
+        let j = j as usize;
+        if c.kind[j] != Kind::Wall {
+            continue;
+        }
+        normal[0] += gij[0];
+        normal[1] += gij[1];
+        nearest = nearest.min((x[j][0] - x[i][0]).hypot(x[j][1] - x[i][1]));
+    }
+    let len = normal[0].hypot(normal[1]);
+    (nearest.is_finite() && len > 0.0).then(|| {
+        let distance = if c.wall_spacing > 0.0 {
+            nearest - 0.5 * c.wall_spacing
+        } else {
+            0.5 * nearest
+        };
+        MirrorWall {
+            normal: [normal[0] / len, normal[1] / len],
+            distance: distance.max(0.05 * nearest),
+        }
+    })
+}
+
 /// The velocity gradient of particle `i`, grad[c][d] = ∂u_c/∂x_d, and its hoop strain
 /// u_r/r: ∇u_i = [Σ_j ½(u_i + u_j) ⊗ Γ_ij + u_i ⊗ Γ_i^b − (u_i ⊗ e_r) A_i]/V_i (exact for a
 /// uniform field).
@@ -560,14 +621,14 @@ pub(crate) fn velocity_gradient(
     (grad, ui[0] / x[i][0].max(0.5 * h[i]))
 }
 
-/// Deviatoric stress (s_rr, s_rz, s_zz, s_θθ) of every particle, Pa, with its dynamic
-/// viscosity `mu[i]` (molecular plus eddy, Pa s).
-fn stresses(x: &[P2], h: &[f64], g: &Geometry, f: &Fields, mu: &[f64]) -> Vec<[f64; 4]> {
-    (0..x.len())
-        .into_par_iter()
-        .map(|i| {
-            let (grad, hoop) = velocity_gradient(i, x, h, g, &f.u);
-            let mu = mu[i];
+/// Deviatoric stress (s_rr, s_rz, s_zz, s_θθ) of every particle, Pa, from its velocity
+/// gradient and hoop strain ([`velocity_gradient`]) and its dynamic viscosity `mu[i]`
+/// (molecular plus eddy, Pa s).
+fn stresses(grads: &[([[f64; 2]; 2], f64)], mu: &[f64]) -> Vec<[f64; 4]> {
+    grads
+        .par_iter()
+        .zip(mu)
+        .map(|(&(grad, hoop), &mu)| {
             let div = grad[0][0] + grad[1][1] + hoop;
             [
                 2.0 * mu * (grad[0][0] - div / 3.0),
@@ -591,19 +652,42 @@ fn derivative(
     let kind = &c.kind;
     let moving = c.kernel == Kernel::Disc;
     let f = fields_at(x, g, kind, mass, momentum, physics)?;
-    let s = if physics.viscosity > 0.0 || c.turbulence.is_some() {
-        let mu: Vec<f64> = match &c.turbulence {
+    let mirror = c.wall_flux == WallFlux::Mirror;
+    // Next to a mirror wall: the wall's normal and the distance to its surface.
+    let walls: Vec<Option<MirrorWall>> = if mirror {
+        (0..x.len())
+            .into_par_iter()
+            .map(|i| {
+                (kind[i] != Kind::Wall)
+                    .then(|| mirror_wall(i, c, x, g))
+                    .flatten()
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let mu: Option<Vec<f64>> =
+        (physics.viscosity > 0.0 || c.turbulence.is_some()).then(|| match &c.turbulence {
             Some(model) => model
                 .viscosity(c, x, g, &f, physics)
                 .into_iter()
                 .map(|mu_t| physics.viscosity + mu_t)
                 .collect(),
             None => vec![physics.viscosity; x.len()],
-        };
-        Some(stresses(x, &c.h, g, &f, &mu))
-    } else {
-        None
-    };
+        });
+    let reconstruct = physics.velocity_jump == VelocityJump::Reconstructed
+        && c.riemann == Riemann::AusmPlusUp
+        && physics.velocity_diffusion > 0.0;
+    let grads: Option<Vec<([[f64; 2]; 2], f64)>> = (mu.is_some() || reconstruct).then(|| {
+        (0..x.len())
+            .into_par_iter()
+            .map(|i| velocity_gradient(i, x, &c.h, g, &f.u))
+            .collect()
+    });
+    let s = mu
+        .as_ref()
+        .zip(grads.as_ref())
+        .map(|(mu, grads)| stresses(grads, mu));
     // The particles' velocities: the fluid's, corrected away from crowding.
     let xdot: Vec<P2> = (0..x.len())
         .into_par_iter()
@@ -676,11 +760,40 @@ fn derivative(
         p: f.p[i],
         a: f.a[i],
     };
-    let mirror = c.wall_flux == WallFlux::Mirror;
     // The flux from fluid particle `i` into its wall image across the unit normal `n`
-    // (toward the wall particle `j`), the interface at rest.
+    // (toward the wall particle `j`), the interface at rest. The Riemann problem sees
+    // only the fluid's approach to the wall, along the wall's normal: the velocity along
+    // the wall is the viscous traction's (below), not a jump for the scheme's velocity
+    // diffusion to damp — on a face that is not parallel to the wall, the no-slip image's
+    // reversed velocity along the wall read as an approach and dragged the water at
+    // ~K_u ρ a |u| (the pipe's start: a wall friction growing with the sound speed).
     let wall_flux = |i: usize, j: usize, n: P2| {
-        let me = state(i);
+        let mut me = state(i);
+        if let Some(w) = &walls[i] {
+            let nw = w.normal;
+            let mut approach = me.u[0] * nw[0] + me.u[1] * nw[1];
+            if let (Some(grads), true) = (&grads, reconstruct) {
+                // The approach reconstructed at the wall's surface, x_i + y n_w: zero for
+                // a smooth flow that meets the wall (a stagnation point's u_n = −s y),
+                // which the raw velocity read as a penetration resisted at ρ a u_n.
+                // Limited (minmod with the particle's own): at the cloud's edge the
+                // gradient is one-sided and must not make an approach the particle does
+                // not have (on the jet at 8 per diameter the limit changed nothing).
+                let gr = grads[i].0;
+                let at_wall: f64 = (0..2)
+                    .map(|k| {
+                        let uk = me.u[k] + w.distance * (gr[k][0] * nw[0] + gr[k][1] * nw[1]);
+                        uk * nw[k]
+                    })
+                    .sum();
+                approach = if approach * at_wall > 0.0 {
+                    approach.signum() * approach.abs().min(at_wall.abs())
+                } else {
+                    0.0
+                };
+            }
+            me.u = [approach * nw[0], approach * nw[1]];
+        }
         let g = physics.gravity;
         let hydro = f.rho[i] * (g[0] * (x[j][0] - x[i][0]) + g[1] * (x[j][1] - x[i][1]));
         let image = State {
@@ -746,15 +859,39 @@ fn derivative(
                         let rho = 0.5 * (f.rho[i] + f.rho[j]);
                         let g = physics.gravity;
                         let hydro = rho * (g[0] * (x[j][0] - x[i][0]) + g[1] * (x[j][1] - x[i][1]));
-                        flux_up_with(
-                            &me,
-                            &other,
-                            n,
-                            w,
-                            hydro,
-                            physics.mach_ref,
-                            physics.velocity_diffusion,
-                        )
+                        if let (Some(grads), true) = (&grads, reconstruct && !wall_i && !wall_j) {
+                            // u_j − ½ ∇u_j d − (u_i + ½ ∇u_i d), d = x_j − x_i, along n
+                            // (unlimited: a minmod with the raw jump doubled the pipe's
+                            // error and did not hold the tank any better).
+                            let d = [x[j][0] - x[i][0], x[j][1] - x[i][1]];
+                            let (gi, gj) = (grads[i].0, grads[j].0);
+                            let mut jump = 0.0;
+                            for k in 0..2 {
+                                let slope = |gr: [[f64; 2]; 2]| gr[k][0] * d[0] + gr[k][1] * d[1];
+                                let du = f.u[j][k] - f.u[i][k] - 0.5 * (slope(gi) + slope(gj));
+                                jump += du * n[k];
+                            }
+                            flux_up_jump(
+                                &me,
+                                &other,
+                                n,
+                                w,
+                                hydro,
+                                physics.mach_ref,
+                                physics.velocity_diffusion,
+                                jump,
+                            )
+                        } else {
+                            flux_up_with(
+                                &me,
+                                &other,
+                                n,
+                                w,
+                                hydro,
+                                physics.mach_ref,
+                                physics.velocity_diffusion,
+                            )
+                        }
                     } else {
                         flux(&me, &other, n, w)
                     }
@@ -762,7 +899,23 @@ fn derivative(
                 dm -= len * fl.mass;
                 dq[0] -= len * fl.momentum[0];
                 dq[1] -= len * fl.momentum[1];
-                if let Some(s) = &s {
+                if mirror && (wall_i || wall_j) {
+                    // The wall's traction on the fluid particle next to it (or, on the wall
+                    // particle, its reaction): no slip at the wall's surface, two-point,
+                    // τ = −μ u_t / y over the face's share of the wall, Γ_ij · n_w (exact
+                    // for a linear profile at any distance; the wall function's μ + μ_t
+                    // makes it τ_w).
+                    let (fl_i, sign) = if wall_j { (i, 1.0) } else { (j, -1.0) };
+                    if let (Some(mu), Some(w)) = (&mu, &walls[fl_i]) {
+                        let u = f.u[fl_i];
+                        let along = u[0] * w.normal[0] + u[1] * w.normal[1];
+                        let ut = [u[0] - along * w.normal[0], u[1] - along * w.normal[1]];
+                        let share = sign * (gij[0] * w.normal[0] + gij[1] * w.normal[1]);
+                        let k = mu[fl_i] / w.distance * share;
+                        dq[0] -= sign * k * ut[0];
+                        dq[1] -= sign * k * ut[1];
+                    }
+                } else if let Some(s) = &s {
                     let (a, b) = (s[i], s[j]);
                     let srr = 0.5 * (a[0] + b[0]);
                     let srz = 0.5 * (a[1] + b[1]);

@@ -18,6 +18,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use fluid::axisym::jet::{InletProfile, JetError, JetSpec, Window, run};
+use fluid::axisym::solver::VelocityJump;
 use serde::{Deserialize, Serialize};
 
 use crate::scene::Scene;
@@ -63,6 +64,8 @@ pub struct FluidReport {
     pub particle_shift: f64,
     /// AUSM+-up's velocity-diffusion coefficient K_u.
     pub velocity_diffusion: f64,
+    /// What it acts on: `reconstructed` or `raw`.
+    pub velocity_jump: String,
     /// Gauge pressure on the plate at its centre, Pa: the fluid's load on the wall's
     /// innermost column of particles over its disc (r < one spacing).
     pub stagnation_pressure_pa: Option<f64>,
@@ -134,6 +137,10 @@ pub fn spec_of(scene: &Scene) -> JetSpec {
         velocity_diffusion: f
             .velocity_diffusion
             .unwrap_or(JetSpec::default().velocity_diffusion),
+        velocity_jump: match f.velocity_jump.as_deref() {
+            Some("raw") => VelocityJump::Raw,
+            _ => VelocityJump::Reconstructed,
+        },
         inlet_profile: match f.inlet_profile.as_deref() {
             Some("pipe") => InletProfile::Pipe {
                 exponent: PIPE_EXPONENT,
@@ -188,6 +195,10 @@ pub fn field_in(
                 * (r.resolved_radius_m * spec.speed).powi(2)),
         particle_shift: spec.shift_over_speed,
         velocity_diffusion: spec.velocity_diffusion,
+        velocity_jump: match spec.velocity_jump {
+            VelocityJump::Raw => "raw".into(),
+            VelocityJump::Reconstructed => "reconstructed".into(),
+        },
         inlet_profile: match spec.inlet_profile {
             InletProfile::Uniform => "uniform".into(),
             InletProfile::Pipe { .. } => "pipe".into(),

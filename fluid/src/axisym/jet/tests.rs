@@ -100,12 +100,16 @@ fn a_jet_stopped_before_its_windows_settle_is_a_typed_not_steady() {
 
 #[test]
 fn the_jet_at_8_per_diameter_turns_its_momentum_flux_on_the_plate() {
-    // The defaults at 8 per diameter (README: 21 s on one thread): steady by 4 ms, and
+    // The defaults at 8 per diameter (README: 6 s on two threads): steady by 4 ms, and
     // the plate takes the jet's momentum flux ρQC0 within 3 % (a jet turned parallel to
-    // the plate gives it all; measured 1.011). The stagnation pressure on the plate (its
-    // load on the innermost wall column, r < 0.375 mm here) is pinned as measured at this
-    // resolution, 0.93 of ½ρC0² (the fluid particles by the centre read 0.70); the film
-    // is 3–5 times the inviscid r0²/(2r): the coarse resolution's, not validated.
+    // the plate gives it all; measured 0.995 over the plate, r ≤ 5 mm — the wall past it
+    // carries 3 % more where the film's edge meets the outlet), and the water's momentum
+    // balance closes within 0.5 % of it (measured 0.1 %). The stagnation pressure on the plate (its
+    // load on the innermost wall column, r < 0.375 mm here) is ½ρC0² within 5 %
+    // (measured 1.018; the fluid particles by the centre read 0.61). The film (the water's
+    // depth) is pinned as measured at this resolution, 1.6 times the inviscid r0²/(2r)
+    // at r = 3.0 and 4.5 mm (it was 3–5 times with the velocity diffusion on the raw
+    // jump and the mirror wall's no-slip image in its Riemann problem).
     let spec = JetSpec {
         per_diameter: 8,
         ..JetSpec::default()
@@ -117,17 +121,33 @@ fn the_jet_at_8_per_diameter_turns_its_momentum_flux_on_the_plate() {
     assert!((r.momentum_flux_n / rho_q_c0 - 1.0).abs() < 1e-3);
     let force = r.plate_force_n / rho_q_c0;
     assert!((force - 1.0).abs() < 0.03, "plate force {force} ρQC0");
+    let b = r.budget;
+    assert!(
+        b.residual_n.abs() < 5e-3 * r.plate_force_n && b.plate_n == r.plate_force_n,
+        "{b:?}"
+    );
     let half = 0.5 * 998.2 * spec.speed * spec.speed;
     let stagnation = r.stagnation_pressure_pa / half;
     let fluid = r.centre_fluid_pressure_pa / half;
     assert!(
-        (fluid - 0.70).abs() < 0.05,
+        (fluid - 0.61).abs() < 0.05,
         "the fluid by the centre {fluid} ½ρC0²"
     );
     assert!(
-        (stagnation - 0.93).abs() < 0.05,
+        (stagnation - 1.0).abs() < 0.05,
         "stagnation {stagnation} ½ρC0²"
     );
+    for at in [3.0e-3, 4.5e-3] {
+        let f = &r.film_thickness_m;
+        let k = f.iter().position(|p| p[0] >= at).unwrap();
+        let (a, b) = (f[k - 1], f[k]);
+        let h = a[1] + (b[1] - a[1]) * (at - a[0]) / (b[0] - a[0]);
+        let ratio = h / (spec.radius * spec.radius / (2.0 * at));
+        assert!(
+            (ratio - 1.6).abs() < 0.2,
+            "film at {at} m: {ratio} of inviscid"
+        );
+    }
     assert!(r.steady_at_s <= 4e-3, "{}", r.steady_at_s);
 }
 

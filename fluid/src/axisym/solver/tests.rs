@@ -217,8 +217,10 @@ fn an_open_tank_of_moving_particles_stays_hydrostatic() {
     // viscosity, AUSM+-up. The free surface (p = 0) is the cloud's edge, a kernel radius
     // above the top particles, so the densities start hydrostatic from there. After 0.1 s
     // the mean pressure of every layer below the top two is within 1 % of ρ₀ g (H − z), no
-    // particle moves faster than 0.5 mm/s (0.15 % of √(gH) = 0.35 m/s). (With the paper's
-    // AUSM+ the same tank breaks up: README.)
+    // particle moves faster than 0.8 mm/s (0.23 % of √(gH) = 0.35 m/s; measured 0.59, and
+    // 0.22 with the velocity diffusion on the raw jump, a viscosity of order K_u a h that
+    // damped the currents the surface's missing support drives). (With the paper's AUSM+
+    // the same tank breaks up: README.)
     let physics = physics();
     let (nr, nz, dx) = (6, 12, 1e-3);
     let surface = (nz as f64 - 0.5 + 1.2) * dx;
@@ -248,7 +250,7 @@ fn an_open_tank_of_moving_particles_stays_hydrostatic() {
     eprintln!(
         "open tank after 0.1 s: |p − ρgh|/ρgh ≤ {deep:.2e} below the top two layers; |u| ≤ {speed:.2e} m/s"
     );
-    assert!(deep < 0.01 && speed < 5e-4, "{deep} {speed}");
+    assert!(deep < 0.01 && speed < 8e-4, "{deep} {speed}");
 }
 
 #[test]
@@ -298,8 +300,9 @@ fn the_velocity_correction_parts_crowded_particles_and_is_off_by_default() {
 fn mirror_walls_pass_no_mass_and_hold_an_open_tank() {
     // The open tank of the test above with mirror walls: no mass crosses a wall (every
     // wall particle keeps its mass bit for bit), and after 0.1 s the layers below the top
-    // two are within 0.6 % of ρ₀ g (H − z), no particle faster than 0.3 mm/s (measured:
-    // 0.35 % and 0.16 mm/s, against 0.74 % and 0.22 mm/s with particle walls).
+    // two are within 0.6 % of ρ₀ g (H − z), no particle faster than 0.5 mm/s (measured:
+    // 0.35 % and 0.36 mm/s, against 0.44 % and 0.59 mm/s with particle walls; 0.13 mm/s
+    // on the raw jump, whose K_u a h viscosity damped them; growing to 0.43 at 0.2 s).
     let physics = physics();
     let (nr, nz, dx) = (6, 12, 1e-3);
     let surface = (nz as f64 - 0.5 + 1.2) * dx;
@@ -339,7 +342,7 @@ fn mirror_walls_pass_no_mass_and_hold_an_open_tank() {
     eprintln!(
         "open tank, mirror walls, after 0.1 s: |p − ρgh|/ρgh ≤ {deep:.2e} below the top two layers; |u| ≤ {speed:.2e} m/s"
     );
-    assert!(deep < 0.006 && speed < 3e-4, "{deep} {speed}");
+    assert!(deep < 0.006 && speed < 5e-4, "{deep} {speed}");
 }
 
 #[test]
@@ -530,7 +533,7 @@ fn pipe_start(
     t: f64,
     wall_flux: WallFlux,
     sound: f64,
-    ku: f64,
+    jump: VelocityJump,
 ) -> (f64, f64) {
     let dx = radius / nr as f64;
     let nz = 6 * 2 * nr;
@@ -550,13 +553,14 @@ fn pipe_start(
     let physics = Physics {
         eos: Tait::water(sound),
         viscosity: nu * 998.2,
-        velocity_diffusion: ku,
+        velocity_jump: jump,
         ..Physics::default()
     };
     let rho = vec![physics.eos.rho0; x.len()];
     let h = vec![1.2 * dx; x.len()];
     let mut c = Cloud::at_rest(x, h, kind, &rho, Kernel::Disc).unwrap();
     c.wall_flux = wall_flux;
+    c.wall_spacing = dx;
     let dt0 = c.stable_step(&physics, 0.25).unwrap();
     let steps = (t / dt0).ceil() as usize;
     let dt = t / steps as f64;
@@ -594,33 +598,31 @@ fn the_bessel_series_of_the_pipes_start_is_right() {
 }
 
 #[test]
-fn a_pipe_starts_slower_than_hagen_poiseuille_the_more_so_with_faster_sound() {
-    // Measured and pinned (the fluid's open problem, README): a column of water 8
-    // particles across (R = 0.8 mm, ν = 6.4e-4 m²/s) in a pipe of mirror walls, falling
-    // from rest, against Hagen–Poiseuille's start at t = 0.25 R²/ν (the Bessel series).
-    // The largest error over the column's middle third is 0.126 of the steady centreline
-    // speed gR²/(4ν) with sound at 20 m/s and 0.243 at 40 m/s: the core lags, twice as
-    // much with sound twice as fast — an error per step (dt ∝ h/a), not per simulated
-    // time. AUSM+-up's velocity diffusion is a small part of it: K_u = 0.3 in place of
-    // 0.75 gives 0.112. (Particle walls: 0.144 at 4 and 8 across, no convergence.)
+fn a_pipe_starts_as_hagen_poiseuille_does() {
+    // A column of water (R = 0.8 mm, ν = 6.4e-4 m²/s) in a pipe of mirror walls, falling
+    // from rest, against Hagen–Poiseuille's start at t = 0.25 R²/ν (the Bessel series):
+    // the largest error of u_z over the column's middle third, over the steady centreline
+    // speed gR²/(4ν). With the velocity diffusion on the reconstructed jump and the wall's
+    // traction two-point (defaults) the error is a few per cent whatever the sound speed;
+    // on the raw jump it grows with the sound speed (a viscosity of order K_u a h).
     let (radius, nu) = (8e-4, 6.4e-4);
     let t = 0.25 * radius * radius / nu;
-    let run = |sound, ku| pipe_start(8, radius, nu, t, WallFlux::Mirror, sound, ku);
-    let (e20, scale) = run(20.0, crate::ausm_plus::K_U);
-    let (e40, _) = run(40.0, crate::ausm_plus::K_U);
-    let (e20_less, _) = run(20.0, 0.3);
+    let run = |nr, sound, jump| pipe_start(nr, radius, nu, t, WallFlux::Mirror, sound, jump).0;
+    let rec = VelocityJump::Reconstructed;
+    let (e4, e8, e8_fast) = (run(4, 20.0, rec), run(8, 20.0, rec), run(8, 40.0, rec));
+    let (raw20, raw40) = (
+        run(8, 20.0, VelocityJump::Raw),
+        run(8, 40.0, VelocityJump::Raw),
+    );
     eprintln!(
-        "pipe start: error {e20:.4} (a0 = 20 m/s), {e40:.4} (40 m/s), {e20_less:.4} (20 m/s, \
-         K_u = 0.3) of {scale:.3e} m/s"
+        "pipe start: reconstructed {e4:.4} (4 across), {e8:.4} (8), {e8_fast:.4} (8, sound at \
+         40 m/s); raw {raw20:.4} (8, 20 m/s), {raw40:.4} (8, 40 m/s)"
     );
-    assert!((e20 - 0.126).abs() < 0.02, "{e20}");
-    assert!((e40 - 0.243).abs() < 0.02, "{e40}");
-    // Less velocity diffusion, a little less lag: it is a part of the error, not most of
-    // it (the rest grows with the steps taken, dt ∝ h/a).
     assert!(
-        (e20_less - 0.112).abs() < 0.01 && e20_less < e20,
-        "{e20_less} against {e20}"
+        e8 < 0.03 && e8_fast < 0.03 && e4 < 0.05,
+        "{e4} {e8} {e8_fast}"
     );
+    assert!(raw40 > 1.3 * raw20 && raw20 > 2.0 * e8, "{raw20} {raw40}");
 }
 
 #[test]
