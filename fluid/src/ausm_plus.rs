@@ -130,23 +130,11 @@ pub fn flux_up_with<const D: usize>(
     mach_ref: f64,
     ku: f64,
 ) -> Flux<D> {
-    flux_with(
-        l,
-        r,
-        n,
-        w,
-        Diffusion {
-            kp: K_P,
-            ku,
-            hydrostatic,
-            mach_ref,
-            jump: None,
-        },
-    )
+    flux_up_jump(l, r, n, w, hydrostatic, mach_ref, ku, None)
 }
 
-/// [`flux_up_with`] whose velocity diffusion acts on `jump` (m/s) in place of the states'
-/// (u_R − u_L)·n: the jump of the velocities reconstructed to the interface from each
+/// [`flux_up_with`] whose velocity diffusion acts on `jump` (m/s; none: the states'
+/// (u_R − u_L)·n): the jump of the velocities reconstructed to the interface from each
 /// side's gradient, which vanishes for a linear field, so that the diffusion damps the
 /// particle-scale noise it is there for and not a smooth shear (on a face oblique to a
 /// shear flow the raw jump is the shear's, and K_u f_a a h its viscosity).
@@ -159,7 +147,7 @@ pub fn flux_up_jump<const D: usize>(
     hydrostatic: f64,
     mach_ref: f64,
     ku: f64,
-    jump: f64,
+    jump: Option<f64>,
 ) -> Flux<D> {
     flux_with(
         l,
@@ -171,7 +159,7 @@ pub fn flux_up_jump<const D: usize>(
             ku,
             hydrostatic,
             mach_ref,
-            jump: Some(jump),
+            jump,
         },
     )
 }
@@ -323,10 +311,10 @@ mod tests {
         );
         let n = [1.0, 0.0];
         let up = flux_up_with(&l, &r, n, [0.0; 2], 0.0, 1.0, K_U);
-        let same = flux_up_jump(&l, &r, n, [0.0; 2], 0.0, 1.0, K_U, -1.0);
+        let same = flux_up_jump(&l, &r, n, [0.0; 2], 0.0, 1.0, K_U, Some(-1.0));
         assert!((up.momentum[0] - same.momentum[0]).abs() < 1e-9 * up.momentum[0].abs());
         assert!(up.momentum[0] > 0.0);
-        let none = flux_up_jump(&l, &r, n, [0.0; 2], 0.0, 1.0, K_U, 0.0);
+        let none = flux_up_jump(&l, &r, n, [0.0; 2], 0.0, 1.0, K_U, Some(0.0));
         let plain = flux_up_with(&l, &r, n, [0.0; 2], 0.0, 1.0, 0.0);
         assert_eq!(none, plain);
     }

@@ -558,8 +558,12 @@ struct MirrorWall {
     distance: f64,
 }
 
-fn mirror_wall(i: usize, c: &Cloud, x: &[P2], g: &Geometry) -> Option<MirrorWall> {
-    let (mut nearest, mut normal) = (f64::INFINITY, [0.0; 2]);
+/// What particle `i` sees of the wall particles among its neighbours: the wall's unit
+/// normal (into the wall, Σ Γ_ij over them), the distance to the nearest, and to the
+/// nearest within 0.4 (h_i + h_j) (∞ if none is that near); none without a wall
+/// neighbour.
+pub(crate) fn wall_side(i: usize, c: &Cloud, x: &[P2], g: &Geometry) -> Option<(P2, f64, f64)> {
+    let (mut nearest, mut close, mut normal) = (f64::INFINITY, f64::INFINITY, [0.0; 2]);
     let gam = &g.gamma[g.neighbours.offset[i]..g.neighbours.offset[i + 1]];
     for (&j, gij) in g.neighbours.row(i).iter().zip(gam) {
         let j = j as usize;
@@ -568,17 +572,25 @@ fn mirror_wall(i: usize, c: &Cloud, x: &[P2], g: &Geometry) -> Option<MirrorWall
         }
         normal[0] += gij[0];
         normal[1] += gij[1];
-        nearest = nearest.min((x[j][0] - x[i][0]).hypot(x[j][1] - x[i][1]));
+        let d = (x[j][0] - x[i][0]).hypot(x[j][1] - x[i][1]);
+        nearest = nearest.min(d);
+        if d < 0.4 * (c.h[i] + c.h[j]) {
+            close = close.min(d);
+        }
     }
     let len = normal[0].hypot(normal[1]);
-    (nearest.is_finite() && len > 0.0).then(|| {
+    (nearest.is_finite() && len > 0.0).then(|| ([normal[0] / len, normal[1] / len], nearest, close))
+}
+
+fn mirror_wall(i: usize, c: &Cloud, x: &[P2], g: &Geometry) -> Option<MirrorWall> {
+    wall_side(i, c, x, g).map(|(normal, nearest, _)| {
         let distance = if c.wall_spacing > 0.0 {
             nearest - 0.5 * c.wall_spacing
         } else {
             0.5 * nearest
         };
         MirrorWall {
-            normal: [normal[0] / len, normal[1] / len],
+            normal,
             distance: distance.max(0.05 * nearest),
         }
     })
@@ -859,39 +871,34 @@ fn derivative(
                         let rho = 0.5 * (f.rho[i] + f.rho[j]);
                         let g = physics.gravity;
                         let hydro = rho * (g[0] * (x[j][0] - x[i][0]) + g[1] * (x[j][1] - x[i][1]));
-                        if let (Some(grads), true) = (&grads, reconstruct && !wall_i && !wall_j) {
-                            // u_j − ½ ∇u_j d − (u_i + ½ ∇u_i d), d = x_j − x_i, along n
-                            // (unlimited: a minmod with the raw jump doubled the pipe's
-                            // error and did not hold the tank any better).
-                            let d = [x[j][0] - x[i][0], x[j][1] - x[i][1]];
-                            let (gi, gj) = (grads[i].0, grads[j].0);
-                            let mut jump = 0.0;
-                            for k in 0..2 {
-                                let slope = |gr: [[f64; 2]; 2]| gr[k][0] * d[0] + gr[k][1] * d[1];
-                                let du = f.u[j][k] - f.u[i][k] - 0.5 * (slope(gi) + slope(gj));
-                                jump += du * n[k];
-                            }
-                            flux_up_jump(
-                                &me,
-                                &other,
-                                n,
-                                w,
-                                hydro,
-                                physics.mach_ref,
-                                physics.velocity_diffusion,
-                                jump,
-                            )
-                        } else {
-                            flux_up_with(
-                                &me,
-                                &other,
-                                n,
-                                w,
-                                hydro,
-                                physics.mach_ref,
-                                physics.velocity_diffusion,
-                            )
-                        }
+                        let jump = grads
+                            .as_ref()
+                            .filter(|_| reconstruct && !wall_i && !wall_j)
+                            .map(|grads| {
+                                // u_j − ½ ∇u_j d − (u_i + ½ ∇u_i d), d = x_j − x_i, along n
+                                // (unlimited: a minmod with the raw jump doubled the pipe's
+                                // error and did not hold the tank any better).
+                                let d = [x[j][0] - x[i][0], x[j][1] - x[i][1]];
+                                let (gi, gj) = (grads[i].0, grads[j].0);
+                                (0..2)
+                                    .map(|k| {
+                                        let slope =
+                                            |gr: [[f64; 2]; 2]| gr[k][0] * d[0] + gr[k][1] * d[1];
+                                        (f.u[j][k] - f.u[i][k] - 0.5 * (slope(gi) + slope(gj)))
+                                            * n[k]
+                                    })
+                                    .sum::<f64>()
+                            });
+                        flux_up_jump(
+                            &me,
+                            &other,
+                            n,
+                            w,
+                            hydro,
+                            physics.mach_ref,
+                            physics.velocity_diffusion,
+                            jump,
+                        )
                     } else {
                         flux(&me, &other, n, w)
                     }

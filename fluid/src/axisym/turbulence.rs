@@ -28,7 +28,7 @@
 use rayon::prelude::*;
 
 use super::geometry::{Geometry, P2};
-use super::solver::{Cloud, Fields, Kind, Physics, StepError, velocity_gradient};
+use super::solver::{Cloud, Fields, Kind, Physics, StepError, velocity_gradient, wall_side};
 
 /// The model's constants.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -75,24 +75,10 @@ const Y_PLUS_LAM: f64 = 11.53;
 /// What a fluid particle next to a wall sees: y_P (m) and the wall's unit normal (into
 /// the wall, as Σ Γ_ij over its wall neighbours points).
 fn near_wall(i: usize, c: &Cloud, x: &[P2], g: &Geometry) -> Option<(f64, P2)> {
-    let (mut nearest, mut normal) = (f64::INFINITY, [0.0; 2]);
-    let gam = &g.gamma[g.neighbours.offset[i]..g.neighbours.offset[i + 1]];
-    for (&j, gij) in g.neighbours.row(i).iter().zip(gam) {
-        let j = j as usize;
-        if c.kind[j] != Kind::Wall {
-            continue;
-        }
-        normal[0] += gij[0];
-        normal[1] += gij[1];
-        let d = (x[j][0] - x[i][0]).hypot(x[j][1] - x[i][1]);
-        if d < 0.4 * (c.h[i] + c.h[j]) {
-            nearest = nearest.min(d);
-        }
-    }
-    let len = normal[0].hypot(normal[1]);
-    (nearest.is_finite() && len > 0.0).then(|| {
+    let (normal, _, nearest) = wall_side(i, c, x, g)?;
+    nearest.is_finite().then(|| {
         let y = (nearest - 0.5 * c.wall_spacing).max(0.05 * c.wall_spacing.max(1e-12));
-        (y, [normal[0] / len, normal[1] / len])
+        (y, normal)
     })
 }
 
