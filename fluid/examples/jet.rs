@@ -11,7 +11,7 @@
 //! [--snapshots DIR] [--field FILE.vtk]`
 //!
 //! `--unscaled`: AUSM+-up without its low-Mach scaling; `--shift X`: the particle-velocity
-//! correction at X × C0 (default 0.05); `--pressure-floor PA`: the lowest gauge pressure
+//! correction at X × C0 (default 0.1); `--pressure-floor PA`: the lowest gauge pressure
 //! (default 0; `-inf` for none); `--window W`: the steady-state windows in transit times
 //! (default 0.25); `--snapshots DIR`: the particles as CSV at every window; `--field
 //! FILE.vtk`: the flow averaged over the last window, as VTK (the macro-node's imported

@@ -7,7 +7,7 @@
 //! # fvpm: the FVPM fluid's axisymmetric jet is computed first (speed, radius, standoff,
 //! # the plate's half diagonal as its radius), particles_per_diameter = 8 (4–128),
 //! # turbulence = "k-epsilon" (or "laminar"), inlet_profile = "uniform" (or "pipe"),
-//! # particle_shift = 0.05 (× C0, 0–1), velocity_diffusion = 0.75 (AUSM+-up's K_u, 0–1),
+//! # particle_shift = 0.1 (× C0, 0–1), velocity_diffusion = 0.75 (AUSM+-up's K_u, 0–1),
 //! # velocity_jump = "reconstructed" (or "raw": what K_u acts on)
 //! # imported: file = "internal.vtu" (relative to the scene), axisymmetric = true,
 //! # axis = [0, 1, 0], origin = [0, 0, 0], velocity = "U",
@@ -116,10 +116,10 @@ pub struct FluidSection {
     /// (fully developed turbulent pipe flow, (1 − r/r0)^(1/7), bulk speed C0).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub inlet_profile: Option<String>,
-    /// `fvpm`: the particle-velocity correction's speed over C0 (0–1, default 0.05): the
-    /// particles pushed apart where kernels crowd. It trades the film against the
-    /// stagnation pressure (README: less correction, a thinner film and a higher
-    /// stagnation pressure).
+    /// `fvpm`: the particle-velocity correction's speed over C0 (0–1, default 0.1): the
+    /// particles pushed apart where kernels crowd. Less crowds the stagnation point, its
+    /// pressure above ½ρC0² (README: 1.24 at 8 per diameter without it, 1.17 at 16 with
+    /// 0.02); on the reconstructed jump it barely moves the film.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub particle_shift: Option<f64>,
     /// `fvpm`: AUSM+-up's velocity-diffusion coefficient K_u (0–1, default 0.75): a
@@ -773,7 +773,7 @@ mod tests {
                 "fluid.inlet_profile: \"parabolic\": expected uniform or pipe",
             ),
             (
-                "particle_shift = 0.05",
+                "particle_shift = 0.1",
                 "particle_shift = -0.1",
                 "fluid.particle_shift: -0.1: the range is 0–1",
             ),

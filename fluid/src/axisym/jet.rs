@@ -24,13 +24,13 @@
 //! by the particles' volume is reported beside it (larger where the film, at no gauge
 //! pressure, has spread below ρ0: 0.65–0.86 ρ0 at 8 per diameter).
 //!
-//! **Plate force and film validated at 32 per diameter, the stagnation pressure 6 % high**
-//! (the macro-node's `[fluid] model = "fvpm"` runs it). With the defaults (the inlet's
-//! edge at r0, a 0.05 C0 particle-velocity correction, mirror walls, the wall stop, no
+//! **Plate force, stagnation pressure and film validated at 32 per diameter** (the
+//! macro-node's `[fluid] model = "fvpm"` runs it). With the defaults (the inlet's
+//! edge at r0, a 0.1 C0 particle-velocity correction, mirror walls, the wall stop, no
 //! gauge pressure below 0, the velocity diffusion on the reconstructed jump) the plate
-//! force (r ≤ the plate radius) is 0.995, 0.990 and 0.982 ρQC0 at 8, 16 and 32 particles
-//! per diameter, the stagnation pressure on the plate 1.02, 1.07 and 1.07 ½ρC0², the
-//! film (water's depth) 1.63, 1.19 and 1.08 times the inviscid r0²/(2r) at r = 2r0,
+//! force (r ≤ the plate radius) is 0.985, 0.984 and 0.978 ρQC0 at 8, 16 and 32 particles
+//! per diameter, the stagnation pressure on the plate 1.007, 1.012 and 1.025 ½ρC0², the
+//! film (water's depth) 1.59, 1.19 and 1.09 times the inviscid r0²/(2r) at r = 2r0,
 //! steady by 2.75 ms (README; on the raw jump the film was 2–8 times). The path there,
 //! measured at 8 particles per jet diameter (`cargo run --release -p fluid --example
 //! jet`; the jet then as resolved had radius 1.75 mm, the cloud's edge a kernel radius
@@ -173,7 +173,7 @@ impl Default for JetSpec {
     /// The paper's jet (10 m/s, r0 = 1.5 mm, 5 mm standoff, 10 mm plate) in water at 32
     /// particles per jet diameter, kernels 1.2 spacings wide, sound at 10 C0, CFL 0.25,
     /// AUSM+-up scaled for low Mach numbers; the switches that make it steady (README):
-    /// a particle-velocity correction of 0.05 C0, mirror walls that fluid particles stop
+    /// a particle-velocity correction of 0.1 C0, mirror walls that fluid particles stop
     /// approaching, no gauge pressure below 0; windows of a quarter transit.
     fn default() -> Self {
         Self {
@@ -188,7 +188,7 @@ impl Default for JetSpec {
             gravity: 9.81,
             cfl: 0.25,
             low_mach_scaling: true,
-            shift_over_speed: 0.05,
+            shift_over_speed: 0.1,
             surface_shift: SurfaceShift::Full,
             window_over_transit: 0.25,
             wall_flux: WallFlux::Mirror,

@@ -102,11 +102,11 @@ fn a_jet_stopped_before_its_windows_settle_is_a_typed_not_steady() {
 fn the_jet_at_8_per_diameter_turns_its_momentum_flux_on_the_plate() {
     // The defaults at 8 per diameter (README: 6 s on two threads): steady by 4 ms, and
     // the plate takes the jet's momentum flux ρQC0 within 3 % (a jet turned parallel to
-    // the plate gives it all; measured 0.995 over the plate, r ≤ 5 mm — the wall past it
+    // the plate gives it all; measured 0.985 over the plate, r ≤ 5 mm — the wall past it
     // carries 3 % more where the film's edge meets the outlet), and the water's momentum
     // balance closes within 0.5 % of it (measured 0.1 %). The stagnation pressure on the plate (its
     // load on the innermost wall column, r < 0.375 mm here) is ½ρC0² within 5 %
-    // (measured 1.018; the fluid particles by the centre read 0.61). The film (the water's
+    // (measured 1.007; the fluid particles by the centre read 0.74). The film (the water's
     // depth) is pinned as measured at this resolution, 1.6 times the inviscid r0²/(2r)
     // at r = 3.0 and 4.5 mm (it was 3–5 times with the velocity diffusion on the raw
     // jump and the mirror wall's no-slip image in its Riemann problem).
@@ -130,7 +130,7 @@ fn the_jet_at_8_per_diameter_turns_its_momentum_flux_on_the_plate() {
     let stagnation = r.stagnation_pressure_pa / half;
     let fluid = r.centre_fluid_pressure_pa / half;
     assert!(
-        (fluid - 0.61).abs() < 0.05,
+        (fluid - 0.74).abs() < 0.05,
         "the fluid by the centre {fluid} ½ρC0²"
     );
     assert!(
