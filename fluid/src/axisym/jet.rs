@@ -255,9 +255,9 @@ pub struct JetReport {
 /// full circle): what the inlet's rows bring as they become water, what leaves with the
 /// particles removed, the water's weight, the change of the momentum held, and the plate's
 /// force and the wall's past it. `residual` = inlet + weight − removed − change − plate −
-/// beyond: what the fluxes between
-/// the inlet's rows and the water add (their pressure), and any defect of conservation.
-/// Measured (README): within 0.1 % of the plate force at 8 and 16 per diameter.
+/// beyond: what the fluxes between the inlet's rows and the water add (their pressure),
+/// and any defect of conservation. Measured (README): within 0.12 % of the plate force
+/// at 8, 16 and 32 per diameter.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct MomentumBudget {
     /// Momentum of the inlet rows that became water, per second, N.
@@ -598,7 +598,7 @@ pub fn run(
         // mean of the fluid particles within a spacing of it (r < Δx, 0 ≤ z < 1.5 Δx).
         // The plate's force: its particles' out to the plate radius. Past it the wall
         // only carries the film to the outlet, where the water's edge (its neighbours
-        // removed) presses on it: 3.5 % of ρQC0 at 16 per diameter, and the film's
+        // removed) presses on it: 4.3 % of ρQC0 on it at 16 per diameter, and the film's
         // bottom leaves there rising at ~0.5 m/s (the momentum balance, [`MomentumBudget`]).
         let on_plate: f64 = (0..cloud.x.len())
             .filter(|&i| cloud.kind[i] == Kind::Wall && cloud.x[i][0] <= spec.plate_radius)
@@ -651,6 +651,7 @@ pub fn run(
                 let [inlet_n, outlet_n, below_plate_n, thrown_clear_n] = flow_in.map(|f| f / span);
                 let weight_n = weight / window_n as f64;
                 let change_n = (held - held_at_start) / span;
+                let beyond_plate_n = window_beyond / window_n as f64;
                 MomentumBudget {
                     inlet_n,
                     outlet_n,
@@ -659,14 +660,14 @@ pub fn run(
                     weight_n,
                     change_n,
                     plate_n: mean,
-                    beyond_plate_n: window_beyond / window_n as f64,
+                    beyond_plate_n,
                     residual_n: inlet_n + weight_n
                         - outlet_n
                         - below_plate_n
                         - thrown_clear_n
                         - change_n
                         - mean
-                        - window_beyond / window_n as f64,
+                        - beyond_plate_n,
                 }
             };
             if let Some(at) = steady_at {

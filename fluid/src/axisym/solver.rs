@@ -582,8 +582,8 @@ pub(crate) fn wall_side(i: usize, c: &Cloud, x: &[P2], g: &Geometry) -> Option<(
     (nearest.is_finite() && len > 0.0).then(|| ([normal[0] / len, normal[1] / len], nearest, close))
 }
 
-fn mirror_wall(i: usize, c: &Cloud, x: &[P2], g: &Geometry) -> Option<MirrorWall> {
-    wall_side(i, c, x, g).map(|(normal, nearest, _)| {
+fn mirror_wall(c: &Cloud, side: Option<(P2, f64, f64)>) -> Option<MirrorWall> {
+    side.map(|(normal, nearest, _)| {
         let distance = if c.wall_spacing > 0.0 {
             nearest - 0.5 * c.wall_spacing
         } else {
@@ -665,16 +665,23 @@ fn derivative(
     let moving = c.kernel == Kernel::Disc;
     let f = fields_at(x, g, kind, mass, momentum, physics)?;
     let mirror = c.wall_flux == WallFlux::Mirror;
-    // Next to a mirror wall: the wall's normal and the distance to its surface.
-    let walls: Vec<Option<MirrorWall>> = if mirror {
+    // What each fluid (or inlet) particle sees of the walls, read once for the wall stop
+    // and the mirror wall.
+    let sides: Vec<Option<(P2, f64, f64)>> = if mirror || c.wall_stop {
         (0..x.len())
             .into_par_iter()
             .map(|i| {
                 (kind[i] != Kind::Wall)
-                    .then(|| mirror_wall(i, c, x, g))
+                    .then(|| wall_side(i, c, x, g))
                     .flatten()
             })
             .collect()
+    } else {
+        Vec::new()
+    };
+    // Next to a mirror wall: the wall's normal and the distance to its surface.
+    let walls: Vec<Option<MirrorWall>> = if mirror {
+        sides.iter().map(|&side| mirror_wall(c, side)).collect()
     } else {
         Vec::new()
     };
@@ -740,21 +747,9 @@ fn derivative(
                     // normal as the particle sees it, Σ Γ_ij over its wall neighbours
                     // (the fluid's own velocity is unchanged; the fluxes see the
                     // difference, ALE).
-                    let (mut near, mut normal) = (false, [0.0; 2]);
-                    let gam = &g.gamma[g.neighbours.offset[i]..g.neighbours.offset[i + 1]];
-                    for (&j, gij) in g.neighbours.row(i).iter().zip(gam) {
-                        let j = j as usize;
-                        if kind[j] != Kind::Wall {
-                            continue;
-                        }
-                        normal[0] += gij[0];
-                        normal[1] += gij[1];
-                        let d = (x[j][0] - x[i][0]).hypot(x[j][1] - x[i][1]);
-                        near |= d < 0.4 * (c.h[i] + c.h[j]);
-                    }
-                    let len = normal[0].hypot(normal[1]);
-                    if near && len > 0.0 {
-                        let e = [normal[0] / len, normal[1] / len];
+                    if let Some((e, _, close)) = sides[i]
+                        && close.is_finite()
+                    {
                         let toward = v[0] * e[0] + v[1] * e[1];
                         if toward > 0.0 {
                             v[0] -= toward * e[0];

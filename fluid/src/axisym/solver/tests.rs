@@ -211,6 +211,21 @@ fn a_free_surface_leaves_the_top_layers_short_of_support() {
     assert!(row(8).abs() < 3e-3, "middle {}", row(8));
 }
 
+/// An open tank of `nr` × `nz` discs (radius 1.2 Δx, particle walls) whose free surface
+/// is the cloud's edge, a kernel radius above the top particles, the densities
+/// hydrostatic from there; and that surface's height, m.
+fn open_tank(nr: usize, nz: usize, dx: f64, physics: &Physics) -> (Cloud, f64) {
+    let surface = (nz as f64 - 0.5 + 1.2) * dx;
+    let c0 = disc_tank(nr, nz, dx, 1.2, false, physics);
+    let g = -physics.gravity[1];
+    let rho: Vec<f64> =
+        c0.x.iter()
+            .map(|p| physics.eos.density(physics.eos.rho0 * g * (surface - p[1])))
+            .collect();
+    let c = Cloud::at_rest(c0.x, c0.h, c0.kind, &rho, Kernel::Disc).unwrap();
+    (c, surface)
+}
+
 #[test]
 fn an_open_tank_of_moving_particles_stays_hydrostatic() {
     // A free surface: 6 × 12 particles (discs of radius 1.2 Δx) in an open tank, water's
@@ -223,14 +238,8 @@ fn an_open_tank_of_moving_particles_stays_hydrostatic() {
     // the same tank breaks up: README.)
     let physics = physics();
     let (nr, nz, dx) = (6, 12, 1e-3);
-    let surface = (nz as f64 - 0.5 + 1.2) * dx;
-    let c0 = disc_tank(nr, nz, dx, 1.2, false, &physics);
     let g = -physics.gravity[1];
-    let rho: Vec<f64> =
-        c0.x.iter()
-            .map(|p| physics.eos.density(physics.eos.rho0 * g * (surface - p[1])))
-            .collect();
-    let mut c = Cloud::at_rest(c0.x, c0.h, c0.kind, &rho, Kernel::Disc).unwrap();
+    let (mut c, surface) = open_tank(nr, nz, dx, &physics);
     let dt = c.stable_step(&physics, 0.25).unwrap();
     for _ in 0..(0.1 / dt).ceil() as usize {
         c.step(dt, &physics).unwrap();
@@ -305,14 +314,8 @@ fn mirror_walls_pass_no_mass_and_hold_an_open_tank() {
     // on the raw jump, whose K_u a h viscosity damped them; growing to 0.43 at 0.2 s).
     let physics = physics();
     let (nr, nz, dx) = (6, 12, 1e-3);
-    let surface = (nz as f64 - 0.5 + 1.2) * dx;
-    let c0 = disc_tank(nr, nz, dx, 1.2, false, &physics);
     let g = -physics.gravity[1];
-    let rho: Vec<f64> =
-        c0.x.iter()
-            .map(|p| physics.eos.density(physics.eos.rho0 * g * (surface - p[1])))
-            .collect();
-    let mut c = Cloud::at_rest(c0.x, c0.h, c0.kind, &rho, Kernel::Disc).unwrap();
+    let (mut c, surface) = open_tank(nr, nz, dx, &physics);
     c.wall_flux = WallFlux::Mirror;
     let wall_mass: Vec<f64> = (0..c.x.len())
         .filter(|&i| c.kind[i] == Kind::Wall)
@@ -633,14 +636,8 @@ fn the_plate_pressure_carries_the_walls_load() {
     // −z part, and the bottom's pressure under the water is ρ₀ g H within 5 %.
     let physics = physics();
     let (nr, nz, dx) = (6, 12, 1e-3);
-    let surface = (nz as f64 - 0.5 + 1.2) * dx;
-    let c0 = disc_tank(nr, nz, dx, 1.2, false, &physics);
     let g = -physics.gravity[1];
-    let rho: Vec<f64> =
-        c0.x.iter()
-            .map(|p| physics.eos.density(physics.eos.rho0 * g * (surface - p[1])))
-            .collect();
-    let mut c = Cloud::at_rest(c0.x, c0.h, c0.kind, &rho, Kernel::Disc).unwrap();
+    let (mut c, surface) = open_tank(nr, nz, dx, &physics);
     let dt = c.stable_step(&physics, 0.25).unwrap();
     c.step(dt, &physics).unwrap();
     let sum = c
