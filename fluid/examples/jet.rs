@@ -9,6 +9,7 @@
 //! [--window W] [--plate-radius M] [--pressure-floor PA] [--wall-flux particle|mirror]
 //! [--wall-stop on|off] [--k-epsilon] [--inlet-width nominal|particles] [--pipe N]
 //! [--velocity-diffusion K] [--velocity-jump reconstructed|raw] [--interface mean|exact]
+//! [--viscous stress|laplacian]
 //! [--snapshots DIR] [--field FILE.vtk]`
 //!
 //! `--unscaled`: AUSM+-up without its low-Mach scaling; `--shift X`: the particle-velocity
@@ -88,6 +89,13 @@ fn main() -> Result<()> {
                     "mean" => fluid::axisym::solver::InterfaceVelocity::Mean,
                     "exact" => fluid::axisym::solver::InterfaceVelocity::Exact,
                     v => bail!("--interface {v:?}: mean or exact"),
+                }
+            }
+            "--viscous" => {
+                spec.viscous = match value("--viscous")?.as_str() {
+                    "stress" => fluid::axisym::solver::Viscous::Stress,
+                    "laplacian" => fluid::axisym::solver::Viscous::Laplacian,
+                    v => bail!("--viscous {v:?}: stress or laplacian"),
                 }
             }
             "--velocity-jump" => {

@@ -27,7 +27,7 @@ use std::f64::consts::TAU;
 
 use rayon::prelude::*;
 
-use super::geometry::{Frame, Geometry, Neighbours, P2};
+use super::geometry::{Frame, Geometry, Neighbours, P2, Periodic};
 
 /// What the disc geometry cannot handle.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -37,6 +37,15 @@ pub enum DiscError {
         "particle {i}: position (r ≥ 0 on an axisymmetric cloud, z) or kernel radius not finite and positive"
     )]
     Invalid {
+        /// The particle.
+        i: usize,
+    },
+    /// A periodic cell that cannot be built (its axis or length).
+    #[error("periodic cell: {0}")]
+    Period(&'static str),
+    /// A particle outside the periodic cell [start, start + length).
+    #[error("particle {i} lies outside the periodic cell")]
+    Outside {
         /// The particle.
         i: usize,
     },
@@ -79,6 +88,20 @@ pub fn disc_geometry(x: &[P2], h: &[f64]) -> Result<Geometry, DiscError> {
 /// V_i = ∫_{C_i} (x − x_i) n_x/σ⁻ dl − Σ_j [B_ji + (x_j − x_i) A_ji,x], B_ji taken about x_j;
 /// A_i = 0; Σ_j Γ_ij + Γ_i^b = 0.
 pub fn disc_geometry_in(frame: Frame, x: &[P2], h: &[f64]) -> Result<Geometry, DiscError> {
+    disc_geometry_periodic(frame, None, x, h)
+}
+
+/// [`disc_geometry_in`] on a cell periodic along `period` (none: open): the particles
+/// must lie in the cell, and those within a kernel diameter of one end see the images of
+/// those near the other (neighbour indices are the originals'; [`Geometry::offset`] gives
+/// the displacement to the image). Translation leaves the planar geometry, and the
+/// axisymmetric one along z, unchanged, so an image's integrals are its original's.
+pub fn disc_geometry_periodic(
+    frame: Frame,
+    period: Option<Periodic>,
+    x: &[P2],
+    h: &[f64],
+) -> Result<Geometry, DiscError> {
     assert_eq!(x.len(), h.len(), "one radius per particle");
     let planar = frame == Frame::Planar;
     for (i, (p, hi)) in x.iter().zip(h).enumerate() {
@@ -91,16 +114,29 @@ pub fn disc_geometry_in(frame: Frame, x: &[P2], h: &[f64]) -> Result<Geometry, D
             return Err(DiscError::Invalid { i });
         }
     }
-    let x3: Vec<[f64; 3]> = x.iter().map(|p| [p[0], p[1], 0.0]).collect();
-    let coarse = fvpm::Neighbours::find(&x3, h);
-    let neighbours = Neighbours {
-        offset: coarse.offset,
-        index: coarse.index,
+    let n = x.len();
+    // The images: every particle within a kernel diameter of an end, carried to the other.
+    let images = match period {
+        None => None,
+        Some(p) => Some(images(frame, p, x, h)?),
     };
-    for i in 0..x.len() {
-        for &j in neighbours.row(i) {
+    let (xe, he) = match &images {
+        Some((xe, he, _)) => (xe.as_slice(), he.as_slice()),
+        None => (x, h),
+    };
+    let origin = |j: u32| -> u32 {
+        match &images {
+            Some((_, _, from)) if j as usize >= n => from[j as usize - n],
+            _ => j,
+        }
+    };
+    let x3: Vec<[f64; 3]> = xe.iter().map(|p| [p[0], p[1], 0.0]).collect();
+    let coarse = fvpm::Neighbours::find(&x3, he);
+    for i in 0..n {
+        for &j in &coarse.index[coarse.offset[i]..coarse.offset[i + 1]] {
             let j = j as usize;
-            if x[i] == x[j] && h[i] == h[j] {
+            if xe[i] == xe[j] && he[i] == he[j] {
+                let j = origin(j as u32) as usize;
                 return Err(DiscError::Coincident {
                     i: i.min(j),
                     j: i.max(j),
@@ -108,16 +144,45 @@ pub fn disc_geometry_in(frame: Frame, x: &[P2], h: &[f64]) -> Result<Geometry, D
             }
         }
     }
-    let rows: Vec<Row> = (0..x.len())
-        .into_par_iter()
-        .map(|i| own_row(i, x, h, neighbours.row(i), planar))
-        .collect();
+    let sweep = |i: usize| {
+        let row = &coarse.index[coarse.offset[i]..coarse.offset[i + 1]];
+        let own = own_row(i, xe, he, row, planar);
+        if images.is_none() {
+            return (row.to_vec(), own);
+        }
+        // Rows are sorted by the originals' indices (a neighbour is met once: the cell is
+        // at least two kernel diameters long).
+        let mut order: Vec<usize> = (0..row.len()).collect();
+        order.sort_unstable_by_key(|&e| origin(row[e]));
+        let pick = |v: &[f64]| order.iter().map(|&e| v[e]).collect::<Vec<f64>>();
+        let sorted = Row {
+            a: order.iter().map(|&e| own.a[e]).collect(),
+            b: pick(&own.b),
+            c: pick(&own.c),
+            ..own
+        };
+        (order.iter().map(|&e| origin(row[e])).collect(), sorted)
+    };
+    let swept: Vec<(Vec<u32>, Row)> = (0..n).into_par_iter().map(sweep).collect();
+    let mut offset = Vec::with_capacity(n + 1);
+    offset.push(0);
+    let mut index = Vec::with_capacity(swept.iter().map(|r| r.0.len()).sum());
+    for (row, _) in &swept {
+        index.extend_from_slice(row);
+        offset.push(index.len());
+    }
+    let neighbours = Neighbours { offset, index };
+    let rows: Vec<Row> = swept.into_iter().map(|(_, r)| r).collect();
     let back =
         |j: usize, i: usize| -> Option<usize> { neighbours.row(j).binary_search(&(i as u32)).ok() };
     let mut gamma = Vec::with_capacity(neighbours.index.len());
     let mut parts = Vec::with_capacity(neighbours.index.len());
-    let mut volume = Vec::with_capacity(x.len());
-    let mut area = Vec::with_capacity(x.len());
+    let mut volume = Vec::with_capacity(n);
+    let mut area = Vec::with_capacity(n);
+    let offset_of = |i: usize, j: usize| {
+        let d = [x[j][0] - x[i][0], x[j][1] - x[i][1]];
+        period.map_or(d, |p| p.nearest(d))
+    };
     for (i, row) in rows.iter().enumerate() {
         let (mut v, mut ar) = (row.own_volume, row.own_area);
         for (e, &j) in neighbours.row(i).iter().enumerate() {
@@ -128,7 +193,7 @@ pub fn disc_geometry_in(frame: Frame, x: &[P2], h: &[f64]) -> Result<Geometry, D
             gamma.push([row.a[e][0] - aji[0], row.a[e][1] - aji[1]]);
             parts.push([row.a[e], aji]);
             if planar {
-                v -= bji + (x[j][0] - x[i][0]) * aji[0];
+                v -= bji + offset_of(i, j)[0] * aji[0];
             } else {
                 v -= bji;
                 ar -= cji;
@@ -139,6 +204,7 @@ pub fn disc_geometry_in(frame: Frame, x: &[P2], h: &[f64]) -> Result<Geometry, D
     }
     Ok(Geometry {
         frame,
+        period,
         neighbours,
         gamma,
         parts,
@@ -146,6 +212,45 @@ pub fn disc_geometry_in(frame: Frame, x: &[P2], h: &[f64]) -> Result<Geometry, D
         volume,
         area,
     })
+}
+
+/// The particles followed by the images of those within a kernel diameter (2 max h) of
+/// either end of the periodic cell, carried by one cell length to the other end: their
+/// positions, radii, and originals.
+type Images = (Vec<P2>, Vec<f64>, Vec<u32>);
+
+fn images(frame: Frame, p: Periodic, x: &[P2], h: &[f64]) -> Result<Images, DiscError> {
+    if p.axis > 1 || (frame == Frame::Axisymmetric && p.axis == 0) {
+        return Err(DiscError::Period(
+            "the periodic axis must be z (1) on an axisymmetric cloud, x (0) or y (1) in the plane",
+        ));
+    }
+    let reach = 2.0 * h.iter().fold(0.0f64, |m, &h| m.max(h));
+    if !(p.start.is_finite() && p.length.is_finite() && p.length >= 2.0 * reach) {
+        return Err(DiscError::Period(
+            "the cell's start must be finite and its length at least two kernel diameters",
+        ));
+    }
+    let (a, lo, hi) = (p.axis, p.start, p.start + p.length);
+    let (mut xe, mut he, mut from) = (x.to_vec(), h.to_vec(), Vec::new());
+    for (i, (q, &hi_)) in x.iter().zip(h).enumerate() {
+        if !(lo <= q[a] && q[a] < hi) {
+            return Err(DiscError::Outside { i });
+        }
+        for (near, shift) in [
+            (q[a] - lo < reach, p.length),
+            (hi - q[a] < reach, -p.length),
+        ] {
+            if near {
+                let mut image = *q;
+                image[a] += shift;
+                xe.push(image);
+                he.push(hi_);
+                from.push(i as u32);
+            }
+        }
+    }
+    Ok((xe, he, from))
 }
 
 /// Particle i's share: per neighbour j, A_ij and the weights B_ij (r²/2) and C_ij (r) of

@@ -111,12 +111,47 @@ pub enum Frame {
     Planar,
 }
 
+/// A periodic direction: what leaves the cell [start, start + length) along `axis` comes
+/// back at its other end, and the particles near one end are the neighbours of those near
+/// the other (a fully developed pipe or channel, uniform along its axis). Along z only in
+/// the axisymmetric frame (r is not periodic), along either axis in the plane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Periodic {
+    /// The periodic axis: 0 for r (x in the plane), 1 for z (y).
+    pub axis: usize,
+    /// The cell's lower end along it, m.
+    pub start: f64,
+    /// The cell's length, m: at least two kernel diameters, so that no two particles are
+    /// neighbours twice.
+    pub length: f64,
+}
+
+impl Periodic {
+    /// `p` moved by whole cells into [start, start + length).
+    pub fn wrap(&self, mut p: P2) -> P2 {
+        let a = self.axis;
+        let s = (p[a] - self.start).rem_euclid(self.length);
+        p[a] = self.start + if s >= self.length { 0.0 } else { s };
+        p
+    }
+
+    /// The displacement `d` (m) to the nearest image: its periodic part within half a cell.
+    pub fn nearest(&self, mut d: P2) -> P2 {
+        let a = self.axis;
+        d[a] -= self.length * (d[a] / self.length).round();
+        d
+    }
+}
+
 /// The geometry of a particle cloud, per radian of azimuth (per metre of depth in the
 /// planar frame).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Geometry {
     /// The plane the integrals are taken in.
     pub frame: Frame,
+    /// The periodic direction, if any: neighbours across the cell's ends are the nearest
+    /// images ([`Geometry::offset`]).
+    pub period: Option<Periodic>,
     /// Who overlaps whom.
     pub neighbours: Neighbours,
     /// Γ_ij, aligned with `neighbours.index`, m² (planar: m).
@@ -132,6 +167,17 @@ pub struct Geometry {
     pub volume: Vec<f64>,
     /// A_i = ∫ ψ_i dr dz, m² (planar: 0).
     pub area: Vec<f64>,
+}
+
+impl Geometry {
+    /// x_j − x_i (m): to j's nearest image across a periodic cell's ends.
+    pub fn offset(&self, x: &[P2], i: usize, j: usize) -> P2 {
+        let d = [x[j][0] - x[i][0], x[j][1] - x[i][1]];
+        match &self.period {
+            Some(p) => p.nearest(d),
+            None => d,
+        }
+    }
 }
 
 /// One square: lower and upper corners, the lower r clipped at the axis.
@@ -204,6 +250,7 @@ pub fn geometry(x: &[P2], h: &[f64]) -> Result<Geometry, GeometryError> {
     }
     Ok(Geometry {
         frame: Frame::Axisymmetric,
+        period: None,
         neighbours,
         gamma,
         parts,

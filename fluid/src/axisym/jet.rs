@@ -81,7 +81,7 @@ use std::time::Instant;
 use super::field::{Averager, AxisymField};
 use super::solver::{
     Cloud, InterfaceVelocity, Kernel, Kind, Physics, StepError, SurfaceShift, VelocityJump,
-    WallFlux,
+    Viscous, WallFlux,
 };
 use super::turbulence::KEpsilon;
 use crate::tait::Tait;
@@ -134,6 +134,8 @@ pub struct JetSpec {
     pub velocity_diffusion: f64,
     /// What the velocity diffusion acts on ([`Physics::velocity_jump`]).
     pub velocity_jump: VelocityJump,
+    /// The viscous force's discretisation ([`Physics::viscous`]).
+    pub viscous: Viscous,
     /// The ALE interfaces' velocity ([`Cloud::interface_velocity`]).
     pub interface_velocity: InterfaceVelocity,
     /// Where the inlet's particles sit across the jet ([`InletWidth`]).
@@ -200,6 +202,7 @@ impl Default for JetSpec {
             turbulence: None,
             velocity_diffusion: crate::ausm_plus::K_U,
             velocity_jump: VelocityJump::default(),
+            viscous: Viscous::default(),
             interface_velocity: InterfaceVelocity::default(),
             inlet_width: InletWidth::Nominal,
             inlet_profile: InletProfile::Uniform,
@@ -328,6 +331,7 @@ impl JetSpec {
             pressure_floor: self.pressure_floor,
             velocity_diffusion: self.velocity_diffusion,
             velocity_jump: self.velocity_jump,
+            viscous: self.viscous,
         }
     }
 

@@ -8,5 +8,6 @@ pub mod disc;
 pub mod field;
 pub mod geometry;
 pub mod jet;
+pub mod pipe;
 pub mod solver;
 pub mod turbulence;

@@ -35,8 +35,8 @@
 
 use rayon::prelude::*;
 
-use super::disc::{DiscError, disc_geometry_in};
-use super::geometry::{Frame, Geometry, GeometryError, P2, geometry};
+use super::disc::{DiscError, disc_geometry_periodic};
+use super::geometry::{Frame, Geometry, GeometryError, P2, Periodic, geometry};
 use super::turbulence::KEpsilon;
 use crate::ausm_plus::{State, flux, flux_up_jump, flux_up_with};
 use crate::tait::Tait;
@@ -78,6 +78,32 @@ pub struct Physics {
     pub velocity_diffusion: f64,
     /// What the velocity diffusion acts on between two fluid particles ([`VelocityJump`]).
     pub velocity_jump: VelocityJump,
+    /// How the viscous (and eddy-viscous) force is discretised ([`Viscous`]).
+    pub viscous: Viscous,
+}
+
+/// The viscous force's discretisation between particles (a mirror wall's traction is
+/// two-point in both).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Viscous {
+    /// The divergence of the Newtonian stress, Σ_j ½(s_i + s_j)·Γ_ij with s from each
+    /// particle's velocity gradient (eqs. 5–6, the full stress with a varying μ_t): a
+    /// stencil two neighbours wide, which next to a mirror wall reads the wall particles'
+    /// rest in the first two rows' gradients. On the exact Poiseuille parabola of a
+    /// periodic pipe (test, K_u = 0) its force is 1.42 times the right one in the axis row
+    /// and 0.93, 0.49, 0.31, 1.93 times it in the last four rows at 16 per radius (0.95,
+    /// 0.70, 0.57, 1.37 at 8): errors that do not shrink with the spacing. The jet and the
+    /// dam break were validated on it.
+    #[default]
+    Stress,
+    /// Two-point, Σ_j μ̄_ij (u_j − u_i) |Γ_ij|/d_ij over the pairs (μ̄ the pair's mean
+    /// μ + μ_t), with the axisymmetric hoop term −μ u_r/r² V_i: μ∇²u. On the pipe's
+    /// parabola it is exact inside; the axis row gets 0.927 of its force, the next 0.983,
+    /// the last two 0.97 and 0.83 (the wall's two-point traction, first order) at every
+    /// resolution (test). It leaves out the stress's ∇·(μ_t ∇uᵀ) and (μ/3)∇(∇·u), which
+    /// vanish in a fully developed pipe and, for incompressible flow, where the eddy
+    /// viscosity is uniform.
+    Laplacian,
 }
 
 /// The velocity jump AUSM+-up's velocity diffusion damps between fluid particles.
@@ -107,6 +133,7 @@ impl Default for Physics {
             pressure_floor: f64::NEG_INFINITY,
             velocity_diffusion: crate::ausm_plus::K_U,
             velocity_jump: VelocityJump::default(),
+            viscous: Viscous::default(),
         }
     }
 }
@@ -122,15 +149,26 @@ pub enum Kernel {
 }
 
 impl Kernel {
-    fn geometry(self, frame: Frame, x: &[P2], h: &[f64]) -> Result<Geometry, StepError> {
+    fn geometry(
+        self,
+        frame: Frame,
+        period: Option<Periodic>,
+        x: &[P2],
+        h: &[f64],
+    ) -> Result<Geometry, StepError> {
         Ok(match (self, frame) {
+            (Kernel::Square, _) if period.is_some() => {
+                return Err(StepError::NotSupported(
+                    "square kernels on a periodic cell (discs only)",
+                ));
+            }
             (Kernel::Square, Frame::Axisymmetric) => geometry(x, h)?,
             (Kernel::Square, Frame::Planar) => {
                 return Err(StepError::NotSupported(
                     "square kernels in the planar frame (discs only)",
                 ));
             }
-            (Kernel::Disc, frame) => disc_geometry_in(frame, x, h)?,
+            (Kernel::Disc, frame) => disc_geometry_periodic(frame, period, x, h)?,
         })
     }
 }
@@ -208,6 +246,8 @@ pub struct Cloud {
     pub wall_flux: WallFlux,
     /// The interfaces' velocity between moving particles ([`InterfaceVelocity`]).
     pub interface_velocity: InterfaceVelocity,
+    /// How the fluid particles move on disc kernels ([`Motion`]; squares never move).
+    pub motion: Motion,
     /// Fluid particles within 0.4 (h_i + h_j) of a wall particle (a spacing at 1.2
     /// spacings per kernel radius) do not move toward the wall: the particle's velocity
     /// loses its component along Σ_j Γ_ij over its wall neighbours (the wall's normal as
@@ -281,6 +321,26 @@ pub enum InterfaceVelocity {
     Exact,
 }
 
+/// How fluid particles on disc kernels move (ALE: whatever they do, the fluxes through
+/// their moving faces carry the fluid's motion relative to them).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Motion {
+    /// With the fluid (Lagrangian), plus the correction ([`Cloud::shift`]) and the wall
+    /// stop ([`Cloud::wall_stop`]).
+    #[default]
+    Fluid,
+    /// With the fluid's velocity along one axis only (0: r or x, 1: z or y), neither
+    /// corrected nor stopped: a fully developed flow along a periodic axis keeps its rows
+    /// of particles at their distances from the wall. Moving with the fluid, a sustained
+    /// shear drifts the rows off their radii (0.05 spacings over 50 R/U in a laminar pipe)
+    /// until, at ~55 R/U, the arrangement collapses onto the wall (measured, README).
+    Along(usize),
+    /// At rest (Eulerian): the geometry is computed once; k and ε are not carried (the
+    /// particles' motion is their advection), so only a flow without advection of k and
+    /// ε, such as a fully developed one, is modelled right.
+    Fixed,
+}
+
 /// The particle-velocity correction at the cloud's edge (the free surface).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum SurfaceShift {
@@ -332,7 +392,7 @@ impl Cloud {
         rho: &[f64],
         kernel: Kernel,
     ) -> Result<Self, StepError> {
-        let g = kernel.geometry(frame, &x, &h)?;
+        let g = kernel.geometry(frame, None, &x, &h)?;
         let mass = g.volume.iter().zip(rho).map(|(v, r)| v * r).collect();
         let n = x.len();
         Ok(Self {
@@ -350,6 +410,7 @@ impl Cloud {
             surface_shift: SurfaceShift::default(),
             wall_flux: WallFlux::default(),
             interface_velocity: InterfaceVelocity::default(),
+            motion: Motion::default(),
             wall_stop: false,
             turbulence: None,
             k: vec![0.0; n],
@@ -358,6 +419,23 @@ impl Cloud {
             wall_pressure: vec![0.0; n],
             wall_load: vec![[0.0; 2]; n],
         })
+    }
+
+    /// The cloud on a cell periodic along `period` (discs only): the particles, which
+    /// must lie in the cell, keep their densities and velocities, their masses and momenta
+    /// follow their volumes on the closed cell (an end particle's kernel no longer reaches
+    /// the cloud's edge there).
+    pub fn with_period(mut self, period: Periodic) -> Result<Self, StepError> {
+        let g = self
+            .kernel
+            .geometry(self.geometry.frame, Some(period), &self.x, &self.h)?;
+        for i in 0..self.x.len() {
+            let scale = g.volume[i] / self.geometry.volume[i];
+            self.mass[i] *= scale;
+            self.momentum[i] = [self.momentum[i][0] * scale, self.momentum[i][1] * scale];
+        }
+        self.geometry = g;
+        Ok(self)
     }
 
     /// Densities, pressures, velocities and sound speeds at positions `x`.
@@ -391,13 +469,16 @@ impl Cloud {
             }
             m1[i] += dt * k1.dm[i];
         }
-        let frame = self.geometry.frame;
+        let (frame, period) = (self.geometry.frame, self.geometry.period);
         if frame == Frame::Axisymmetric {
             reflect_at_axis(&mut x1, &mut q1);
         }
-        let moving = self.kernel == Kernel::Disc;
+        if let Some(p) = period {
+            x1.iter_mut().for_each(|x| *x = p.wrap(*x));
+        }
+        let moving = self.kernel == Kernel::Disc && self.motion != Motion::Fixed;
         let g1 = if moving {
-            self.kernel.geometry(frame, &x1, &self.h)?
+            self.kernel.geometry(frame, period, &x1, &self.h)?
         } else {
             self.geometry.clone()
         };
@@ -412,8 +493,11 @@ impl Cloud {
         if frame == Frame::Axisymmetric {
             reflect_at_axis(&mut self.x, &mut self.momentum);
         }
+        if let Some(p) = period {
+            self.x.iter_mut().for_each(|x| *x = p.wrap(*x));
+        }
         if moving {
-            self.geometry = self.kernel.geometry(frame, &self.x, &self.h)?;
+            self.geometry = self.kernel.geometry(frame, period, &self.x, &self.h)?;
         }
         if let Some(model) = self.turbulence {
             model.advance(self, dt, physics)?;
@@ -516,9 +600,9 @@ impl Cloud {
     /// Recomputes the geometry after particles were added or removed (the geometry depends
     /// on positions and radii only, not on kinds).
     pub fn rebuild(&mut self) -> Result<(), StepError> {
-        self.geometry = self
-            .kernel
-            .geometry(self.geometry.frame, &self.x, &self.h)?;
+        self.geometry =
+            self.kernel
+                .geometry(self.geometry.frame, self.geometry.period, &self.x, &self.h)?;
         Ok(())
     }
 
@@ -637,7 +721,8 @@ pub(crate) fn wall_side(i: usize, c: &Cloud, x: &[P2], g: &Geometry) -> Option<(
         }
         normal[0] += gij[0];
         normal[1] += gij[1];
-        let d = (x[j][0] - x[i][0]).hypot(x[j][1] - x[i][1]);
+        let o = g.offset(x, i, j);
+        let d = o[0].hypot(o[1]);
         nearest = nearest.min(d);
         if d < 0.4 * (c.h[i] + c.h[j]) {
             close = close.min(d);
@@ -732,7 +817,7 @@ fn derivative(
     physics: &Physics,
 ) -> Result<Derivative, StepError> {
     let kind = &c.kind;
-    let moving = c.kernel == Kernel::Disc;
+    let moving = c.kernel == Kernel::Disc && c.motion != Motion::Fixed;
     let f = fields_at(x, g, kind, mass, momentum, physics)?;
     let mirror = c.wall_flux == WallFlux::Mirror;
     // What each fluid (or inlet) particle sees of the walls, read once for the wall stop
@@ -773,9 +858,11 @@ fn derivative(
             .map(|i| velocity_gradient(i, x, &c.h, g, &f.u))
             .collect()
     });
+    let laplacian = physics.viscous == Viscous::Laplacian;
     let s = mu
         .as_ref()
         .zip(grads.as_ref())
+        .filter(|_| !laplacian)
         .map(|(mu, grads)| stresses(grads, mu));
     // The particles' velocities: the fluid's, corrected away from crowding.
     let xdot: Vec<P2> = (0..x.len())
@@ -784,13 +871,22 @@ fn derivative(
             Kind::Wall => [0.0; 2],
             Kind::Inlet => f.u[i],
             Kind::Fluid if !moving => [0.0; 2],
+            Kind::Fluid if matches!(c.motion, Motion::Along(_)) => {
+                let Motion::Along(a) = c.motion else {
+                    unreachable!()
+                };
+                let mut v = [0.0; 2];
+                v[a] = f.u[i][a];
+                v
+            }
             Kind::Fluid => {
                 let mut v = f.u[i];
                 if c.shift > 0.0 {
                     let mut delta = [0.0; 2];
                     for &j in g.neighbours.row(i) {
                         let j = j as usize;
-                        let (dr, dz) = (x[i][0] - x[j][0], x[i][1] - x[j][1]);
+                        let o = g.offset(x, i, j);
+                        let (dr, dz) = (-o[0], -o[1]);
                         let d = (dr * dr + dz * dz).sqrt();
                         let q = 1.0 - d / (c.h[i] + c.h[j]);
                         if d > 0.0 && q > 0.0 {
@@ -871,8 +967,8 @@ fn derivative(
             }
             me.u = [approach * nw[0], approach * nw[1]];
         }
-        let g = physics.gravity;
-        let hydro = f.rho[i] * (g[0] * (x[j][0] - x[i][0]) + g[1] * (x[j][1] - x[i][1]));
+        let (gr, o) = (physics.gravity, g.offset(x, i, j));
+        let hydro = f.rho[i] * (gr[0] * o[0] + gr[1] * o[1]);
         let image = State {
             u: [-me.u[0], -me.u[1]],
             p: me.p + hydro,
@@ -944,8 +1040,8 @@ fn derivative(
                     };
                     if c.riemann == Riemann::AusmPlusUp {
                         let rho = 0.5 * (f.rho[i] + f.rho[j]);
-                        let g = physics.gravity;
-                        let hydro = rho * (g[0] * (x[j][0] - x[i][0]) + g[1] * (x[j][1] - x[i][1]));
+                        let (gr, d) = (physics.gravity, g.offset(x, i, j));
+                        let hydro = rho * (gr[0] * d[0] + gr[1] * d[1]);
                         let jump = grads
                             .as_ref()
                             .filter(|_| reconstruct && !wall_i && !wall_j)
@@ -953,7 +1049,6 @@ fn derivative(
                                 // u_j − ½ ∇u_j d − (u_i + ½ ∇u_i d), d = x_j − x_i, along n
                                 // (unlimited: a minmod with the raw jump doubled the pipe's
                                 // error and did not hold the tank any better).
-                                let d = [x[j][0] - x[i][0], x[j][1] - x[i][1]];
                                 let (gi, gj) = (grads[i].0, grads[j].0);
                                 (0..2)
                                     .map(|k| {
@@ -997,6 +1092,12 @@ fn derivative(
                         dq[0] -= sign * k * ut[0];
                         dq[1] -= sign * k * ut[1];
                     }
+                } else if let (true, Some(mu)) = (laplacian, &mu) {
+                    // Two-point: the pair's mean viscosity over their distance.
+                    let d = g.offset(x, i, j);
+                    let k = 0.5 * (mu[i] + mu[j]) * len / d[0].hypot(d[1]);
+                    dq[0] += k * (f.u[j][0] - f.u[i][0]);
+                    dq[1] += k * (f.u[j][1] - f.u[i][1]);
                 } else if let Some(s) = &s {
                     let (a, b) = (s[i], s[j]);
                     let srr = 0.5 * (a[0] + b[0]);
@@ -1008,6 +1109,10 @@ fn derivative(
             }
             let hoop_stress = s.as_ref().map_or(0.0, |s| s[i][3]);
             dq[0] += (f.p[i] - hoop_stress) * g.area[i];
+            if let (true, Some(mu), Frame::Axisymmetric) = (laplacian, &mu, g.frame) {
+                let r = x[i][0].max(0.5 * c.h[i]);
+                dq[0] -= mu[i] * f.u[i][0] / (r * r) * g.volume[i];
+            }
             dq[0] += mass[i] * physics.gravity[0];
             dq[1] += mass[i] * physics.gravity[1];
             (dm, dq, wet_dir, wet)

@@ -145,7 +145,8 @@ impl KEpsilon {
                 for &j in g.neighbours.row(i) {
                     let j = j as usize;
                     if c.kind[j] == Kind::Fluid {
-                        let d = (x[j][0] - x[i][0]).hypot(x[j][1] - x[i][1]);
+                        let o = g.offset(x, i, j);
+                        let d = o[0].hypot(o[1]);
                         if d < 0.4 * (c.h[i] + c.h[j]) {
                             sum += mu[j];
                             count += 1;
@@ -208,7 +209,8 @@ impl KEpsilon {
                     if cloud.kind[j] == Kind::Wall {
                         continue;
                     }
-                    let d = (x[j][0] - x[i][0]).hypot(x[j][1] - x[i][1]);
+                    let o = g.offset(x, i, j);
+                    let d = o[0].hypot(o[1]);
                     if d <= 0.0 {
                         continue;
                     }

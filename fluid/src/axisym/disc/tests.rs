@@ -530,3 +530,93 @@ fn a_wall_row_takes_a_share_of_the_first_fluid_rows_gradient() {
         }
     }
 }
+
+#[test]
+fn a_periodic_cell_has_the_geometry_of_its_tiled_copies() {
+    // A jittered cloud on a periodic cell (along z on the axisymmetric frame, along x in
+    // the plane) against the middle of three copies tiled along that axis: the middle
+    // copy's particles have the same neighbours (by original), interaction vectors,
+    // boundary vectors, volumes and areas, to round-off.
+    for (frame, axis) in [(Frame::Axisymmetric, 1), (Frame::Planar, 0)] {
+        let (nr, nz) = (6, 8);
+        let (x, h) = cloud(nr, nz, 1.2, 0.3, 0.1, 7);
+        let dx = 1e-4;
+        let (start, length) = match axis {
+            1 => (-0.5 * dx, nz as f64 * dx),
+            _ => (0.0, nr as f64 * dx),
+        };
+        let period = Periodic {
+            axis,
+            start,
+            length,
+        };
+        let g = disc_geometry_periodic(frame, Some(period), &x, &h).unwrap();
+        assert_eq!(g.period, Some(period));
+        let n = x.len();
+        let (mut xt, mut ht) = (Vec::new(), Vec::new());
+        for copy in [-1.0, 0.0, 1.0] {
+            for (p, &r) in x.iter().zip(&h) {
+                let mut q = *p;
+                q[axis] += copy * length;
+                xt.push(q);
+                ht.push(r);
+            }
+        }
+        let t = disc_geometry_in(frame, &xt, &ht).unwrap();
+        let scale = match frame {
+            Frame::Axisymmetric => 1e-12 * dx * dx,
+            Frame::Planar => 1e-12 * dx,
+        };
+        for i in 0..n {
+            let m = n + i;
+            let mut tiled: Vec<(u32, P2)> = t
+                .neighbours
+                .row(m)
+                .iter()
+                .zip(&t.gamma[t.neighbours.offset[m]..t.neighbours.offset[m + 1]])
+                .map(|(&j, &gam)| (j % n as u32, gam))
+                .collect();
+            tiled.sort_by_key(|e| e.0);
+            let row: Vec<u32> = g.neighbours.row(i).to_vec();
+            assert_eq!(
+                row,
+                tiled.iter().map(|e| e.0).collect::<Vec<_>>(),
+                "{frame:?} {i}"
+            );
+            for (e, (_, want)) in tiled.iter().enumerate() {
+                let got = g.gamma[g.neighbours.offset[i] + e];
+                assert!(
+                    (got[0] - want[0]).abs() < scale && (got[1] - want[1]).abs() < scale,
+                    "{frame:?} {i}: {got:?} against {want:?}"
+                );
+            }
+            assert!(
+                (g.volume[i] / t.volume[m] - 1.0).abs() < 1e-10,
+                "{frame:?} {i}"
+            );
+            assert!((g.area[i] - t.area[m]).abs() < scale, "{frame:?} {i}");
+            for d in 0..2 {
+                assert!((g.boundary[i][d] - t.boundary[m][d]).abs() < scale);
+            }
+            let o = g.offset(&x, i, row[0] as usize);
+            assert!(o[axis].abs() < 0.5 * length);
+        }
+    }
+    // Cells that cannot be built are named.
+    let (x, h) = cloud(4, 8, 1.2, 0.0, 0.0, 1);
+    let bad = |axis, length| {
+        disc_geometry_periodic(
+            Frame::Axisymmetric,
+            Some(Periodic {
+                axis,
+                start: -0.5e-4,
+                length,
+            }),
+            &x,
+            &h,
+        )
+    };
+    assert!(matches!(bad(0, 8e-4), Err(DiscError::Period(_))));
+    assert!(matches!(bad(1, 4e-4), Err(DiscError::Period(_))));
+    assert!(matches!(bad(1, 6e-4), Err(DiscError::Outside { .. })));
+}

@@ -1,4 +1,5 @@
 use super::*;
+use crate::axisym::geometry::Periodic;
 
 /// A cylindrical tank of water at rest: `nr × nz` fluid particles of spacing `dx` from the
 /// axis inside `layers` layers of wall particles (below, beside, and above if `closed`),
@@ -725,4 +726,78 @@ fn a_planar_open_tank_stays_hydrostatic_and_squares_are_refused_there() {
         "planar open tank after 0.1 s: |p − ρgh|/ρgh ≤ {deep:.2e} below the top two layers; |u| ≤ {speed:.2e} m/s"
     );
     assert!(deep < 0.01 && speed < 1e-3, "{deep} {speed}");
+}
+
+/// The axial acceleration of each radial row (axis first) of a periodic pipe (R = 1 mm,
+/// `nr` across, mirror walls) holding the Poiseuille parabola u_z = 0.4 (1 − r²/R²) m/s,
+/// over the exact −4ν c, with the velocity diffusion off: the viscous operator alone.
+fn parabola_forces(nr: usize, viscous: Viscous) -> Vec<f64> {
+    let (nz, radius) = (8, 1e-3);
+    let dx = radius / nr as f64;
+    let (mut x, mut kind) = (Vec::new(), Vec::new());
+    for l in 0..nz {
+        for k in 0..nr + 2 {
+            x.push([(k as f64 + 0.5) * dx, (l as f64 + 0.5) * dx]);
+            kind.push(if k < nr { Kind::Fluid } else { Kind::Wall });
+        }
+    }
+    let n = x.len();
+    let physics = Physics {
+        eos: Tait::water(2.0),
+        gravity: [0.0; 2],
+        velocity_diffusion: 0.0,
+        viscous,
+        ..Physics::default()
+    };
+    let rho = vec![physics.eos.rho0; n];
+    let mut c = Cloud::at_rest(x, vec![1.2 * dx; n], kind, &rho, Kernel::Disc)
+        .and_then(|c| {
+            c.with_period(Periodic {
+                axis: 1,
+                start: 0.0,
+                length: nz as f64 * dx,
+            })
+        })
+        .unwrap();
+    c.wall_flux = WallFlux::Mirror;
+    c.wall_spacing = dx;
+    c.motion = Motion::Along(1);
+    let curvature = 0.4 / (radius * radius);
+    for i in 0..n {
+        if c.kind[i] == Kind::Fluid {
+            let r = c.x[i][0];
+            c.momentum[i] = [0.0, c.mass[i] * curvature * (radius * radius - r * r)];
+        }
+    }
+    let before = c.momentum.clone();
+    let dt = 1e-7;
+    c.step(dt, &physics).unwrap();
+    let want = -4.0 * physics.viscosity / physics.eos.rho0 * curvature;
+    (0..nr)
+        .map(|k| {
+            let i = 3 * (nr + 2) + k;
+            (c.momentum[i][1] - before[i][1]) / c.mass[i] / dt / want
+        })
+        .collect()
+}
+
+#[test]
+fn the_two_point_viscous_operator_holds_the_pipes_parabola() {
+    // The two-point (Laplacian) operator: exact inside at 8 and 16 per radius, the axis
+    // row 0.927, the next 0.983, the wall's last two rows 0.97 and 0.83 (its two-point
+    // traction is first order) at both; the stress operator misses by resolution-
+    // independent factors in the wall's last three rows.
+    for nr in [8, 16] {
+        let two_point = parabola_forces(nr, Viscous::Laplacian);
+        eprintln!("{nr} per radius, two-point: {two_point:.3?}");
+        let near = |got: f64, want: f64, tol: f64| (got - want).abs() < tol;
+        assert!(near(two_point[0], 0.927, 0.005) && near(two_point[1], 0.983, 0.005));
+        for &a in &two_point[2..nr - 2] {
+            assert!(near(a, 1.0, 1e-3), "{two_point:?}");
+        }
+        assert!(near(two_point[nr - 2], 0.97, 0.01) && near(two_point[nr - 1], 0.83, 0.01));
+        let stress = parabola_forces(nr, Viscous::Stress);
+        eprintln!("{nr} per radius, stress: {stress:.3?}");
+        assert!(stress[nr - 2] < 0.75 && stress[nr - 1] > 1.3, "{stress:?}");
+    }
 }

@@ -1,0 +1,68 @@
+use super::*;
+
+#[test]
+fn a_laminar_periodic_pipe_has_hagen_poiseuilles_friction() {
+    // Re = 400 (R = 1 mm, U_b = 0.2 m/s), 4 per radius, laminar, from the 1/7 power law:
+    // steady, f within 3 % of 64/Re (measured +0.5 %; 8 and 16 per radius read +14.6 %
+    // and +9.7 %, README), and the drive's momentum is what the wall takes, within 2 %.
+    let spec = PipeSpec {
+        radius: 1e-3,
+        bulk_speed: 0.2,
+        per_radius: 4,
+        turbulence: None,
+        tolerance: 2e-3,
+        end: 400.0,
+        ..PipeSpec::default()
+    };
+    let r = run(&spec, |_, _, _| {}).unwrap();
+    let laminar = 64.0 / r.reynolds;
+    eprintln!(
+        "laminar pipe, 4 per radius: f {:.5} against {laminar:.5}, wall {:.4} Pa, drive \
+         {:.4} Pa, steady at {:?} R/U_b, {:.1} s",
+        r.friction_factor, r.wall_shear, r.drive_shear, r.steady_at, r.wall_time_s
+    );
+    assert!(r.steady_at.is_some());
+    assert!((r.friction_factor / laminar - 1.0).abs() < 0.03);
+    assert!((r.drive_shear / r.wall_shear - 1.0).abs() < 0.02);
+    assert!(
+        (colebrook(3e4) - 0.02349).abs() < 2e-4,
+        "{}",
+        colebrook(3e4)
+    );
+}
+
+#[test]
+fn bad_pipes_are_named() {
+    let bad = |spec: PipeSpec| match run(&spec, |_, _, _| {}) {
+        Err(PipeError::Spec(what)) => what,
+        other => panic!("{other:?}"),
+    };
+    assert!(
+        bad(PipeSpec {
+            per_radius: 2,
+            ..PipeSpec::default()
+        })
+        .contains("across")
+    );
+    assert!(
+        bad(PipeSpec {
+            length: 4,
+            ..PipeSpec::default()
+        })
+        .contains("long")
+    );
+    assert!(
+        bad(PipeSpec {
+            bulk_speed: -1.0,
+            ..PipeSpec::default()
+        })
+        .contains("bulk speed")
+    );
+    assert!(
+        bad(PipeSpec {
+            cfl: 2.0,
+            ..PipeSpec::default()
+        })
+        .contains("CFL")
+    );
+}
