@@ -983,8 +983,8 @@ fn an_fvpm_fluid_runs_first_then_the_sediments_fly_through_its_field() {
     let f_n = flow["plate_force_n"].as_f64().unwrap();
     assert!((f_n / flow["momentum_flux_n"].as_f64().unwrap() - force).abs() < 1e-12);
     let p0 = flow["stagnation_pressure_pa"].as_f64().unwrap();
-    // On the plate (its load on the innermost wall column): measured 1.033 ½ρC0² at 8 per
-    // diameter with k–ε (laminar 1.003); the field's plate row carries the same load to
+    // On the plate (its load on the innermost wall column): measured 1.025 ½ρC0² at 8 per
+    // diameter with k–ε (1.033 before the wall-function fix; laminar 1.003); the field's plate row carries the same load to
     // the transport.
     let half = 0.5 * 998.2 * 100.0;
     assert!((p0 / half - 1.0).abs() < 0.05, "{p0} Pa");

@@ -22,6 +22,16 @@
 //! Steady: the wall shear's mean over a window of `window` R/U_b changed by less than
 //! `tolerance` from the previous window's, twice running; the report's figures are the
 //! last window's means.
+//!
+//! The particles move with the water's axial velocity only ([`Motion::Along`]: moving with
+//! the shear, the rows drift off their radii and collapse onto the wall by ~55 R/U), the
+//! interfaces at the exact rate of the volumes, the viscous force two-point
+//! ([`Viscous::Laplacian`]: the stress operator misses the parabola next to the wall),
+//! AUSM+-up scaled at the reference Mach number 1/`sound_over_speed` as the jet's.
+//! Measured (README): laminar at Re = 400, f = 1.005 / 1.146 / 1.097 × 64/Re at 4 / 8 / 16
+//! per radius; k–ε at Re = 3.0 × 10⁴, f −5.3 % / −19.1 % of Blasius at 8 / 16 — the
+//! velocity diffusion's reconstruction, wrong in the rows that see the wall, straightens
+//! the near-wall profile (not converged, not fixed here).
 
 use std::time::Instant;
 

@@ -858,6 +858,19 @@ fn derivative(
             .map(|i| velocity_gradient(i, x, &c.h, g, &f.u))
             .collect()
     });
+    // The wall's viscosity for its two-point traction on the particles next to a mirror
+    // wall where k–ε runs: the wall function's (none: the particle's own μ + μ_t).
+    let mu_wall: Option<Vec<f64>> = match (&c.turbulence, &mu, mirror) {
+        (Some(model), Some(mu), true) => Some(
+            model
+                .wall_viscosity(c, x, g, &f, physics)
+                .into_iter()
+                .zip(mu)
+                .map(|(w, &m)| w.map_or(m, |w| physics.viscosity + w))
+                .collect(),
+        ),
+        _ => None,
+    };
     let laplacian = physics.viscous == Viscous::Laplacian;
     let s = mu
         .as_ref()
@@ -1083,7 +1096,7 @@ fn derivative(
                     // for a linear profile at any distance; the wall function's μ + μ_t
                     // makes it τ_w).
                     let (fl_i, sign) = if wall_j { (i, 1.0) } else { (j, -1.0) };
-                    if let (Some(mu), Some(w)) = (&mu, &walls[fl_i]) {
+                    if let (Some(mu), Some(w)) = (mu_wall.as_ref().or(mu.as_ref()), &walls[fl_i]) {
                         let u = f.u[fl_i];
                         let along = u[0] * w.normal[0] + u[1] * w.normal[1];
                         let ut = [u[0] - along * w.normal[0], u[1] - along * w.normal[1]];

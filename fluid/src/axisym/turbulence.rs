@@ -13,14 +13,22 @@
 //! * k ← (k + Δt(P/ρ + D_k))/(1 + Δt ε/k), ε ← (ε + Δt(C₁ε P/(ρk) + D_ε))/(1 + Δt C₂ε/k):
 //!   the sinks implicit, so k and ε stay positive whatever the step.
 //!
-//! Next to a wall (a wall particle within 0.4 (h_i + h_j), as the wall stop): the
-//! distance to the wall surface y_P is the distance to the nearest wall particle less
-//! half the wall spacing; u_τ = C_μ^¼ k^½, y* = u_τ y_P/ν; above y⁺_lam = 11.53 the wall
-//! stress is τ_w = ρ u_τ κ U_P/ln(E y*) (U_P the particle's speed along the wall), the
-//! production P = τ_w u_τ/(κ y_P), ε = C_μ^¾ k^{3/2}/(κ y_P), and the particle's eddy
-//! viscosity is what carries τ_w over y_P (μ + μ_t = τ_w y_P/U_P); below it the sublayer
-//! is laminar (μ_t = 0, no production). Wall particles take the mean eddy viscosity of
-//! their fluid neighbours next to them, so a fluid–wall face carries the wall stress.
+//! Next to a wall (a fluid particle with a wall particle among its neighbours: with
+//! kernels 1.2 spacings wide, the first two rows of a lattice): the distance to the wall
+//! surface y_P is the distance to the nearest wall particle less half the wall spacing;
+//! u_τ = C_μ^¼ k^½, y* = u_τ y_P/ν; above y⁺_lam = 11.53 the wall stress is
+//! τ_w = ρ u_τ κ U_P/ln(E y*) (U_P the particle's speed along the wall), the production
+//! P = τ_w u_τ/(κ y_P) and ε = C_μ^¾ k^{3/2}/(κ y_P) (the log layer's equilibrium, so the
+//! second row may take them as the first does); below it the sublayer is laminar (no
+//! production). The wall's two-point traction on the particle, (μ + μ_w) U_P/y_P over its
+//! wall faces' share, carries τ_w: μ + μ_w = τ_w y_P/U_P ([`KEpsilon::wall_viscosity`]);
+//! the particle's faces to the water take its own ρ C_μ k²/ε (with the wall's ε, ρ κ u_τ
+//! y_P: the log layer's eddy viscosity — the wall's μ_w is ln(E y*) ≈ 6–8 times smaller,
+//! and carried the water's shear until the periodic pipe showed it). Wall particles take
+//! the mean μ_w of their fluid neighbours next to the wall, so that a fluid–wall face of
+//! particle walls carries the wall stress. (Until then a particle was next to a wall only
+//! within 0.4 (h_i + h_j) = 0.96 spacings of a wall particle, as the wall stop — so a
+//! lattice's first row, one spacing from the wall, never had the wall function.)
 //!
 //! The isotropic part −⅔ρk of the Reynolds stress is left in the pressure (a modified
 //! pressure, as usual for incompressible k–ε).
@@ -75,7 +83,7 @@ const Y_PLUS_LAM: f64 = 11.53;
 /// What a fluid particle next to a wall sees: y_P (m) and the wall's unit normal (into
 /// the wall, as Σ Γ_ij over its wall neighbours points).
 fn near_wall(i: usize, c: &Cloud, x: &[P2], g: &Geometry) -> Option<(f64, P2)> {
-    let (normal, _, nearest) = wall_side(i, c, x, g)?;
+    let (normal, nearest, _) = wall_side(i, c, x, g)?;
     nearest.is_finite().then(|| {
         let y = (nearest - 0.5 * c.wall_spacing).max(0.05 * c.wall_spacing.max(1e-12));
         (y, normal)
@@ -114,9 +122,31 @@ fn wall_law(
 }
 
 impl KEpsilon {
+    /// The wall's eddy viscosity μ_w of every fluid particle next to a wall, Pa s (none
+    /// for the others): what makes the wall's two-point traction (μ + μ_w) U_P/y_P the
+    /// wall function's τ_w.
+    pub fn wall_viscosity(
+        &self,
+        c: &Cloud,
+        x: &[P2],
+        g: &Geometry,
+        f: &Fields,
+        physics: &Physics,
+    ) -> Vec<Option<f64>> {
+        (0..x.len())
+            .into_par_iter()
+            .map(|i| {
+                (c.kind[i] == Kind::Fluid)
+                    .then(|| near_wall(i, c, x, g))
+                    .flatten()
+                    .map(|(y, nrm)| wall_law(self, c.k[i], f.rho[i], f.u[i], y, nrm, physics).1)
+            })
+            .collect()
+    }
+
     /// The eddy viscosity μ_t of every particle at positions `x` (geometry `g`, fields
-    /// `f`), Pa s: ρ C_μ k²/ε in the water, the wall function's next to a wall, the mean
-    /// of those for a wall particle, 0 elsewhere.
+    /// `f`), Pa s: ρ C_μ k²/ε in the water, for a wall particle the mean wall viscosity
+    /// ([`KEpsilon::wall_viscosity`]) of its fluid neighbours next to it, 0 elsewhere.
     pub fn viscosity(
         &self,
         c: &Cloud,
@@ -130,27 +160,22 @@ impl KEpsilon {
             .into_par_iter()
             .map(|i| match c.kind[i] {
                 Kind::Wall => 0.0,
-                Kind::Inlet => self.bulk(f.rho[i], c.k[i], c.epsilon[i]),
-                Kind::Fluid => match near_wall(i, c, x, g) {
-                    Some((y, nrm)) => wall_law(self, c.k[i], f.rho[i], f.u[i], y, nrm, physics).1,
-                    None => self.bulk(f.rho[i], c.k[i], c.epsilon[i]),
-                },
+                Kind::Inlet | Kind::Fluid => self.bulk(f.rho[i], c.k[i], c.epsilon[i]),
             })
             .collect();
+        if !c.kind.contains(&Kind::Wall) {
+            return mu;
+        }
+        let at_wall = self.wall_viscosity(c, x, g, f, physics);
         let wall: Vec<(usize, f64)> = (0..n)
             .into_par_iter()
             .filter(|&i| c.kind[i] == Kind::Wall)
             .map(|i| {
                 let (mut sum, mut count) = (0.0, 0u32);
                 for &j in g.neighbours.row(i) {
-                    let j = j as usize;
-                    if c.kind[j] == Kind::Fluid {
-                        let o = g.offset(x, i, j);
-                        let d = o[0].hypot(o[1]);
-                        if d < 0.4 * (c.h[i] + c.h[j]) {
-                            sum += mu[j];
-                            count += 1;
-                        }
+                    if let Some(m) = at_wall[j as usize] {
+                        sum += m;
+                        count += 1;
                     }
                 }
                 (i, if count > 0 { sum / count as f64 } else { 0.0 })

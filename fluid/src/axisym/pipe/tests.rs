@@ -66,3 +66,39 @@ fn bad_pipes_are_named() {
         .contains("CFL")
     );
 }
+
+#[test]
+fn a_turbulent_periodic_pipe_has_blasius_friction_at_8_per_radius() {
+    // Re = 3.0 × 10⁴ (the jet's nozzle), k–ε with the standard wall function, 8 per
+    // radius: f within 10 % of Blasius's and Colebrook's (measured −5.3 % and −3.2 %; 16
+    // per radius reads −19 %, not converged: README), the drive's momentum the wall's
+    // within 2 %, and k largest in the wall's rows' neighbourhood, not at the axis.
+    let r = run(
+        &PipeSpec {
+            end: 300.0,
+            ..PipeSpec::default()
+        },
+        |_, _, _| {},
+    )
+    .unwrap();
+    eprintln!(
+        "turbulent pipe, 8 per radius: f {:.5} (Blasius {:.5}, Colebrook {:.5}), Re_tau {:.0}, \
+         steady at {:?} R/U_b, {:.1} s; rows {:?}",
+        r.friction_factor,
+        r.blasius,
+        r.colebrook,
+        r.reynolds_tau,
+        r.steady_at,
+        r.wall_time_s,
+        r.rows
+            .iter()
+            .map(|s| (s.y_plus, s.u_plus, s.log_law))
+            .collect::<Vec<_>>()
+    );
+    assert!(r.steady_at.is_some());
+    assert!((r.friction_factor / r.blasius - 1.0).abs() < 0.10);
+    assert!((r.friction_factor / r.colebrook - 1.0).abs() < 0.10);
+    assert!((r.drive_shear / r.wall_shear - 1.0).abs() < 0.02);
+    let axis = r.rows.last().unwrap().k;
+    assert!(r.rows[..3].iter().any(|s| s.k > 1.2 * axis), "{:?}", r.rows);
+}
