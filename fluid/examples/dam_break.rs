@@ -3,7 +3,7 @@
 //!
 //! `cargo run --release -p fluid --example dam_break -- [--per-width N] [--width M]
 //! [--end T] [--shift X] [--surface-shift full|tangential] [--sound X]
-//! [--pressure-floor PA] [--velocity-jump reconstructed|raw]
+//! [--pressure-floor PA] [--velocity-jump reconstructed|consistent|raw]
 //! [--wall-flux mirror|particle] [--interface mean|exact]
 //! [--csv FILE] [--snapshot FILE]`
 //!
@@ -50,6 +50,7 @@ fn main() -> Result<()> {
             "--velocity-jump" => {
                 spec.velocity_jump = match value("--velocity-jump")?.as_str() {
                     "reconstructed" => VelocityJump::Reconstructed,
+                    "consistent" => VelocityJump::Consistent,
                     "raw" => VelocityJump::Raw,
                     v => bail!("--velocity-jump {v:?}: reconstructed or raw"),
                 }

@@ -8,7 +8,7 @@
 //! [--shift X] [--surface-shift tangential|full] [--max-time S] [--tolerance T]
 //! [--window W] [--plate-radius M] [--pressure-floor PA] [--wall-flux particle|mirror]
 //! [--wall-stop on|off] [--k-epsilon] [--inlet-width nominal|particles] [--pipe N]
-//! [--velocity-diffusion K] [--velocity-jump reconstructed|raw] [--interface mean|exact]
+//! [--velocity-diffusion K] [--velocity-jump reconstructed|consistent|raw] [--interface mean|exact]
 //! [--viscous stress|laplacian]
 //! [--snapshots DIR] [--field FILE.vtk]`
 //!
@@ -101,6 +101,7 @@ fn main() -> Result<()> {
             "--velocity-jump" => {
                 spec.velocity_jump = match value("--velocity-jump")?.as_str() {
                     "reconstructed" => fluid::axisym::solver::VelocityJump::Reconstructed,
+                    "consistent" => fluid::axisym::solver::VelocityJump::Consistent,
                     "raw" => fluid::axisym::solver::VelocityJump::Raw,
                     v => bail!("--velocity-jump {v:?}: expected reconstructed or raw"),
                 }

@@ -5,7 +5,7 @@
 
 use anyhow::{Context, Result, bail};
 use fluid::axisym::pipe::{PipeSpec, PipeStart, run};
-use fluid::axisym::solver::{InterfaceVelocity, Motion, Viscous};
+use fluid::axisym::solver::{InterfaceVelocity, Motion, VelocityJump, Viscous};
 
 fn main() -> Result<()> {
     let mut spec = PipeSpec::default();
@@ -41,6 +41,14 @@ fn main() -> Result<()> {
                 }
             }
             "--laminar" => spec.turbulence = None,
+            "--velocity-jump" => {
+                spec.velocity_jump = match value()?.as_str() {
+                    "reconstructed" => VelocityJump::Reconstructed,
+                    "consistent" => VelocityJump::Consistent,
+                    "raw" => VelocityJump::Raw,
+                    other => bail!("--velocity-jump {other}: reconstructed, consistent or raw"),
+                }
+            }
             "--viscous" => {
                 spec.viscous = match value()?.as_str() {
                     "stress" => Viscous::Stress,

@@ -8,7 +8,7 @@
 //! # the plate's half diagonal as its radius), particles_per_diameter = 8 (4–128),
 //! # turbulence = "k-epsilon" (or "laminar"), inlet_profile = "uniform" (or "pipe"),
 //! # particle_shift = 0.1 (× C0, 0–1), velocity_diffusion = 0.75 (AUSM+-up's K_u, 0–1),
-//! # velocity_jump = "reconstructed" (or "raw": what K_u acts on)
+//! # velocity_jump = "reconstructed" (or "consistent", "raw": what K_u acts on)
 //! # imported: file = "internal.vtu" (relative to the scene), axisymmetric = true,
 //! # axis = [0, 1, 0], origin = [0, 0, 0], velocity = "U",
 //! # volume_fraction = "alpha.water", gas = "air", pressure = "p" (see FluidSection)
@@ -128,8 +128,9 @@ pub struct FluidSection {
     pub velocity_diffusion: Option<f64>,
     /// `fvpm`: what the velocity diffusion acts on between fluid particles,
     /// `reconstructed` (default: the jump between velocities reconstructed to the face,
-    /// zero for a smooth flow) or `raw` (the particles' own velocities: a viscosity of
-    /// order K_u a h on every sheared pair, README).
+    /// zero for a linear flow), `consistent` (reconstructed from the kernels' centroids
+    /// with the wall's no-slip: zero to second order, the periodic pipe's, README) or `raw`
+    /// (the particles' own velocities: a viscosity of order K_u a h on every sheared pair).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub velocity_jump: Option<String>,
 }
@@ -470,11 +471,11 @@ impl Scene {
                     );
                 }
                 if let Some(t) = &self.fluid.velocity_jump
-                    && !matches!(t.as_str(), "reconstructed" | "raw")
+                    && !matches!(t.as_str(), "reconstructed" | "consistent" | "raw")
                 {
                     return bad(
                         "fluid.velocity_jump",
-                        format!("{t:?}: expected reconstructed or raw"),
+                        format!("{t:?}: expected reconstructed, consistent or raw"),
                     );
                 }
                 if let Some(t) = &self.fluid.inlet_profile
@@ -785,7 +786,7 @@ mod tests {
             (
                 "velocity_jump = \"reconstructed\"",
                 "velocity_jump = \"limited\"",
-                "fluid.velocity_jump: \"limited\": expected reconstructed or raw",
+                "fluid.velocity_jump: \"limited\": expected reconstructed, consistent or raw",
             ),
             (
                 "standoff = 5e-3",

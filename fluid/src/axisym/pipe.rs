@@ -26,18 +26,19 @@
 //! The particles move with the water's axial velocity only ([`Motion::Along`]: moving with
 //! the shear, the rows drift off their radii and collapse onto the wall by ~55 R/U), the
 //! interfaces at the exact rate of the volumes, the viscous force two-point
-//! ([`Viscous::Laplacian`]: the stress operator misses the parabola next to the wall),
+//! ([`Viscous::Laplacian`]), the velocity diffusion on the consistent reconstruction
+//! ([`VelocityJump::Consistent`]: on the jet's, it straightens the near-wall profile),
 //! AUSM+-up scaled at the reference Mach number 1/`sound_over_speed` as the jet's.
-//! Measured (README): laminar at Re = 400, f = 1.005 / 1.146 / 1.097 × 64/Re at 4 / 8 / 16
-//! per radius; k–ε at Re = 3.0 × 10⁴, f −5.3 % / −19.1 % of Blasius at 8 / 16 — the
-//! velocity diffusion's reconstruction, wrong in the rows that see the wall, straightens
-//! the near-wall profile (not converged, not fixed here).
+//! Measured (README): laminar at Re = 400, f = 0.940 / 0.982 / 0.996 × 64/Re at 4 / 8 / 16
+//! per radius; k–ε at Re = 3.0 × 10⁴, f +1.8 % / −1.1 % of Blasius at 8 / 16, u⁺ within
+//! 4.9 % / 5.3 % of the log law for y⁺ 30–300.
 
 use std::time::Instant;
 
 use super::geometry::{Frame, Periodic};
 use super::solver::{
-    Cloud, InterfaceVelocity, Kernel, Kind, Motion, Physics, StepError, Viscous, WallFlux,
+    Cloud, InterfaceVelocity, Kernel, Kind, Motion, Physics, StepError, VelocityJump, Viscous,
+    WallFlux,
 };
 use super::turbulence::KEpsilon;
 use crate::tait::Tait;
@@ -91,6 +92,8 @@ pub struct PipeSpec {
     pub velocity_diffusion: f64,
     /// The viscous force's discretisation ([`Viscous`]).
     pub viscous: Viscous,
+    /// What the velocity diffusion acts on ([`VelocityJump`]).
+    pub velocity_jump: VelocityJump,
     /// The turbulence model (none: laminar, against Hagen–Poiseuille's f = 64/Re).
     pub turbulence: Option<KEpsilon>,
     /// How the water starts.
@@ -121,6 +124,7 @@ impl Default for PipeSpec {
             cfl: 0.25,
             velocity_diffusion: crate::ausm_plus::K_U,
             viscous: Viscous::Laplacian,
+            velocity_jump: VelocityJump::Consistent,
             turbulence: Some(KEpsilon::default()),
             start: PipeStart::default(),
             interface_velocity: InterfaceVelocity::Exact,
@@ -263,6 +267,7 @@ impl PipeSpec {
             mach_ref: 1.0 / self.sound_over_speed,
             velocity_diffusion: self.velocity_diffusion,
             viscous: self.viscous,
+            velocity_jump: self.velocity_jump,
             ..Physics::default()
         }
     }

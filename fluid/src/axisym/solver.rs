@@ -120,6 +120,20 @@ pub enum VelocityJump {
     /// particle-scale noise and leaves a smooth flow to the fluid's own viscosity.
     #[default]
     Reconstructed,
+    /// [`VelocityJump::Reconstructed`] from each kernel's weighted centroid x_i + δ_i,
+    /// δ_i = Σ_j ¼|d_ij|² Γ_ij/V_i (where a quadratic field's gradient is read: off x_i
+    /// by ~h²/4r in the axisymmetric frame and toward the cloud's edge), with the wall
+    /// particles of a mirror wall in the gradient as the extension of the particle's own
+    /// velocity: the approach through zero at the wall's surface, −u_n y_j/y_i, the
+    /// velocity along the wall with the slope that carries the wall's stress (y the
+    /// distances to the wall's surface along its normal; at rest the wall particles bend
+    /// the first two rows' gradients). On a sheared pipe lattice holding
+    /// the Poiseuille parabola the largest reconstructed jump over cΔ² falls from ~1
+    /// to 0.4–0.5 in the axis rows, from 0.1–0.25 to 0.03–0.08 inside, and from 2.7 / 5.2
+    /// (8 / 16 per radius: first order) to 0.23 / 0.15 in the wall's rows (test). The
+    /// periodic pipe's default; on the jet at 8 per diameter it reads 1.118 ½ρC0² at the
+    /// stagnation point (1.007 on [`VelocityJump::Reconstructed`]), so the jet keeps that.
+    Consistent,
 }
 
 impl Default for Physics {
@@ -757,12 +771,24 @@ pub(crate) fn velocity_gradient(
     g: &Geometry,
     u: &[P2],
 ) -> ([[f64; 2]; 2], f64) {
-    let ui = u[i];
+    gradient_with(i, x, h, g, u[i], |j| u[j])
+}
+
+/// [`velocity_gradient`] with the neighbours' velocities from `u_of` (particle `i`'s own
+/// `ui`).
+fn gradient_with(
+    i: usize,
+    x: &[P2],
+    h: &[f64],
+    g: &Geometry,
+    ui: P2,
+    u_of: impl Fn(usize) -> P2,
+) -> ([[f64; 2]; 2], f64) {
     let mut grad = [[0.0; 2]; 2];
     let row = g.neighbours.row(i);
     let gam = &g.gamma[g.neighbours.offset[i]..g.neighbours.offset[i + 1]];
     for (&j, gij) in row.iter().zip(gam) {
-        let uj = u[j as usize];
+        let uj = u_of(j as usize);
         for c in 0..2 {
             for d in 0..2 {
                 grad[c][d] += 0.5 * (ui[c] + uj[c]) * gij[d];
@@ -786,6 +812,102 @@ pub(crate) fn velocity_gradient(
         Frame::Planar => 0.0,
     };
     (grad, hoop)
+}
+
+/// The velocity jump along `n` between particles i and j reconstructed to the midpoint of
+/// `d` (from i's point to j's) with their gradients `grads`:
+/// u_j − ½ ∇u_j d − (u_i + ½ ∇u_i d) (unlimited: a minmod with the raw jump doubled the
+/// pipe's start's error and did not hold the tank any better).
+fn reconstructed_jump(ui: P2, uj: P2, grads: ([[f64; 2]; 2], [[f64; 2]; 2]), d: P2, n: P2) -> f64 {
+    let (gi, gj) = grads;
+    (0..2)
+        .map(|k| {
+            let slope = |gr: [[f64; 2]; 2]| gr[k][0] * d[0] + gr[k][1] * d[1];
+            (uj[k] - ui[k] - 0.5 * (slope(gi) + slope(gj))) * n[k]
+        })
+        .sum()
+}
+
+/// Each particle's centroid offset (m) and velocity gradient for the consistent
+/// reconstruction.
+type Reconstruction = (Vec<P2>, Vec<[[f64; 2]; 2]>);
+
+/// The consistent reconstruction ([`VelocityJump::Consistent`]) of every particle: its
+/// kernel's centroid offset δ_i = Σ_j ¼|d_ij|² Γ_ij/V_i (m) and its velocity gradient with
+/// a mirror wall's particles (`walls[i]`, empty for particle walls) as the extension of
+/// its own velocity `u[i]`: the approach through zero at the wall's surface, the velocity
+/// along the wall with the slope that carries the wall's stress, τ_w/(μ + μ_t) =
+/// (u_t/y)(μ + μ_w)/(μ + μ_t) (`mu` the particles' μ + μ_t, `mu_wall` the wall's μ + μ_w
+/// under k–ε; laminar: the no-slip line).
+fn consistent_reconstruction(
+    c: &Cloud,
+    x: &[P2],
+    g: &Geometry,
+    u: &[P2],
+    walls: &[Option<MirrorWall>],
+    mu: Option<&[f64]>,
+    mu_wall: Option<&[f64]>,
+) -> Reconstruction {
+    let kind = &c.kind;
+    (0..x.len())
+        .into_par_iter()
+        .map(|i| {
+            let gam = &g.gamma[g.neighbours.offset[i]..g.neighbours.offset[i + 1]];
+            let mut delta = [0.0; 2];
+            for (&j, gij) in g.neighbours.row(i).iter().zip(gam) {
+                let d = g.offset(x, i, j as usize);
+                let q = 0.25 * (d[0] * d[0] + d[1] * d[1]) / g.volume[i];
+                delta[0] += q * gij[0];
+                delta[1] += q * gij[1];
+            }
+            let ui = u[i];
+            let grad = match walls.get(i).and_then(Option::as_ref) {
+                Some(w) if kind[i] != Kind::Wall => {
+                    let slope = match (mu_wall, mu) {
+                        (Some(mw), Some(m)) if m[i] > 0.0 => mw[i] / m[i],
+                        _ => 1.0,
+                    };
+                    let nw = w.normal;
+                    let along = ui[0] * nw[0] + ui[1] * nw[1];
+                    let un = [along * nw[0], along * nw[1]];
+                    let ut = [ui[0] - un[0], ui[1] - un[1]];
+                    // Distances along the wall's normal: to its surface, half a wall
+                    // spacing short of the nearest wall particle's projection (the
+                    // distance to that particle itself grows by up to 24 % as the particle
+                    // slides past it), and each wall particle's beyond the surface.
+                    let depth = |j: usize| {
+                        let o = g.offset(x, i, j);
+                        o[0] * nw[0] + o[1] * nw[1]
+                    };
+                    let y = if c.wall_spacing > 0.0 {
+                        let nearest = g
+                            .neighbours
+                            .row(i)
+                            .iter()
+                            .map(|&j| j as usize)
+                            .filter(|&j| kind[j] == Kind::Wall)
+                            .map(depth)
+                            .fold(f64::INFINITY, f64::min);
+                        (nearest - 0.5 * c.wall_spacing).max(0.05 * c.wall_spacing)
+                    } else {
+                        w.distance
+                    };
+                    gradient_with(i, x, &c.h, g, ui, |j| {
+                        if kind[j] != Kind::Wall {
+                            return u[j];
+                        }
+                        let beyond = (depth(j) - y).max(0.0);
+                        let sn = -beyond / y;
+                        let st = 1.0 - slope * (y + beyond) / y;
+                        [sn * un[0] + st * ut[0], sn * un[1] + st * ut[1]]
+                    })
+                    .0
+                }
+                _ => gradient_with(i, x, &c.h, g, ui, |j| u[j]).0,
+            };
+            (delta, grad)
+        })
+        .unzip()
 }
 
 /// Deviatoric stress (s_rr, s_rz, s_zz, s_θθ) of every particle, Pa, from its velocity
@@ -849,9 +971,10 @@ fn derivative(
                 .collect(),
             None => vec![physics.viscosity; x.len()],
         });
-    let reconstruct = physics.velocity_jump == VelocityJump::Reconstructed
+    let reconstruct = physics.velocity_jump != VelocityJump::Raw
         && c.riemann == Riemann::AusmPlusUp
         && physics.velocity_diffusion > 0.0;
+    let consistent = reconstruct && physics.velocity_jump == VelocityJump::Consistent;
     let grads: Option<Vec<([[f64; 2]; 2], f64)>> = (mu.is_some() || reconstruct).then(|| {
         (0..x.len())
             .into_par_iter()
@@ -871,6 +994,9 @@ fn derivative(
         ),
         _ => None,
     };
+    let centred: Option<Reconstruction> = consistent.then(|| {
+        consistent_reconstruction(c, x, g, &f.u, &walls, mu.as_deref(), mu_wall.as_deref())
+    });
     let laplacian = physics.viscous == Viscous::Laplacian;
     let s = mu
         .as_ref()
@@ -1062,15 +1188,25 @@ fn derivative(
                                 // u_j − ½ ∇u_j d − (u_i + ½ ∇u_i d), d = x_j − x_i, along n
                                 // (unlimited: a minmod with the raw jump doubled the pipe's
                                 // error and did not hold the tank any better).
-                                let (gi, gj) = (grads[i].0, grads[j].0);
-                                (0..2)
-                                    .map(|k| {
-                                        let slope =
-                                            |gr: [[f64; 2]; 2]| gr[k][0] * d[0] + gr[k][1] * d[1];
-                                        (f.u[j][k] - f.u[i][k] - 0.5 * (slope(gi) + slope(gj)))
-                                            * n[k]
-                                    })
-                                    .sum::<f64>()
+                                match &centred {
+                                    Some((delta, cg)) => reconstructed_jump(
+                                        f.u[i],
+                                        f.u[j],
+                                        (cg[i], cg[j]),
+                                        [
+                                            d[0] + delta[j][0] - delta[i][0],
+                                            d[1] + delta[j][1] - delta[i][1],
+                                        ],
+                                        n,
+                                    ),
+                                    None => reconstructed_jump(
+                                        f.u[i],
+                                        f.u[j],
+                                        (grads[i].0, grads[j].0),
+                                        d,
+                                        n,
+                                    ),
+                                }
                             });
                         flux_up_jump(
                             &me,

@@ -139,6 +139,7 @@ pub fn spec_of(scene: &Scene) -> JetSpec {
             .unwrap_or(JetSpec::default().velocity_diffusion),
         velocity_jump: match f.velocity_jump.as_deref() {
             Some("raw") => VelocityJump::Raw,
+            Some("consistent") => VelocityJump::Consistent,
             _ => VelocityJump::Reconstructed,
         },
         inlet_profile: match f.inlet_profile.as_deref() {
@@ -198,6 +199,7 @@ pub fn field_in(
         velocity_jump: match spec.velocity_jump {
             VelocityJump::Raw => "raw".into(),
             VelocityJump::Reconstructed => "reconstructed".into(),
+            VelocityJump::Consistent => "consistent".into(),
         },
         inlet_profile: match spec.inlet_profile {
             InletProfile::Uniform => "uniform".into(),

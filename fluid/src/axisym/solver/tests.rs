@@ -801,3 +801,101 @@ fn the_two_point_viscous_operator_holds_the_pipes_parabola() {
         assert!(stress[nr - 2] < 0.75 && stress[nr - 1] > 1.3, "{stress:?}");
     }
 }
+
+/// The largest reconstructed jump of the Poiseuille parabola u_z = 1 − (r/R)² over the
+/// fluid pairs of each radial row (axis first), over cΔ² (c = 1/R²), on a periodic pipe
+/// lattice `nr` across whose rows are sheared by 0.3 spacings each (as rows sliding past
+/// each other are), with mirror walls: (the jet's reconstruction, the consistent one).
+fn parabola_jumps(nr: usize) -> (Vec<f64>, Vec<f64>) {
+    let (nz, radius) = (8, 1e-3);
+    let dx = radius / nr as f64;
+    let period = Periodic {
+        axis: 1,
+        start: 0.0,
+        length: nz as f64 * dx,
+    };
+    let (mut x, mut kind) = (Vec::new(), Vec::new());
+    for l in 0..nz {
+        for k in 0..nr + 2 {
+            let z = (l as f64 + 0.5 + 0.3 * k as f64) * dx;
+            x.push(period.wrap([(k as f64 + 0.5) * dx, z]));
+            kind.push(if k < nr { Kind::Fluid } else { Kind::Wall });
+        }
+    }
+    let n = x.len();
+    let rho = vec![998.2; n];
+    let mut c = Cloud::at_rest(x, vec![1.2 * dx; n], kind, &rho, Kernel::Disc)
+        .and_then(|c| c.with_period(period))
+        .unwrap();
+    c.wall_flux = WallFlux::Mirror;
+    c.wall_spacing = dx;
+    let (x, g) = (&c.x, &c.geometry);
+    let u: Vec<P2> = (0..n)
+        .map(|i| match c.kind[i] {
+            Kind::Wall => [0.0; 2],
+            _ => [0.0, 1.0 - (x[i][0] / radius).powi(2)],
+        })
+        .collect();
+    let walls: Vec<Option<MirrorWall>> = (0..n)
+        .map(|i| {
+            (c.kind[i] != Kind::Wall)
+                .then(|| mirror_wall(&c, wall_side(i, &c, x, g)))
+                .flatten()
+        })
+        .collect();
+    let plain: Vec<[[f64; 2]; 2]> = (0..n)
+        .map(|i| velocity_gradient(i, x, &c.h, g, &u).0)
+        .collect();
+    let (delta, consistent) = consistent_reconstruction(&c, x, g, &u, &walls, None, None);
+    let scale = dx * dx / (radius * radius);
+    let (mut a, mut b) = (vec![0.0f64; nr], vec![0.0f64; nr]);
+    for i in 0..n {
+        if c.kind[i] != Kind::Fluid {
+            continue;
+        }
+        let row = (x[i][0] / dx) as usize;
+        let gam = &g.gamma[g.neighbours.offset[i]..g.neighbours.offset[i + 1]];
+        for (&j, gij) in g.neighbours.row(i).iter().zip(gam) {
+            let j = j as usize;
+            let len = gij[0].hypot(gij[1]);
+            if c.kind[j] != Kind::Fluid || len == 0.0 {
+                continue;
+            }
+            let nn = [gij[0] / len, gij[1] / len];
+            let d = g.offset(x, i, j);
+            let db = [
+                d[0] + delta[j][0] - delta[i][0],
+                d[1] + delta[j][1] - delta[i][1],
+            ];
+            let ja = reconstructed_jump(u[i], u[j], (plain[i], plain[j]), d, nn);
+            let jb = reconstructed_jump(u[i], u[j], (consistent[i], consistent[j]), db, nn);
+            a[row] = a[row].max(ja.abs() / scale);
+            b[row] = b[row].max(jb.abs() / scale);
+        }
+    }
+    (a, b)
+}
+
+#[test]
+fn the_consistent_reconstruction_follows_the_pipes_parabola() {
+    // The jet's reconstruction leaves jumps of ~cΔ² in the axis rows and 2.7 / 5.2 cΔ² (8
+    // / 16 per radius: first order) in the wall's rows, which the velocity diffusion then
+    // drives to zero (the laminar pipe's f +14.6 % at 8, README); the consistent one,
+    // from the kernels' centroids and with the wall's no-slip, 0.4–0.5 cΔ² in the axis
+    // rows, under 0.1 cΔ² from the fifth row on, 0.3 cΔ² in the wall's.
+    for nr in [8, 16] {
+        let (plain, consistent) = parabola_jumps(nr);
+        eprintln!("{nr} per radius: jet's {plain:.3?}, consistent {consistent:.3?}");
+        assert!(plain[nr - 1] > 2.5 && plain[0] > 0.9, "{plain:?}");
+        assert!(
+            consistent[0] < 0.45 && consistent[1] < 0.55,
+            "{consistent:?}"
+        );
+        for &j in &consistent[4..nr - 3] {
+            assert!(j < 0.1, "{consistent:?}");
+        }
+        for &j in &consistent[nr - 3..] {
+            assert!(j < 0.35, "{consistent:?}");
+        }
+    }
+}
