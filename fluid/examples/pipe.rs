@@ -1,7 +1,11 @@
-//! Fully developed turbulent pipe flow on a periodic cell (k–ε, standard wall function)
-//! against the log law and Blasius/Colebrook:
-//! `cargo run --release -p fluid --example pipe -- --per-radius N [--speed U] [--radius R]
-//! [--length L] [--sound S] [--start power|uniform] [--window W] [--end E] [--csv F]`.
+//! Fully developed pipe flow on a periodic cell, turbulent (k–ε, standard wall function)
+//! against the log law and Blasius/Colebrook, or `--laminar` against 64/Re (8 per radius:
+//! about 30 s; README "Fully developed pipe flow"):
+//! `cargo run --release -p fluid --example pipe -- --per-radius N [--laminar] [--speed U]
+//! [--radius R] [--length L] [--sound S] [--start power|uniform] [--window W] [--end E]
+//! [--tolerance T] [--velocity-jump consistent|reconstructed|raw] [--viscous
+//! laplacian|stress] [--motion along|fluid|fixed] [--interface exact|mean]
+//! [--velocity-diffusion K] [--csv F]`.
 
 use anyhow::{Context, Result, bail};
 use fluid::axisym::pipe::{PipeSpec, PipeStart, run};

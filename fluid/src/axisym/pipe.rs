@@ -238,6 +238,12 @@ impl PipeSpec {
                 4.0 * self.kernel_ratio
             ));
         }
+        if !(0.0..=1.0).contains(&self.velocity_diffusion) {
+            return bad(format!(
+                "velocity diffusion {}: the range is 0–1 (AUSM+-up's K_u: 0.75)",
+                self.velocity_diffusion
+            ));
+        }
         if !(self.cfl > 0.0 && self.cfl <= 1.0) {
             return bad(format!("CFL {}: the range is (0, 1]", self.cfl));
         }
