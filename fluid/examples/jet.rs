@@ -7,7 +7,7 @@
 //! `cargo run --release -p fluid --example jet -- [--per-diameter N] [--unscaled]
 //! [--shift X] [--surface-shift tangential|full] [--max-time S] [--tolerance T]
 //! [--window W] [--plate-radius M] [--pressure-floor PA] [--wall-flux particle|mirror]
-//! [--wall-stop on|off] [--k-epsilon] [--inlet-width nominal|particles] [--pipe N]
+//! [--wall-stop on|off] [--k-epsilon] [--inlet-width nominal|particles] [--pipe N] [--developed]
 //! [--velocity-diffusion K] [--velocity-jump reconstructed|consistent|raw] [--interface mean|exact]
 //! [--viscous stress|laplacian]
 //! [--snapshots DIR] [--field FILE.vtk]`
@@ -111,6 +111,7 @@ fn main() -> Result<()> {
                     exponent: number("--pipe")?,
                 }
             }
+            "--developed" => spec.inlet_profile = InletProfile::Developed,
             "--k-epsilon" => spec.turbulence = Some(fluid::axisym::turbulence::KEpsilon::default()),
             "--wall-stop" => {
                 spec.wall_stop = match value("--wall-stop")?.as_str() {

@@ -6,7 +6,7 @@
 //! model = "impinging-jet"    # or "fvpm", "imported", "uniform", "still"
 //! # fvpm: the FVPM fluid's axisymmetric jet is computed first (speed, radius, standoff,
 //! # the plate's half diagonal as its radius), particles_per_diameter = 8 (4–128),
-//! # turbulence = "k-epsilon" (or "laminar"), inlet_profile = "uniform" (or "pipe"),
+//! # turbulence = "k-epsilon" (or "laminar"), inlet_profile = "uniform" (or "pipe", "developed"),
 //! # particle_shift = 0.1 (× C0, 0–1), velocity_diffusion = 0.75 (AUSM+-up's K_u, 0–1),
 //! # velocity_jump = "reconstructed" (or "consistent", "raw": what K_u acts on)
 //! # imported: file = "internal.vtu" (relative to the scene), axisymmetric = true,
@@ -112,8 +112,10 @@ pub struct FluidSection {
     /// `laminar` (no turbulence, nothing paid for it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub turbulence: Option<String>,
-    /// `fvpm`: the inlet's velocity across the jet, `uniform` (C0, default) or `pipe`
-    /// (fully developed turbulent pipe flow, (1 − r/r0)^(1/7), bulk speed C0).
+    /// `fvpm`: the inlet's velocity across the jet, `uniform` (C0, default), `pipe`
+    /// (fully developed turbulent pipe flow, (1 − r/r0)^(1/7), bulk speed C0, uniform k and
+    /// ε) or `developed` (the velocity, k and ε of the periodic pipe computed first at the
+    /// nozzle's Re, README).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub inlet_profile: Option<String>,
     /// `fvpm`: the particle-velocity correction's speed over C0 (0–1, default 0.1): the
@@ -479,11 +481,11 @@ impl Scene {
                     );
                 }
                 if let Some(t) = &self.fluid.inlet_profile
-                    && !matches!(t.as_str(), "uniform" | "pipe")
+                    && !matches!(t.as_str(), "uniform" | "pipe" | "developed")
                 {
                     return bad(
                         "fluid.inlet_profile",
-                        format!("{t:?}: expected uniform or pipe"),
+                        format!("{t:?}: expected uniform, pipe or developed"),
                     );
                 }
             }
@@ -771,7 +773,7 @@ mod tests {
             (
                 "inlet_profile = \"uniform\"",
                 "inlet_profile = \"parabolic\"",
-                "fluid.inlet_profile: \"parabolic\": expected uniform or pipe",
+                "fluid.inlet_profile: \"parabolic\": expected uniform, pipe or developed",
             ),
             (
                 "particle_shift = 0.1",

@@ -172,6 +172,13 @@ pub enum InletProfile {
         /// The power law's n.
         exponent: f64,
     },
+    /// Fully developed pipe flow as the periodic pipe computes it ([`super::pipe`]: the
+    /// nozzle's radius and bulk speed C0, the jet's viscosity and turbulence model, half
+    /// the jet's particles per diameter across the radius, run to its steady state
+    /// first): the velocity and, under k–ε, k and ε across the nozzle, interpolated to the
+    /// inlet's columns (the power law's uniform k and ε are code_saturne's estimate; the
+    /// radial profiles the paper used were not found, physics.md §7.5).
+    Developed,
 }
 
 impl Default for JetSpec {
@@ -293,6 +300,9 @@ pub enum JetError {
     /// A parameter out of its range.
     #[error("jet: {0}")]
     Spec(String),
+    /// The developed inlet's pipe failed.
+    #[error("jet's developed inlet: {0}")]
+    Inlet(#[from] super::pipe::PipeError),
     /// The solver stopped.
     #[error("jet at t = {t:.3e} s: {source}")]
     Step {
@@ -473,24 +483,30 @@ pub fn run(
     cloud.interface_velocity = spec.interface_velocity;
     cloud.wall_spacing = dx;
     cloud.turbulence = spec.turbulence;
-    let inlet_turbulence = match &spec.turbulence {
-        Some(m) => m.pipe_inlet(spec.speed, 2.0 * spec.radius, spec.viscosity / rho0),
-        None => [0.0; 2],
-    };
-    for i in 0..cloud.x.len() {
-        if cloud.kind[i] != Kind::Wall {
-            cloud.k[i] = inlet_turbulence[0];
-            cloud.epsilon[i] = inlet_turbulence[1];
-        }
-    }
     // Every column of the jet carries the mass of its particle in a row of the falling
     // column's middle: density ρ₀ there, the jet's edge at the cloud's edge (a kernel
     // radius outside its outer particles).
     let first = 2 * plate_cols;
+    let developed = match spec.inlet_profile {
+        InletProfile::Developed => Some(developed_inlet(spec, &columns)?),
+        _ => None,
+    };
+    let inlet_turbulence: Vec<[f64; 2]> = match (&spec.turbulence, &developed) {
+        (Some(_), Some(d)) => d.iter().map(|c| [c.1, c.2]).collect(),
+        (Some(m), None) => {
+            vec![m.pipe_inlet(spec.speed, 2.0 * spec.radius, spec.viscosity / rho0); cols]
+        }
+        (None, _) => vec![[0.0; 2]; cols],
+    };
+    for i in first..cloud.x.len() {
+        let [k, e] = inlet_turbulence[(i - first) % cols];
+        cloud.k[i] = k;
+        cloud.epsilon[i] = e;
+    }
     // The masses the inlet's spacing was set with (a row with rows enough on both sides:
     // the falling column's own middle row is one such only when the column is tall).
     let column_mass = ring_masses(&columns, dx, h, rho0)?;
-    let column_speed = inlet_speeds(spec, &columns, &column_mass);
+    let column_speed = inlet_speeds(spec, &columns, &column_mass, developed.as_deref());
     for i in first..cloud.x.len() {
         let k = (i - first) % cols;
         cloud.mass[i] = column_mass[k];
@@ -572,7 +588,14 @@ pub fn run(
                 top[k] += dx;
                 let u = [0.0, -column_speed[k]];
                 let m = column_mass[k];
-                cloud.push([columns[k], top[k]], h, Kind::Inlet, m, u, inlet_turbulence);
+                cloud.push(
+                    [columns[k], top[k]],
+                    h,
+                    Kind::Inlet,
+                    m,
+                    u,
+                    inlet_turbulence[k],
+                );
                 changed = true;
             }
         }
@@ -830,18 +853,70 @@ fn inlet_columns(spec: &JetSpec, dx: f64, h: f64) -> Result<Vec<f64>, JetError> 
 
 /// The inlet columns' speeds ([`InletProfile`]): bulk (mass-weighted) mean C0, so the
 /// mass flux is a uniform jet's at C0.
-fn inlet_speeds(spec: &JetSpec, columns: &[f64], mass: &[f64]) -> Vec<f64> {
-    match spec.inlet_profile {
-        InletProfile::Uniform => vec![spec.speed; columns.len()],
-        InletProfile::Pipe { exponent } => {
-            let shape: Vec<f64> = columns
-                .iter()
-                .map(|r| (1.0 - r / spec.radius).max(0.0).powf(1.0 / exponent))
-                .collect();
-            let scale = spec.speed * mass.iter().sum::<f64>() / dot(mass, &shape);
-            shape.iter().map(|f| scale * f).collect()
+fn inlet_speeds(
+    spec: &JetSpec,
+    columns: &[f64],
+    mass: &[f64],
+    developed: Option<&[(f64, f64, f64)]>,
+) -> Vec<f64> {
+    let power = |n: f64| -> Vec<f64> {
+        columns
+            .iter()
+            .map(|r| (1.0 - r / spec.radius).max(0.0).powf(1.0 / n))
+            .collect()
+    };
+    let shape: Vec<f64> = match spec.inlet_profile {
+        InletProfile::Uniform => return vec![spec.speed; columns.len()],
+        InletProfile::Pipe { exponent } => power(exponent),
+        // (Computed by `run` before the speeds; the power law only if it was not.)
+        InletProfile::Developed => {
+            developed.map_or_else(|| power(7.0), |d| d.iter().map(|c| c.0).collect())
         }
-    }
+    };
+    let scale = spec.speed * mass.iter().sum::<f64>() / dot(mass, &shape);
+    shape.iter().map(|f| scale * f).collect()
+}
+
+/// The developed pipe flow at the inlet's columns (radii `columns`, m): per column its
+/// speed (m/s, rescaled to the bulk C0 by [`inlet_speeds`]), k (m²/s²) and ε (m²/s³),
+/// linear in r between the periodic pipe's rows (the axis row's value inside it, the
+/// wall row's outside it).
+fn developed_inlet(spec: &JetSpec, columns: &[f64]) -> Result<Vec<(f64, f64, f64)>, JetError> {
+    let rho0 = spec.physics().eos.rho0;
+    let pipe = super::pipe::PipeSpec {
+        radius: spec.radius,
+        bulk_speed: spec.speed,
+        nu: spec.viscosity / rho0,
+        per_radius: (spec.per_diameter / 2).max(4),
+        turbulence: spec.turbulence,
+        ..super::pipe::PipeSpec::default()
+    };
+    let r = super::pipe::run(&pipe, |_, _, _| {})?;
+    // Rows from the axis out: (r, u, k, ε).
+    let rows: Vec<(f64, f64, f64, f64)> = r
+        .rows
+        .iter()
+        .rev()
+        .map(|s| (spec.radius - s.y, s.u, s.k, s.epsilon))
+        .collect();
+    Ok(columns
+        .iter()
+        .map(|&c| {
+            let at = rows.partition_point(|row| row.0 <= c);
+            let (a, b) = match at {
+                0 => (rows[0], rows[0]),
+                k if k == rows.len() => (rows[k - 1], rows[k - 1]),
+                k => (rows[k - 1], rows[k]),
+            };
+            let t = if b.0 > a.0 {
+                (c - a.0) / (b.0 - a.0)
+            } else {
+                0.0
+            };
+            let mix = |p: f64, q: f64| p + t * (q - p);
+            (mix(a.1, b.1), mix(a.2, b.2), mix(a.3, b.3))
+        })
+        .collect())
 }
 
 #[cfg(test)]

@@ -143,6 +143,7 @@ pub fn spec_of(scene: &Scene) -> JetSpec {
             _ => VelocityJump::Reconstructed,
         },
         inlet_profile: match f.inlet_profile.as_deref() {
+            Some("developed") => InletProfile::Developed,
             Some("pipe") => InletProfile::Pipe {
                 exponent: PIPE_EXPONENT,
             },
@@ -204,6 +205,7 @@ pub fn field_in(
         inlet_profile: match spec.inlet_profile {
             InletProfile::Uniform => "uniform".into(),
             InletProfile::Pipe { .. } => "pipe".into(),
+            InletProfile::Developed => "developed".into(),
         },
         resolved_radius_m: r.resolved_radius_m,
         stagnation_pressure_pa: finite(r.stagnation_pressure_pa),

@@ -206,7 +206,7 @@ fn the_pipe_profile_keeps_the_bulk_speed_and_carries_more_momentum() {
     let h = spec.kernel_ratio * dx;
     let c = inlet_columns(&spec, dx, h).unwrap();
     let m = ring_masses(&c, dx, h, spec.physics().eos.rho0).unwrap();
-    let u = inlet_speeds(&spec, &c, &m);
+    let u = inlet_speeds(&spec, &c, &m, None);
     assert!((dot(&m, &u) / m.iter().sum::<f64>() / spec.speed - 1.0).abs() < 1e-12);
     assert!(
         u[0] > 1.1 * spec.speed && *u.last().unwrap() < 0.85 * spec.speed,
@@ -225,4 +225,38 @@ fn the_pipe_profile_keeps_the_bulk_speed_and_carries_more_momentum() {
     )
     .unwrap_err();
     assert!(e.to_string().contains("exponent"), "{e}");
+}
+
+#[test]
+fn the_developed_inlet_is_the_periodic_pipes_flow() {
+    // At 8 per diameter (the pipe at 4 per radius, k–ε, Re = 3 × 10⁴): bulk mean C0
+    // exactly, the centre faster than C0 and the edge slower but fuller than the 1/7
+    // law's (the log law's wall layer), k highest by the wall, ε too.
+    let spec = JetSpec {
+        per_diameter: 8,
+        turbulence: Some(crate::axisym::turbulence::KEpsilon::default()),
+        inlet_profile: InletProfile::Developed,
+        ..JetSpec::default()
+    };
+    let dx = 2.0 * spec.radius / 8.0;
+    let h = spec.kernel_ratio * dx;
+    let c = inlet_columns(&spec, dx, h).unwrap();
+    let m = ring_masses(&c, dx, h, spec.physics().eos.rho0).unwrap();
+    let d = developed_inlet(&spec, &c).unwrap();
+    let u = inlet_speeds(&spec, &c, &m, Some(&d));
+    let power = inlet_speeds(
+        &JetSpec {
+            inlet_profile: InletProfile::Pipe { exponent: 7.0 },
+            ..spec
+        },
+        &c,
+        &m,
+        None,
+    );
+    eprintln!("developed inlet at {c:?} m: {u:?} m/s (1/7 law {power:?}), k, ε {d:?}");
+    assert!((dot(&m, &u) / m.iter().sum::<f64>() / spec.speed - 1.0).abs() < 1e-12);
+    let last = c.len() - 1;
+    assert!(u[0] > 1.05 * spec.speed && u[last] < spec.speed, "{u:?}");
+    assert!(u[last] > power[last], "{u:?} against {power:?}");
+    assert!(d[last].1 > d[0].1 && d[last].2 > d[0].2, "{d:?}");
 }
