@@ -172,12 +172,13 @@ pub enum InletProfile {
         /// The power law's n.
         exponent: f64,
     },
-    /// Fully developed pipe flow as the periodic pipe computes it ([`super::pipe`]: the
-    /// nozzle's radius and bulk speed C0, the jet's viscosity and turbulence model, half
-    /// the jet's particles per diameter across the radius, run to its steady state
-    /// first): the velocity and, under k–ε, k and ε across the nozzle, interpolated to the
-    /// inlet's columns (the power law's uniform k and ε are code_saturne's estimate; the
-    /// radial profiles the paper used were not found, physics.md §7.5).
+    /// Fully developed pipe flow as the periodic pipe computes it under k–ε ([`super::pipe`]:
+    /// the nozzle's radius and bulk speed C0, the jet's viscosity, half the jet's particles
+    /// per diameter across the radius, run to its steady state first — not steady is an
+    /// error): the velocity, k and ε across the nozzle, interpolated to the inlet's columns
+    /// (the power law's uniform k and ε are code_saturne's estimate; the radial profiles
+    /// the paper used were not found, physics.md §7.5). Laminar: Hagen–Poiseuille's
+    /// parabola.
     Developed,
 }
 
@@ -882,6 +883,14 @@ fn inlet_speeds(
 /// linear in r between the periodic pipe's rows (the axis row's value inside it, the
 /// wall row's outside it).
 fn developed_inlet(spec: &JetSpec, columns: &[f64]) -> Result<Vec<(f64, f64, f64)>, JetError> {
+    if spec.turbulence.is_none() {
+        // Laminar: Hagen–Poiseuille's parabola (the periodic pipe would take R²/ν, some
+        // 10⁴ R/U at the nozzle's Re, to develop it).
+        return Ok(columns
+            .iter()
+            .map(|&r| ((1.0 - (r / spec.radius).powi(2)).max(0.0), 0.0, 0.0))
+            .collect());
+    }
     let rho0 = spec.physics().eos.rho0;
     let pipe = super::pipe::PipeSpec {
         radius: spec.radius,
@@ -892,6 +901,13 @@ fn developed_inlet(spec: &JetSpec, columns: &[f64]) -> Result<Vec<(f64, f64, f64
         ..super::pipe::PipeSpec::default()
     };
     let r = super::pipe::run(&pipe, |_, _, _| {})?;
+    if r.steady_at.is_none() {
+        return Err(JetError::Spec(format!(
+            "developed inlet: the periodic pipe was not steady by {} R/U (its wall shear \
+             still changed by more than {} between windows)",
+            pipe.end, pipe.tolerance
+        )));
+    }
     // Rows from the axis out: (r, u, k, ε).
     let rows: Vec<(f64, f64, f64, f64)> = r
         .rows

@@ -259,4 +259,16 @@ fn the_developed_inlet_is_the_periodic_pipes_flow() {
     assert!(u[0] > 1.05 * spec.speed && u[last] < spec.speed, "{u:?}");
     assert!(u[last] > power[last], "{u:?} against {power:?}");
     assert!(d[last].1 > d[0].1 && d[last].2 > d[0].2, "{d:?}");
+    // Laminar: the parabola, bulk C0, no turbulence.
+    let laminar = JetSpec {
+        turbulence: None,
+        ..spec
+    };
+    let d = developed_inlet(&laminar, &c).unwrap();
+    let u = inlet_speeds(&laminar, &c, &m, Some(&d));
+    assert!((dot(&m, &u) / m.iter().sum::<f64>() / spec.speed - 1.0).abs() < 1e-12);
+    for (k, &r) in c.iter().enumerate() {
+        let shape = 1.0 - (r / spec.radius).powi(2);
+        assert!((u[k] / u[0] - shape / d[0].0).abs() < 1e-12 && d[k].1 == 0.0);
+    }
 }
