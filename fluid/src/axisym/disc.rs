@@ -144,35 +144,51 @@ pub fn disc_geometry_periodic(
             }
         }
     }
-    let sweep = |i: usize| {
-        let row = &coarse.index[coarse.offset[i]..coarse.offset[i + 1]];
-        let own = own_row(i, xe, he, row, planar);
-        if images.is_none() {
-            return (row.to_vec(), own);
+    let (neighbours, rows): (Neighbours, Vec<Row>) = match &images {
+        // Open: the coarse rows are the neighbours.
+        None => {
+            let neighbours = Neighbours {
+                offset: coarse.offset,
+                index: coarse.index,
+            };
+            let rows = (0..n)
+                .into_par_iter()
+                .map(|i| own_row(i, x, h, neighbours.row(i), planar))
+                .collect();
+            (neighbours, rows)
         }
-        // Rows are sorted by the originals' indices (a neighbour is met once: the cell is
-        // at least two kernel diameters long).
-        let mut order: Vec<usize> = (0..row.len()).collect();
-        order.sort_unstable_by_key(|&e| origin(row[e]));
-        let pick = |v: &[f64]| order.iter().map(|&e| v[e]).collect::<Vec<f64>>();
-        let sorted = Row {
-            a: order.iter().map(|&e| own.a[e]).collect(),
-            b: pick(&own.b),
-            c: pick(&own.c),
-            ..own
-        };
-        (order.iter().map(|&e| origin(row[e])).collect(), sorted)
+        // Periodic: each row swept among the images, then sorted by the originals'
+        // indices (a neighbour is met once: the cell is at least two kernel diameters long).
+        Some(_) => {
+            let sweep = |i: usize| {
+                let row = &coarse.index[coarse.offset[i]..coarse.offset[i + 1]];
+                let own = own_row(i, xe, he, row, planar);
+                let mut order: Vec<usize> = (0..row.len()).collect();
+                order.sort_unstable_by_key(|&e| origin(row[e]));
+                let pick = |v: &[f64]| order.iter().map(|&e| v[e]).collect::<Vec<f64>>();
+                let sorted = Row {
+                    a: order.iter().map(|&e| own.a[e]).collect(),
+                    b: pick(&own.b),
+                    c: pick(&own.c),
+                    ..own
+                };
+                (
+                    order.iter().map(|&e| origin(row[e])).collect::<Vec<u32>>(),
+                    sorted,
+                )
+            };
+            let swept: Vec<(Vec<u32>, Row)> = (0..n).into_par_iter().map(sweep).collect();
+            let mut offset = Vec::with_capacity(n + 1);
+            offset.push(0);
+            let mut index = Vec::with_capacity(swept.iter().map(|r| r.0.len()).sum());
+            for (row, _) in &swept {
+                index.extend_from_slice(row);
+                offset.push(index.len());
+            }
+            let rows = swept.into_iter().map(|(_, r)| r).collect();
+            (Neighbours { offset, index }, rows)
+        }
     };
-    let swept: Vec<(Vec<u32>, Row)> = (0..n).into_par_iter().map(sweep).collect();
-    let mut offset = Vec::with_capacity(n + 1);
-    offset.push(0);
-    let mut index = Vec::with_capacity(swept.iter().map(|r| r.0.len()).sum());
-    for (row, _) in &swept {
-        index.extend_from_slice(row);
-        offset.push(index.len());
-    }
-    let neighbours = Neighbours { offset, index };
-    let rows: Vec<Row> = swept.into_iter().map(|(_, r)| r).collect();
     let back =
         |j: usize, i: usize| -> Option<usize> { neighbours.row(j).binary_search(&(i as u32)).ok() };
     let mut gamma = Vec::with_capacity(neighbours.index.len());

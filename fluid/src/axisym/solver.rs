@@ -962,15 +962,25 @@ fn derivative(
     } else {
         Vec::new()
     };
-    let mu: Option<Vec<f64>> =
-        (physics.viscosity > 0.0 || c.turbulence.is_some()).then(|| match &c.turbulence {
-            Some(model) => model
-                .viscosity(c, x, g, &f, physics)
-                .into_iter()
-                .map(|mu_t| physics.viscosity + mu_t)
-                .collect(),
-            None => vec![physics.viscosity; x.len()],
-        });
+    // μ + μ_t of every particle and, next to a mirror wall where k–ε runs, the wall's
+    // μ + μ_w for its two-point traction (the wall function's τ_w; none: μ + μ_t).
+    let (mu, mu_wall): (Option<Vec<f64>>, Option<Vec<f64>>) = match &c.turbulence {
+        Some(model) => {
+            let (mu_t, mu_w) = model.viscosities(c, x, g, &f, physics);
+            let mu: Vec<f64> = mu_t.iter().map(|m| physics.viscosity + m).collect();
+            let wall = mirror.then(|| {
+                mu_w.iter()
+                    .zip(&mu)
+                    .map(|(w, &m)| w.map_or(m, |w| physics.viscosity + w))
+                    .collect()
+            });
+            (Some(mu), wall)
+        }
+        None => (
+            (physics.viscosity > 0.0).then(|| vec![physics.viscosity; x.len()]),
+            None,
+        ),
+    };
     let reconstruct = physics.velocity_jump != VelocityJump::Raw
         && c.riemann == Riemann::AusmPlusUp
         && physics.velocity_diffusion > 0.0;
@@ -981,19 +991,6 @@ fn derivative(
             .map(|i| velocity_gradient(i, x, &c.h, g, &f.u))
             .collect()
     });
-    // The wall's viscosity for its two-point traction on the particles next to a mirror
-    // wall where k–ε runs: the wall function's (none: the particle's own μ + μ_t).
-    let mu_wall: Option<Vec<f64>> = match (&c.turbulence, &mu, mirror) {
-        (Some(model), Some(mu), true) => Some(
-            model
-                .wall_viscosity(c, x, g, &f, physics)
-                .into_iter()
-                .zip(mu)
-                .map(|(w, &m)| w.map_or(m, |w| physics.viscosity + w))
-                .collect(),
-        ),
-        _ => None,
-    };
     let centred: Option<Reconstruction> = consistent.then(|| {
         consistent_reconstruction(c, x, g, &f.u, &walls, mu.as_deref(), mu_wall.as_deref())
     });
@@ -1003,19 +1000,23 @@ fn derivative(
         .zip(grads.as_ref())
         .filter(|_| !laplacian)
         .map(|(mu, grads)| stresses(grads, mu));
-    // The particles' velocities: the fluid's, corrected away from crowding.
+    // The particles' velocities: the fluid's, corrected away from crowding (or its part
+    // along one axis, or none).
+    let along = match c.motion {
+        Motion::Along(a) => Some(a),
+        _ => None,
+    };
     let xdot: Vec<P2> = (0..x.len())
         .into_par_iter()
         .map(|i| match kind[i] {
             Kind::Wall => [0.0; 2],
             Kind::Inlet => f.u[i],
             Kind::Fluid if !moving => [0.0; 2],
-            Kind::Fluid if matches!(c.motion, Motion::Along(_)) => {
-                let Motion::Along(a) = c.motion else {
-                    unreachable!()
-                };
+            Kind::Fluid if along.is_some() => {
                 let mut v = [0.0; 2];
-                v[a] = f.u[i][a];
+                if let Some(a) = along {
+                    v[a] = f.u[i][a];
+                }
                 v
             }
             Kind::Fluid => {

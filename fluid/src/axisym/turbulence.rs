@@ -21,7 +21,7 @@
 //! P = τ_w u_τ/(κ y_P) and ε = C_μ^¾ k^{3/2}/(κ y_P) (the log layer's equilibrium, so the
 //! second row may take them as the first does); below it the sublayer is laminar (no
 //! production). The wall's two-point traction on the particle, (μ + μ_w) U_P/y_P over its
-//! wall faces' share, carries τ_w: μ + μ_w = τ_w y_P/U_P ([`KEpsilon::wall_viscosity`]);
+//! wall faces' share, carries τ_w: μ + μ_w = τ_w y_P/U_P ([`KEpsilon::viscosities`]);
 //! the particle's faces to the water take its own ρ C_μ k²/ε (with the wall's ε, ρ κ u_τ
 //! y_P: the log layer's eddy viscosity — the wall's μ_w is ln(E y*) ≈ 6–8 times smaller,
 //! and carried the water's shear until the periodic pipe showed it). Wall particles take
@@ -125,7 +125,7 @@ impl KEpsilon {
     /// The wall's eddy viscosity μ_w of every fluid particle next to a wall, Pa s (none
     /// for the others): what makes the wall's two-point traction (μ + μ_w) U_P/y_P the
     /// wall function's τ_w.
-    pub fn wall_viscosity(
+    fn wall_viscosity(
         &self,
         c: &Cloud,
         x: &[P2],
@@ -145,8 +145,8 @@ impl KEpsilon {
     }
 
     /// The eddy viscosity μ_t of every particle at positions `x` (geometry `g`, fields
-    /// `f`), Pa s: ρ C_μ k²/ε in the water, for a wall particle the mean wall viscosity
-    /// ([`KEpsilon::wall_viscosity`]) of its fluid neighbours next to it, 0 elsewhere.
+    /// `f`), Pa s: ρ C_μ k²/ε in the water, for a wall particle the mean wall viscosity of
+    /// its fluid neighbours next to it, 0 elsewhere ([`KEpsilon::viscosities`]).
     pub fn viscosity(
         &self,
         c: &Cloud,
@@ -155,6 +155,21 @@ impl KEpsilon {
         f: &Fields,
         physics: &Physics,
     ) -> Vec<f64> {
+        self.viscosities(c, x, g, f, physics).0
+    }
+
+    /// The eddy viscosity μ_t of every particle ([`KEpsilon::viscosity`]) and the wall's
+    /// eddy viscosity μ_w of every fluid particle next to a wall (none for the others; none
+    /// at all without wall particles), Pa s: what makes the wall's two-point traction
+    /// (μ + μ_w) U_P/y_P the wall function's τ_w. One pass over the walls for both.
+    pub fn viscosities(
+        &self,
+        c: &Cloud,
+        x: &[P2],
+        g: &Geometry,
+        f: &Fields,
+        physics: &Physics,
+    ) -> (Vec<f64>, Vec<Option<f64>>) {
         let n = x.len();
         let mut mu: Vec<f64> = (0..n)
             .into_par_iter()
@@ -164,7 +179,7 @@ impl KEpsilon {
             })
             .collect();
         if !c.kind.contains(&Kind::Wall) {
-            return mu;
+            return (mu, vec![None; n]);
         }
         let at_wall = self.wall_viscosity(c, x, g, f, physics);
         let wall: Vec<(usize, f64)> = (0..n)
@@ -184,7 +199,7 @@ impl KEpsilon {
         for (i, m) in wall {
             mu[i] = m;
         }
-        mu
+        (mu, at_wall)
     }
 
     fn bulk(&self, rho: f64, k: f64, eps: f64) -> f64 {
