@@ -84,43 +84,54 @@ impl Neighbours {
                 fill[k] += 1;
             }
         }
-        let rows: Vec<Vec<u32>> = (0..n)
-            .into_par_iter()
-            .map(|i| {
-                let c = cells[i];
-                let mut row = Vec::new();
-                if !valid[i] {
-                    return row;
-                }
-                let span = |v: usize, n: usize| v.saturating_sub(1)..=(v + 1).min(n - 1);
-                for cx in span(c[0], dims[0]) {
-                    for cy in span(c[1], dims[1]) {
-                        let z0 = c[2].saturating_sub(1);
-                        let z1 = (c[2] + 1).min(dims[2] - 1);
-                        let a = start[flat([cx, cy, z0])] as usize;
-                        let b = start[flat([cx, cy, z1]) + 1] as usize;
-                        for &j in &order[a..b] {
-                            if j as usize == i {
-                                continue;
-                            }
-                            let d = sub(x[j as usize], x[i]);
-                            let reach = h[i] + h[j as usize];
-                            if dot(d, d) < reach * reach {
-                                row.push(j);
-                            }
+        // The rows in blocks of particles, each block's rows end to end (no allocation per
+        // row), then the blocks joined in order.
+        let row_into = |i: usize, out: &mut Vec<u32>| {
+            let start_len = out.len();
+            if !valid[i] {
+                return;
+            }
+            let c = cells[i];
+            let span = |v: usize, n: usize| v.saturating_sub(1)..=(v + 1).min(n - 1);
+            for cx in span(c[0], dims[0]) {
+                for cy in span(c[1], dims[1]) {
+                    let z0 = c[2].saturating_sub(1);
+                    let z1 = (c[2] + 1).min(dims[2] - 1);
+                    let a = start[flat([cx, cy, z0])] as usize;
+                    let b = start[flat([cx, cy, z1]) + 1] as usize;
+                    for &j in &order[a..b] {
+                        if j as usize == i {
+                            continue;
+                        }
+                        let d = sub(x[j as usize], x[i]);
+                        let reach = h[i] + h[j as usize];
+                        if dot(d, d) < reach * reach {
+                            out.push(j);
                         }
                     }
                 }
-                row.sort_unstable();
-                row
+            }
+            out[start_len..].sort_unstable();
+        };
+        const BLOCK: usize = 128;
+        let blocks: Vec<(Vec<u32>, Vec<usize>)> = (0..n.div_ceil(BLOCK))
+            .into_par_iter()
+            .map(|b| {
+                let (mut index, mut ends) = (Vec::new(), Vec::with_capacity(BLOCK));
+                for i in b * BLOCK..((b + 1) * BLOCK).min(n) {
+                    row_into(i, &mut index);
+                    ends.push(index.len());
+                }
+                (index, ends)
             })
             .collect();
         let mut offset = Vec::with_capacity(n + 1);
         offset.push(0);
-        let mut index = Vec::with_capacity(rows.iter().map(Vec::len).sum());
-        for r in rows {
-            index.extend_from_slice(&r);
-            offset.push(index.len());
+        let mut index = Vec::with_capacity(blocks.iter().map(|b| b.0.len()).sum());
+        for (rows, ends) in blocks {
+            let base = index.len();
+            offset.extend(ends.iter().map(|e| base + e));
+            index.extend_from_slice(&rows);
         }
         Self { offset, index }
     }

@@ -132,99 +132,113 @@ pub fn disc_geometry_periodic(
     };
     let x3: Vec<[f64; 3]> = xe.iter().map(|p| [p[0], p[1], 0.0]).collect();
     let coarse = fvpm::Neighbours::find(&x3, he);
-    for i in 0..n {
-        for &j in &coarse.index[coarse.offset[i]..coarse.offset[i + 1]] {
-            let j = j as usize;
-            if xe[i] == xe[j] && he[i] == he[j] {
-                let j = origin(j as u32) as usize;
-                return Err(DiscError::Coincident {
-                    i: i.min(j),
-                    j: i.max(j),
-                });
-            }
-        }
-    }
-    let (neighbours, rows): (Neighbours, Vec<Row>) = match &images {
+    // Per entry of the rows: A_ij and the weights B_ij, C_ij of i's arcs inside D_j; each
+    // row written in place, in parallel (every row has the coarse row's length: on a
+    // periodic cell a neighbour is met once, the cell being at least two kernel
+    // diameters long); the images' own rows are not needed.
+    let offset = coarse.offset[..=n].to_vec();
+    let m = offset[n];
+    let (mut pa, mut pb, mut pc) = (vec![[0.0; 2]; m], vec![0.0; m], vec![0.0; m]);
+    let rows_of = split_rows(&mut pa, &offset)
+        .into_par_iter()
+        .zip(split_rows(&mut pb, &offset))
+        .zip(split_rows(&mut pc, &offset))
+        .enumerate();
+    let (index, own): (Vec<u32>, Vec<Own>) = match &images {
         // Open: the coarse rows are the neighbours.
         None => {
-            let neighbours = Neighbours {
-                offset: coarse.offset,
-                index: coarse.index,
-            };
-            let rows = (0..n)
-                .into_par_iter()
-                .map(|i| own_row(i, x, h, neighbours.row(i), planar))
+            let own = rows_of
+                .map_init(Sweep::default, |sweep, (i, ((a, b), c))| {
+                    let row = &coarse.index[offset[i]..offset[i + 1]];
+                    sweep_row(i, x, h, row, planar, (a, b, c), sweep)
+                })
                 .collect();
-            (neighbours, rows)
+            let mut index = coarse.index;
+            index.truncate(m);
+            (index, own)
         }
-        // Periodic: each row swept among the images, then sorted by the originals'
-        // indices (a neighbour is met once: the cell is at least two kernel diameters long).
+        // Periodic: each row swept among the images, then sorted by the originals' indices.
         Some(_) => {
-            let sweep = |i: usize| {
-                let row = &coarse.index[coarse.offset[i]..coarse.offset[i + 1]];
-                let own = own_row(i, xe, he, row, planar);
-                let mut order: Vec<usize> = (0..row.len()).collect();
-                order.sort_unstable_by_key(|&e| origin(row[e]));
-                let pick = |v: &[f64]| order.iter().map(|&e| v[e]).collect::<Vec<f64>>();
-                let sorted = Row {
-                    a: order.iter().map(|&e| own.a[e]).collect(),
-                    b: pick(&own.b),
-                    c: pick(&own.c),
-                    ..own
-                };
-                (
-                    order.iter().map(|&e| origin(row[e])).collect::<Vec<u32>>(),
-                    sorted,
-                )
-            };
-            let swept: Vec<(Vec<u32>, Row)> = (0..n).into_par_iter().map(sweep).collect();
-            let mut offset = Vec::with_capacity(n + 1);
-            offset.push(0);
-            let mut index = Vec::with_capacity(swept.iter().map(|r| r.0.len()).sum());
-            for (row, _) in &swept {
-                index.extend_from_slice(row);
-                offset.push(index.len());
-            }
-            let rows = swept.into_iter().map(|(_, r)| r).collect();
-            (Neighbours { offset, index }, rows)
+            let mut index = vec![0u32; m];
+            let own = rows_of
+                .zip(split_rows(&mut index, &offset))
+                .map_init(Sweep::default, |sweep, ((i, ((a, b), c)), index)| {
+                    let row = &coarse.index[offset[i]..offset[i + 1]];
+                    let (mut ta, mut tb, mut tc) = (
+                        vec![[0.0; 2]; row.len()],
+                        vec![0.0; row.len()],
+                        vec![0.0; row.len()],
+                    );
+                    let own = sweep_row(i, xe, he, row, planar, (&mut ta, &mut tb, &mut tc), sweep);
+                    let mut order: Vec<usize> = (0..row.len()).collect();
+                    order.sort_unstable_by_key(|&e| origin(row[e]));
+                    for (q, &e) in order.iter().enumerate() {
+                        index[q] = origin(row[e]);
+                        (a[q], b[q], c[q]) = (ta[e], tb[e], tc[e]);
+                    }
+                    own
+                })
+                .collect();
+            (index, own)
         }
     };
-    let back =
-        |j: usize, i: usize| -> Option<usize> { neighbours.row(j).binary_search(&(i as u32)).ok() };
-    let mut gamma = Vec::with_capacity(neighbours.index.len());
-    let mut parts = Vec::with_capacity(neighbours.index.len());
-    let mut volume = Vec::with_capacity(n);
-    let mut area = Vec::with_capacity(n);
+    // Coincident kernels (the first particle with one, and its first).
+    if let Some((i, j)) = own
+        .iter()
+        .enumerate()
+        .find_map(|(i, o)| o.coincident.map(|j| (i, origin(j) as usize)))
+    {
+        return Err(DiscError::Coincident {
+            i: i.min(j),
+            j: i.max(j),
+        });
+    }
+    let neighbours = Neighbours { offset, index };
+    // Γ_ij = A_ij − A_ji, the parts, and the volumes (the sums in the rows' order, as one
+    // thread would), row by row in parallel; A_ji is none where j's circle does not reach
+    // into i's disc (j's row lacks i).
     let offset_of = |i: usize, j: usize| {
         let d = [x[j][0] - x[i][0], x[j][1] - x[i][1]];
         period.map_or(d, |p| p.nearest(d))
     };
-    for (i, row) in rows.iter().enumerate() {
-        let (mut v, mut ar) = (row.own_volume, row.own_area);
-        for (e, &j) in neighbours.row(i).iter().enumerate() {
-            let j = j as usize;
-            let (aji, bji, cji) = back(j, i).map_or(([0.0; 2], 0.0, 0.0), |k| {
-                (rows[j].a[k], rows[j].b[k], rows[j].c[k])
-            });
-            gamma.push([row.a[e][0] - aji[0], row.a[e][1] - aji[1]]);
-            parts.push([row.a[e], aji]);
-            if planar {
-                v -= bji + offset_of(i, j)[0] * aji[0];
-            } else {
-                v -= bji;
-                ar -= cji;
+    let (mut gamma, mut parts) = (vec![[0.0; 2]; m], vec![[[0.0; 2]; 2]; m]);
+    let sums: Vec<(f64, f64)> = split_rows(&mut gamma, &neighbours.offset)
+        .into_par_iter()
+        .zip(split_rows(&mut parts, &neighbours.offset))
+        .enumerate()
+        .map(|(i, (gamma, parts))| {
+            let (mut v, mut ar) = (own[i].volume, own[i].area);
+            let k0 = neighbours.offset[i];
+            for (e, &j) in neighbours.row(i).iter().enumerate() {
+                let j = j as usize;
+                let (aji, bji, cji) = neighbours.row(j).binary_search(&(i as u32)).map_or(
+                    ([0.0; 2], 0.0, 0.0),
+                    |r| {
+                        let q = neighbours.offset[j] + r;
+                        (pa[q], pb[q], pc[q])
+                    },
+                );
+                let aij = pa[k0 + e];
+                gamma[e] = [aij[0] - aji[0], aij[1] - aji[1]];
+                parts[e] = [aij, aji];
+                if planar {
+                    v -= bji + offset_of(i, j)[0] * aji[0];
+                } else {
+                    v -= bji;
+                    ar -= cji;
+                }
             }
-        }
-        volume.push(v);
-        area.push(ar);
-    }
+            (v, ar)
+        })
+        .collect();
+    let (volume, area) = sums.into_iter().unzip();
     Ok(Geometry {
         frame,
         period,
         neighbours,
         gamma,
         parts,
-        boundary: rows.iter().map(|r| r.boundary).collect(),
+        boundary: own.iter().map(|o| o.boundary).collect(),
         volume,
         area,
     })
@@ -269,8 +283,30 @@ fn images(frame: Frame, p: Periodic, x: &[P2], h: &[f64]) -> Result<Images, Disc
     Ok((xe, he, from))
 }
 
+/// `v` cut into the rows `offset` gives (row `i` is `offset[i]..offset[i + 1]`).
+fn split_rows<'a, T>(mut v: &'a mut [T], offset: &[usize]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(offset.len().saturating_sub(1));
+    for w in offset.windows(2) {
+        let (head, tail) = std::mem::take(&mut v).split_at_mut(w[1] - w[0]);
+        out.push(head);
+        v = tail;
+    }
+    out
+}
+
+/// Particle i's own terms: its own arcs' volume and area terms, and Γ_i^b.
+#[derive(Debug, Clone, Copy, Default)]
+struct Own {
+    volume: f64,
+    area: f64,
+    boundary: P2,
+    /// The first neighbour with the same centre and radius.
+    coincident: Option<u32>,
+}
+
 /// Particle i's share: per neighbour j, A_ij and the weights B_ij (r²/2) and C_ij (r) of
-/// its circle's arcs inside D_j; its own arcs' volume and area terms; Γ_i^b.
+/// its circle's arcs inside D_j; its own terms.
+#[cfg_attr(not(test), allow(dead_code))]
 struct Row {
     a: Vec<P2>,
     b: Vec<f64>,
@@ -280,28 +316,96 @@ struct Row {
     boundary: P2,
 }
 
+/// [`sweep_row`] into a row of its own.
+#[cfg(test)]
 fn own_row(i: usize, x: &[P2], h: &[f64], row: &[u32], planar: bool) -> Row {
+    let (mut a, mut b, mut c) = (
+        vec![[0.0; 2]; row.len()],
+        vec![0.0; row.len()],
+        vec![0.0; row.len()],
+    );
+    let own = sweep_row(
+        i,
+        x,
+        h,
+        row,
+        planar,
+        (&mut a, &mut b, &mut c),
+        &mut Sweep::default(),
+    );
+    Row {
+        a,
+        b,
+        c,
+        own_volume: own.volume,
+        own_area: own.area,
+        boundary: own.boundary,
+    }
+}
+
+/// A sweep's working space, kept between the rows one thread sweeps.
+#[derive(Default)]
+struct Sweep {
+    /// The events: who toggles there (a neighbour's index in the row, `AXIS`, or `END`),
+    /// the angle, and its sine and cosine.
+    events: Vec<(u32, f64, f64, f64)>,
+    /// The events' order: the angle's bits (non-negative, so ordered as the angles), and
+    /// the event.
+    order: Vec<(u64, u32)>,
+    /// The neighbours covering the current arc.
+    covering: Vec<u32>,
+}
+
+/// Particle i's share into `out` = (A_ij, B_ij, C_ij), zeros on entry, one per neighbour
+/// in `row`; returns its own terms.
+fn sweep_row(
+    i: usize,
+    x: &[P2],
+    h: &[f64],
+    row: &[u32],
+    planar: bool,
+    out: (&mut [P2], &mut [f64], &mut [f64]),
+    sweep: &mut Sweep,
+) -> Own {
     /// An event of the sweep round the circle: who toggles there (a neighbour's index in
     /// the row, `AXIS`, or `END` for the sweep's close at 2π).
     const AXIS: u32 = u32::MAX;
     const END: u32 = u32::MAX - 1;
+    let (out_a, out_b, out_c) = out;
     let (ci, rad) = (x[i], h[i]);
+    // θ in [0, 2π) from θ in [−2π, 2π] (φ ± α); −0 read as +0, so that the angles' bits
+    // order them.
     let angle = |t: f64| {
-        let t = t.rem_euclid(TAU);
-        if t >= TAU { 0.0 } else { t }
+        let t = if t < 0.0 {
+            t + TAU
+        } else if t >= TAU {
+            t - TAU
+        } else {
+            t
+        };
+        if t >= TAU { 0.0 } else { t + 0.0 }
     };
     // Who covers the circle at θ = 0, and where each neighbour's cover starts and ends: a
     // disc that holds the whole circle covers every arc; one inside it or apart none; the
     // others cover the arc [φ − α, φ + α]. Toggles at the same angle commute, so ties need
     // no order (the arcs between them have no length).
-    // An event: its angle, who toggles there, and the angle's sine and cosine (from the
-    // centres' offsets and the law of cosines: no trigonometric call but the angle's).
-    let mut events: Vec<(f64, u32, f64, f64)> = Vec::with_capacity(2 * row.len() + 2);
-    let mut covering: Vec<u32> = Vec::with_capacity(row.len());
+    // An event's angle's sine and cosine come from the centres' offsets and the law of
+    // cosines: no trigonometric call but the angle's.
+    let Sweep {
+        events,
+        order,
+        covering,
+    } = sweep;
+    events.clear();
+    covering.clear();
+    let mut own = Own::default();
     for (e, &j) in row.iter().enumerate() {
         let j = j as usize;
         let (dr, dz) = (x[j][0] - ci[0], x[j][1] - ci[1]);
         let d = (dr * dr + dz * dz).sqrt();
+        if x[j] == ci && h[j] == rad && own.coincident.is_none() {
+            own.coincident = Some(j as u32);
+        }
         if d <= h[j] - rad {
             covering.push(e as u32);
             continue;
@@ -319,14 +423,14 @@ fn own_row(i: usize, x: &[P2], h: &[f64], row: &[u32], planar: bool) -> Row {
             covering.push(e as u32);
         }
         events.push((
-            t0,
             e as u32,
+            t0,
             sin_phi * cos_alpha - cos_phi * sin_alpha,
             cos_phi * cos_alpha + sin_phi * sin_alpha,
         ));
         events.push((
-            t1,
             e as u32,
+            t1,
             sin_phi * cos_alpha + cos_phi * sin_alpha,
             cos_phi * cos_alpha - sin_phi * sin_alpha,
         ));
@@ -335,19 +439,20 @@ fn own_row(i: usize, x: &[P2], h: &[f64], row: &[u32], planar: bool) -> Row {
     if !planar && ci[0] < rad {
         let c = -ci[0] / rad;
         let (t, s) = (c.acos(), (1.0 - c * c).max(0.0).sqrt());
-        events.push((t, AXIS, s, c));
-        events.push((TAU - t, AXIS, -s, c));
+        events.push((AXIS, t, s, c));
+        events.push((AXIS, TAU - t, -s, c));
     }
-    events.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
-    events.push((TAU, END, 0.0, 1.0));
-    let mut out = Row {
-        a: vec![[0.0; 2]; row.len()],
-        b: vec![0.0; row.len()],
-        c: vec![0.0; row.len()],
-        own_volume: 0.0,
-        own_area: 0.0,
-        boundary: [0.0; 2],
-    };
+    order.clear();
+    order.extend(
+        events
+            .iter()
+            .enumerate()
+            .map(|(q, e)| (e.1.to_bits(), q as u32)),
+    );
+    order.sort_unstable();
+    let end = events.len() as u32;
+    events.push((END, TAU, 0.0, 1.0));
+    order.push((TAU.to_bits(), end));
     let mut off_axis = false;
     let primitive = |t: f64, s: f64, c: f64| {
         if planar {
@@ -357,7 +462,8 @@ fn own_row(i: usize, x: &[P2], h: &[f64], row: &[u32], planar: bool) -> Row {
         }
     };
     let (mut t0, mut p0) = (0.0, primitive(0.0, 0.0, 1.0));
-    for &(t1, who, s1, c1) in &events {
+    for &(_, q) in order.iter() {
+        let (who, t1, s1, c1) = events[q as usize];
         if t1 > t0 {
             let p1 = primitive(t1, s1, c1);
             if !off_axis {
@@ -365,21 +471,21 @@ fn own_row(i: usize, x: &[P2], h: &[f64], row: &[u32], planar: bool) -> Row {
                 let v = p1.1 - p0.1;
                 let outside = covering.len() as f64;
                 let inside = outside + 1.0;
-                out.own_volume += v / inside;
+                own.volume += v / inside;
                 if !planar {
-                    out.own_area += nr[0] / inside;
+                    own.area += nr[0] / inside;
                 }
                 if covering.is_empty() {
-                    out.boundary[0] += nr[0];
-                    out.boundary[1] += nr[1];
+                    own.boundary[0] += nr[0];
+                    own.boundary[1] += nr[1];
                 } else {
                     let wgt = 1.0 / (inside * outside);
-                    for &e in &covering {
+                    for &e in covering.iter() {
                         let e = e as usize;
-                        out.a[e][0] += nr[0] * wgt;
-                        out.a[e][1] += nr[1] * wgt;
-                        out.b[e] += v * wgt;
-                        out.c[e] += nr[0] * wgt;
+                        out_a[e][0] += nr[0] * wgt;
+                        out_a[e][1] += nr[1] * wgt;
+                        out_b[e] += v * wgt;
+                        out_c[e] += nr[0] * wgt;
                     }
                 }
             }
@@ -396,7 +502,7 @@ fn own_row(i: usize, x: &[P2], h: &[f64], row: &[u32], planar: bool) -> Row {
             },
         }
     }
-    out
+    own
 }
 
 #[cfg(test)]

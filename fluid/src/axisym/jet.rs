@@ -568,7 +568,7 @@ pub fn run(
         let t = cloud.time;
         let err = |source| JetError::Step { t, source };
         let dt = cloud.stable_step(&physics, spec.cfl).map_err(err)?;
-        cloud.step(dt, &physics).map_err(err)?;
+        let stale = cloud.step_deferring_geometry(dt, &physics).map_err(err)?;
         steps += 1;
         particle_steps += cloud.x.len() as u64;
         particles_max = particles_max.max(cloud.x.len());
@@ -624,7 +624,7 @@ pub fn run(
             cloud.retain(&keep);
             changed = true;
         }
-        if changed {
+        if changed || stale {
             cloud.rebuild().map_err(err)?;
         }
         // Averages over the current window: the plate's pressure at its centre, and the

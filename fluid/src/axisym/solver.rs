@@ -466,6 +466,22 @@ impl Cloud {
 
     /// One Heun step of `dt` (s).
     pub fn step(&mut self, dt: f64, physics: &Physics) -> Result<(), StepError> {
+        if self.step_deferring_geometry(dt, physics)? {
+            self.rebuild()?;
+        }
+        Ok(())
+    }
+
+    /// [`Cloud::step`] that leaves the geometry at the step's end to the caller where
+    /// nothing in the step needs it (laminar: k–ε advances on it): returns whether
+    /// [`Cloud::rebuild`] must follow before the cloud is used — after the caller has
+    /// added or removed particles, so that one geometry serves (the jet's inlet and
+    /// outlet change the particles on a quarter of its steps at 32 per diameter).
+    pub(crate) fn step_deferring_geometry(
+        &mut self,
+        dt: f64,
+        physics: &Physics,
+    ) -> Result<bool, StepError> {
         let k1 = derivative(
             &self.x,
             &self.geometry,
@@ -510,7 +526,8 @@ impl Cloud {
         if let Some(p) = period {
             self.x.iter_mut().for_each(|x| *x = p.wrap(*x));
         }
-        if moving {
+        let deferred = moving && self.turbulence.is_none();
+        if moving && !deferred {
             self.geometry = self.kernel.geometry(frame, period, &self.x, &self.h)?;
         }
         if let Some(model) = self.turbulence {
@@ -533,7 +550,7 @@ impl Cloud {
             .map(|(a, b)| [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])])
             .collect();
         self.time += dt;
-        Ok(())
+        Ok(deferred)
     }
 
     /// Adds a particle at `x` with kernel radius `h`, mass `mass` (kg per radian),
