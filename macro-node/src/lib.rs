@@ -20,6 +20,7 @@
 //! ```
 
 pub mod dispatch;
+pub mod figures;
 pub mod flow;
 pub mod pool;
 pub mod probe;

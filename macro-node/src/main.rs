@@ -1,5 +1,5 @@
 //! `macro-node`: the macro-scale node. Jobs so far: the `closure` commands (sweep, query,
-//! lookup, show, import, refine, study) and `probe settling`.
+//! lookup, show, import, refine, study), `probe settling`, `run` and `figures`.
 
 mod commands;
 
@@ -28,6 +28,8 @@ enum Cmd {
     Probe(commands::probe::ProbeCmd),
     /// A coupled run of a scene: sediment transport, wall impacts, erosion.
     Run(commands::run::RunArgs),
+    /// The impact statistics of finished runs side by side (the paper's Figs. 3–4).
+    Figures(commands::figures::FiguresArgs),
 }
 
 fn main() {
@@ -38,6 +40,7 @@ fn main() {
         Cmd::Closure(c) => commands::closure::run(c),
         Cmd::Probe(c) => commands::probe::run(c),
         Cmd::Run(a) => commands::run::run_cmd(a),
+        Cmd::Figures(a) => commands::figures::figures_cmd(a),
     };
     match r {
         Ok(code) => std::process::exit(code),

@@ -655,6 +655,12 @@ fn run_writes_the_outputs_and_refuses_bad_scenes() {
         "ledger.csv",
         "profile.csv",
         "profile.svg",
+        "fig3.png",
+        "fig3.svg",
+        "fig3.csv",
+        "fig4.png",
+        "fig4.svg",
+        "fig4.csv",
         "wall.csv",
         "wall.vtk",
         "tracks.vtk",
@@ -710,6 +716,105 @@ fn run_writes_the_outputs_and_refuses_bad_scenes() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(err.contains(needle), "{flag} {value}: {err}");
     }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn figures_overlay_finished_runs_and_name_what_is_missing() {
+    let d = dir("figures");
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/jet_analytic.toml");
+    for seed in ["1", "2"] {
+        let out = d.join(format!("seed{seed}"));
+        let o = run(&[
+            "run",
+            scene,
+            "-o",
+            out.to_str().unwrap(),
+            "--sediments",
+            "200",
+            "--seed",
+            seed,
+        ]);
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    let (a, b, fig) = (d.join("seed1"), d.join("seed2"), d.join("fig"));
+    let o = run(&[
+        "figures",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "-o",
+        fig.to_str().unwrap(),
+        "--label",
+        "seed 1",
+        "--label",
+        "seed 2",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    for f in ["fig3.png", "fig3.svg", "fig4.png", "fig4.svg"] {
+        assert!(std::fs::metadata(fig.join(f)).unwrap().len() > 1000, "{f}");
+    }
+    // The scene's 10 mm plate: rings of 0.25 r0 (1.5 mm) out to 5 mm, 13 per run.
+    let csv = std::fs::read_to_string(fig.join("fig3.csv")).unwrap();
+    assert_eq!(csv.lines().filter(|l| l.starts_with("seed 1,")).count(), 13);
+    assert_eq!(csv.lines().filter(|l| l.starts_with("seed 2,")).count(), 13);
+    // The flux against the plate holds the impacts' mass on the rings.
+    let ledger = std::fs::read_to_string(a.join("ledger.csv")).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("summary.json")).unwrap()).unwrap();
+    let span = summary["simulated_time_s"].as_f64().unwrap();
+    let r0 = 1.5e-3;
+    let header: Vec<&str> = ledger.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|c| *c == name).unwrap();
+    let (cx, cy, cm) = (col("x_m"), col("y_m"), col("mass_kg"));
+    let on_rings: f64 = ledger
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|c| {
+            let (x, y): (f64, f64) = (c[cx].parse().unwrap(), c[cy].parse().unwrap());
+            x.hypot(y) < 13.0 * 0.25 * r0
+        })
+        .map(|c| c[cm].parse::<f64>().unwrap())
+        .sum();
+    let from_rings: f64 = csv
+        .lines()
+        .filter(|l| l.starts_with("seed 1,"))
+        .map(|l| {
+            let c: Vec<f64> = l.split(',').skip(1).map(|v| v.parse().unwrap()).collect();
+            let area = std::f64::consts::PI * r0 * r0 * (c[1] * c[1] - c[0] * c[0]);
+            c[3] * area * span
+        })
+        .sum();
+    assert!(
+        on_rings > 0.0 && (from_rings / on_rings - 1.0).abs() < 1e-9,
+        "{from_rings} / {on_rings}"
+    );
+    // One label for two runs, and a folder that is not a run, are named.
+    let o = run(&[
+        "figures",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "-o",
+        fig.to_str().unwrap(),
+        "--label",
+        "x",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--label given 1 times for 2"));
+    let o = run(&["figures", d.to_str().unwrap(), "-o", fig.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("not a finished run folder"), "{err}");
     let _ = std::fs::remove_dir_all(&d);
 }
 

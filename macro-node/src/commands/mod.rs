@@ -1,6 +1,7 @@
 //! One module per command.
 
 pub mod closure;
+pub mod figures;
 pub mod plot;
 pub mod probe;
 pub mod run;

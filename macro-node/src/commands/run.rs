@@ -282,6 +282,12 @@ const RUN_FILES: &[&str] = &[
     "ledger.csv",
     "profile.csv",
     "profile.svg",
+    "fig3.png",
+    "fig3.svg",
+    "fig3.csv",
+    "fig4.png",
+    "fig4.svg",
+    "fig4.csv",
     "wall.csv",
     "wall.vtk",
     "tracks.vtk",
@@ -695,6 +701,41 @@ pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
         &a.out().join("profile.svg"),
         &profile_svg(&bins, scene.fluid.radius.max(scene.target.wall_spacing)),
     )?;
+    // The paper's Figs. 3–4 of this run (`macro-node figures` overlays runs).
+    let impacts: Vec<macro_node::figures::Impact> = result
+        .ledger
+        .iter()
+        .map(|e| macro_node::figures::Impact {
+            x: e.x,
+            y: e.y,
+            speed: e.speed,
+            angle: e.angle,
+            diameter: e.diameter,
+            mass: e.mass,
+        })
+        .collect();
+    // A figure that cannot be drawn is reported; the run's results stand.
+    let drawn = macro_node::figures::series(
+        &impacts,
+        macro_node::figures::RunScales {
+            label: Path::new(&shown_scene)
+                .file_stem()
+                .map_or_else(|| "this run".into(), |s| s.to_string_lossy().into_owned()),
+            radius: scene.fluid.radius,
+            speed: scene.fluid.speed,
+            plate: scene.target.plate,
+            sediment_mass,
+            span,
+        },
+        0.25,
+    )
+    .and_then(|stats| {
+        macro_node::figures::fig3(a.out(), std::slice::from_ref(&stats))?;
+        macro_node::figures::fig4(a.out(), std::slice::from_ref(&stats))
+    });
+    if let Err(e) = drawn {
+        eprintln!("run: the figures were not drawn: {e}");
+    }
     let mut fates = std::collections::BTreeMap::new();
     let mut steps_by_fate = std::collections::BTreeMap::new();
     for ((_, f), n) in result.sediments.iter().zip(&result.steps) {
