@@ -864,7 +864,7 @@ fn a_run_folder_holds_one_run_and_nothing_is_written_before_every_flag_is_checke
     let recorded = format!("mcap:{}", out.join("traffic.mcap").display());
     let from_own = ["--force", "--closure", recorded.as_str()];
     for (extra, needle) in [
-        (&[][..], "the folder is not empty (ledger.csv, profile.csv"),
+        (&[][..], "the folder is not empty (fig3.csv, fig3.png"),
         (&timeout[..], "--closure-timeout -1"),
         (&forced_timeout[..], "--closure-timeout -1"),
         (&from_own[..], "the same file as mcap:"),
