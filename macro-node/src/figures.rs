@@ -10,7 +10,9 @@
 //! Every impact counts (first and later ones alike), binned in rings of the plate's
 //! surface r = √(x² + y²) out to the plate's half width (rings wholly on the plate, so
 //! that a ring's area is π(r_o² − r_i²)). A ring with fewer than [`MIN_IMPACTS`] impacts
-//! shows its flux but no mean. Runs overlay, one colour each.
+//! shows its flux but no mean. Runs overlay, one colour each. The standard deviations are
+//! those of all the ring's impacts; the paper's error bars are the azimuthal mean of each
+//! wall particle's own (§III), which leaves out the spread between the ring's particles.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -70,6 +72,19 @@ pub struct Impact {
     pub diameter: f64,
     /// Mass, kg.
     pub mass: f64,
+}
+
+impl From<&crate::run::LedgerEntry> for Impact {
+    fn from(e: &crate::run::LedgerEntry) -> Self {
+        Self {
+            x: e.x,
+            y: e.y,
+            speed: e.speed,
+            angle: e.angle,
+            diameter: e.diameter,
+            mass: e.mass,
+        }
+    }
 }
 
 /// A run's scales and what it injected.

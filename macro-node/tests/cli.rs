@@ -743,17 +743,20 @@ fn figures_overlay_finished_runs_and_name_what_is_missing() {
         );
     }
     let (a, b, fig) = (d.join("seed1"), d.join("seed2"), d.join("fig"));
-    let o = run(&[
-        "figures",
-        a.to_str().unwrap(),
-        b.to_str().unwrap(),
-        "-o",
-        fig.to_str().unwrap(),
-        "--label",
-        "seed 1",
-        "--label",
-        "seed 2",
-    ]);
+    let figures = |labels: &[&str]| {
+        let mut args = vec![
+            "figures",
+            a.to_str().unwrap(),
+            b.to_str().unwrap(),
+            "-o",
+            fig.to_str().unwrap(),
+        ];
+        for l in labels {
+            args.extend(["--label", l]);
+        }
+        run(&args)
+    };
+    let o = figures(&["seed 1", "seed 2"]);
     assert_eq!(
         o.status.code(),
         Some(0),
@@ -800,15 +803,7 @@ fn figures_overlay_finished_runs_and_name_what_is_missing() {
         "{from_rings} / {on_rings}"
     );
     // One label for two runs, and a folder that is not a run, are named.
-    let o = run(&[
-        "figures",
-        a.to_str().unwrap(),
-        b.to_str().unwrap(),
-        "-o",
-        fig.to_str().unwrap(),
-        "--label",
-        "x",
-    ]);
+    let o = figures(&["x"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--label given 1 times for 2"));
     let o = run(&["figures", d.to_str().unwrap(), "-o", fig.to_str().unwrap()]);

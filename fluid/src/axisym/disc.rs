@@ -306,7 +306,7 @@ struct Own {
 
 /// Particle i's share: per neighbour j, A_ij and the weights B_ij (r²/2) and C_ij (r) of
 /// its circle's arcs inside D_j; its own terms.
-#[cfg_attr(not(test), allow(dead_code))]
+#[cfg(test)]
 struct Row {
     a: Vec<P2>,
     b: Vec<f64>,

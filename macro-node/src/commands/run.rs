@@ -702,18 +702,7 @@ pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
         &profile_svg(&bins, scene.fluid.radius.max(scene.target.wall_spacing)),
     )?;
     // The paper's Figs. 3–4 of this run (`macro-node figures` overlays runs).
-    let impacts: Vec<macro_node::figures::Impact> = result
-        .ledger
-        .iter()
-        .map(|e| macro_node::figures::Impact {
-            x: e.x,
-            y: e.y,
-            speed: e.speed,
-            angle: e.angle,
-            diameter: e.diameter,
-            mass: e.mass,
-        })
-        .collect();
+    let impacts: Vec<macro_node::figures::Impact> = result.ledger.iter().map(Into::into).collect();
     // A figure that cannot be drawn is reported; the run's results stand.
     let drawn = macro_node::figures::series(
         &impacts,
