@@ -141,12 +141,15 @@ fn main() -> Result<()> {
             }
         }
         eprintln!(
-            "t {:.2} ms: {} particles, plate force {:.4} N (change {:.1} %), {:.0} s",
+            "t {:.2} ms: {} particles, plate force {:.4} N (change {:.1} %), {:.0} s, {} steps (dt {:.2e}–{:.2e} s)",
             w.time_s * 1e3,
             w.particles,
             w.plate_force_n,
             100.0 * w.change,
-            w.wall_s
+            w.wall_s,
+            w.steps,
+            w.step_range_s[0],
+            w.step_range_s[1]
         )
     })?;
     if let Some(e) = failed {

@@ -432,6 +432,10 @@ pub struct Window {
     pub change: f64,
     /// Wall-clock time so far, s.
     pub wall_s: f64,
+    /// Time steps so far.
+    pub steps: u64,
+    /// The window's shortest and longest time step, s.
+    pub step_range_s: [f64; 2],
 }
 
 /// Runs the jet until steady (tolerance: relative change of the window-averaged plate
@@ -539,6 +543,8 @@ pub fn run(
     let mut previous: Option<f64> = None;
     let mut steady_at: Option<f64> = None;
     let mut window_end = window;
+    // The window's shortest and longest step, s.
+    let mut window_dt = [f64::INFINITY, 0.0f64];
     let bins: Vec<f64> = {
         let mut v = Vec::new();
         let mut r = spec.radius;
@@ -568,6 +574,7 @@ pub fn run(
         let t = cloud.time;
         let err = |source| JetError::Step { t, source };
         let dt = cloud.stable_step(&physics, spec.cfl).map_err(err)?;
+        window_dt = [window_dt[0].min(dt), window_dt[1].max(dt)];
         let stale = cloud.step_deferring_geometry(dt, &physics).map_err(err)?;
         steps += 1;
         particle_steps += cloud.x.len() as u64;
@@ -748,6 +755,8 @@ pub fn run(
                     plate_force_n: mean,
                     change: last_change,
                     wall_s: started.elapsed().as_secs_f64(),
+                    steps,
+                    step_range_s: window_dt,
                 },
                 &cloud,
             );
@@ -771,6 +780,7 @@ pub fn run(
             weight = 0.0;
             held_at_start = held;
             window_start = cloud.time;
+            window_dt = [f64::INFINITY, 0.0];
         }
         if cloud.time > max_time && steady_at.is_none() {
             return Err(JetError::NotSteady {

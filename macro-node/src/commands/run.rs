@@ -537,12 +537,15 @@ pub fn run_cmd(mut a: RunArgs) -> Result<i32> {
         );
         let (path, report) = macro_node::flow::fvpm::field_in(&scene, a.out(), resuming, |w| {
             eprintln!(
-                "fluid: t = {:.2} ms, {} particles, plate force {:.4} N (change {:.1} %), {:.0} s",
+                "fluid: t = {:.2} ms, {} particles, plate force {:.4} N (change {:.1} %), {:.0} s, {} steps (dt {:.2e}–{:.2e} s)",
                 w.time_s * 1e3,
                 w.particles,
                 w.plate_force_n,
                 100.0 * w.change,
-                w.wall_s
+                w.wall_s,
+                w.steps,
+                w.step_range_s[0],
+                w.step_range_s[1]
             )
         })?;
         eprintln!(
