@@ -496,28 +496,39 @@ fn write(path: PathBuf, text: &str) -> Result<(), FigureError> {
     std::fs::write(&path, text).map_err(|source| FigureError::Io { path, source })
 }
 
-/// Fig. 3 as `fig3.png`, `fig3.svg` and `fig3.csv` in `dir`.
-pub fn fig3(dir: &Path, runs: &[Series]) -> Result<(), FigureError> {
-    let mut csv = String::from(
-        "run,r_inner_over_r0,r_outer_over_r0,impacts,flux_kg_per_m2_s,inlet_mean_flux_kg_per_m2_s,mean_diameter_m,std_diameter_m\n",
-    );
+/// A figure's CSV at `path`: per run and ring, the run's label, the ring's radii over r0
+/// and impacts, then the four numbers `values` gives, named by `names`.
+fn write_rings(
+    path: PathBuf,
+    names: &str,
+    runs: &[Series],
+    values: impl Fn(&Series, &Ring) -> [f64; 4],
+) -> Result<(), FigureError> {
+    let mut csv = format!("run,r_inner_over_r0,r_outer_over_r0,impacts,{names}\n");
     for s in runs {
         for r in &s.rings {
+            let [a, b, c, d] = values(s, r);
             let _ = writeln!(
                 csv,
-                "{},{},{},{},{:e},{:e},{:e},{:e}",
+                "{},{},{},{},{a:e},{b:e},{c:e},{d:e}",
                 field(&s.scales.label),
                 r.inner,
                 r.outer,
-                r.impacts,
-                r.flux,
-                s.inlet_flux,
-                r.diameter[0],
-                r.diameter[1]
+                r.impacts
             );
         }
     }
-    write(dir.join("fig3.csv"), &csv)?;
+    write(path, &csv)
+}
+
+/// Fig. 3 as `fig3.png`, `fig3.svg` and `fig3.csv` in `dir`.
+pub fn fig3(dir: &Path, runs: &[Series]) -> Result<(), FigureError> {
+    write_rings(
+        dir.join("fig3.csv"),
+        "flux_kg_per_m2_s,inlet_mean_flux_kg_per_m2_s,mean_diameter_m,std_diameter_m",
+        runs,
+        |s, r| [r.flux, s.inlet_flux, r.diameter[0], r.diameter[1]],
+    )?;
     let flux = |r: &Ring| [r.flux, f64::NAN];
     let diameter = |r: &Ring| [r.diameter[0] * 1e6, r.diameter[1] * 1e6];
     let inlet = |s: &Series| s.inlet_flux;
@@ -546,26 +557,12 @@ pub fn fig3(dir: &Path, runs: &[Series]) -> Result<(), FigureError> {
 
 /// Fig. 4 as `fig4.png`, `fig4.svg` and `fig4.csv` in `dir`.
 pub fn fig4(dir: &Path, runs: &[Series]) -> Result<(), FigureError> {
-    let mut csv = String::from(
-        "run,r_inner_over_r0,r_outer_over_r0,impacts,mean_angle_deg,std_angle_deg,mean_speed_over_c0,std_speed_over_c0\n",
-    );
-    for s in runs {
-        for r in &s.rings {
-            let _ = writeln!(
-                csv,
-                "{},{},{},{},{:e},{:e},{:e},{:e}",
-                field(&s.scales.label),
-                r.inner,
-                r.outer,
-                r.impacts,
-                r.angle[0],
-                r.angle[1],
-                r.speed[0],
-                r.speed[1]
-            );
-        }
-    }
-    write(dir.join("fig4.csv"), &csv)?;
+    write_rings(
+        dir.join("fig4.csv"),
+        "mean_angle_deg,std_angle_deg,mean_speed_over_c0,std_speed_over_c0",
+        runs,
+        |_, r| [r.angle[0], r.angle[1], r.speed[0], r.speed[1]],
+    )?;
     let angle = |r: &Ring| r.angle;
     let speed = |r: &Ring| r.speed;
     render(
