@@ -2,7 +2,8 @@
 //! inviscid film r0²/(2r). Its plate force and stagnation pressure are validated, its film
 //! at 32 per diameter (the module `fluid::axisym::jet` and the README give what it
 //! measured). At 8 per
-//! diameter about 6 s, at 16 about 50 s, at 32 about 8 min:
+//! diameter about 3 s, at 16 about 25 s, at 32 about 3.5 min (two threads); each window
+//! prints the particles and their mean neighbours:
 //!
 //! `cargo run --release -p fluid --example jet -- [--per-diameter N] [--unscaled]
 //! [--shift X] [--surface-shift tangential|full] [--max-time S] [--tolerance T]
@@ -15,7 +16,8 @@
 //! `--unscaled`: AUSM+-up without its low-Mach scaling; `--shift X`: the particle-velocity
 //! correction at X × C0 (default 0.1); `--pressure-floor PA`: the lowest gauge pressure
 //! (default 0; `-inf` for none); `--window W`: the steady-state windows in transit times
-//! (default 0.25); `--snapshots DIR`: the particles as CSV at every window; `--field
+//! (default 0.25); `--snapshots DIR`: the particles as CSV at every window (with each one's
+//! neighbours); `--field
 //! FILE.vtk`: the flow averaged over the last window, as VTK (the macro-node's imported
 //! axisymmetric field, `U`, `p`, `alpha.water`) and as CSV beside it; `--k-epsilon`: the
 //! standard k–ε model with wall functions (default laminar); `--inlet-width particles`:
@@ -141,9 +143,10 @@ fn main() -> Result<()> {
             }
         }
         eprintln!(
-            "t {:.2} ms: {} particles, plate force {:.4} N (change {:.1} %), {:.0} s, {} steps (dt {:.2e}–{:.2e} s)",
+            "t {:.2} ms: {} particles ({:.1} neighbours each), plate force {:.4} N (change {:.1} %), {:.0} s, {} steps (dt {:.2e}–{:.2e} s)",
             w.time_s * 1e3,
             w.particles,
+            cloud.geometry.neighbours.index.len() as f64 / cloud.x.len().max(1) as f64,
             w.plate_force_n,
             100.0 * w.change,
             w.wall_s,
@@ -228,12 +231,12 @@ fn write_snapshot(path: &std::path::Path, cloud: &Cloud, physics: &Physics) -> R
     let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
     writeln!(
         out,
-        "r_m,z_m,kind,h_m,volume_m3,rho_kg_m3,p_pa,u_r_m_s,u_z_m_s"
+        "r_m,z_m,kind,h_m,volume_m3,rho_kg_m3,p_pa,u_r_m_s,u_z_m_s,neighbours"
     )?;
     for i in 0..cloud.x.len() {
         writeln!(
             out,
-            "{:.6e},{:.6e},{:?},{:.4e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
+            "{:.6e},{:.6e},{:?},{:.4e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{}",
             cloud.x[i][0],
             cloud.x[i][1],
             cloud.kind[i],
@@ -242,7 +245,8 @@ fn write_snapshot(path: &std::path::Path, cloud: &Cloud, physics: &Physics) -> R
             f.rho[i],
             f.p[i],
             f.u[i][0],
-            f.u[i][1]
+            f.u[i][1],
+            cloud.geometry.neighbours.row(i).len()
         )?;
     }
     out.flush()?;
