@@ -153,7 +153,19 @@ fn main() -> Result<()> {
             w.steps,
             w.step_range_s[0],
             w.step_range_s[1]
-        )
+        );
+        if let Some(l) = &w.shortest_by {
+            eprintln!(
+                "  the shortest step set by a {:?} particle at r {:.3} mm, z {:.3} mm: ρ/ρ0 {:.3}, |u| {:.2} m/s, a {:.1} m/s{}",
+                l.kind,
+                l.position_m[0] * 1e3,
+                l.position_m[1] * 1e3,
+                l.density_ratio,
+                l.speed_m_s,
+                l.sound_m_s,
+                if l.viscous { " (viscous limit)" } else { "" }
+            );
+        }
     })?;
     if let Some(e) = failed {
         return Err(e);

@@ -80,8 +80,8 @@ use std::time::Instant;
 
 use super::field::{Averager, AxisymField};
 use super::solver::{
-    Cloud, InterfaceVelocity, Kernel, Kind, Physics, StepError, SurfaceShift, VelocityJump,
-    Viscous, WallFlux,
+    Cloud, InterfaceVelocity, Kernel, Kind, Limiter, Physics, StepError, SurfaceShift,
+    VelocityJump, Viscous, WallFlux,
 };
 use super::turbulence::KEpsilon;
 use crate::tait::Tait;
@@ -436,6 +436,8 @@ pub struct Window {
     pub steps: u64,
     /// The window's shortest and longest time step, s.
     pub step_range_s: [f64; 2],
+    /// The particle that set the window's shortest step, as it was then.
+    pub shortest_by: Option<Limiter>,
 }
 
 /// Runs the jet until steady (tolerance: relative change of the window-averaged plate
@@ -545,6 +547,7 @@ pub fn run(
     let mut window_end = window;
     // The window's shortest and longest step, s.
     let mut window_dt = [f64::INFINITY, 0.0f64];
+    let mut shortest_by: Option<Limiter> = None;
     let bins: Vec<f64> = {
         let mut v = Vec::new();
         let mut r = spec.radius;
@@ -573,7 +576,10 @@ pub fn run(
     loop {
         let t = cloud.time;
         let err = |source| JetError::Step { t, source };
-        let dt = cloud.stable_step(&physics, spec.cfl).map_err(err)?;
+        let (dt, by) = cloud.limiting_step(&physics, spec.cfl).map_err(err)?;
+        if dt < window_dt[0] {
+            shortest_by = by;
+        }
         window_dt = [window_dt[0].min(dt), window_dt[1].max(dt)];
         let stale = cloud.step_deferring_geometry(dt, &physics).map_err(err)?;
         steps += 1;
@@ -757,6 +763,7 @@ pub fn run(
                     wall_s: started.elapsed().as_secs_f64(),
                     steps,
                     step_range_s: window_dt,
+                    shortest_by,
                 },
                 &cloud,
             );
@@ -781,6 +788,7 @@ pub fn run(
             held_at_start = held;
             window_start = cloud.time;
             window_dt = [f64::INFINITY, 0.0];
+            shortest_by = None;
         }
         if cloud.time > max_time && steady_at.is_none() {
             return Err(JetError::NotSteady {

@@ -383,6 +383,25 @@ pub struct Fields {
     pub a: Vec<f64>,
 }
 
+/// The particle that sets the stable step ([`Cloud::limiting_step`]), as it was then.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limiter {
+    /// Its index in the cloud.
+    pub index: usize,
+    /// What it is.
+    pub kind: Kind,
+    /// Where it is (r, z or x, y), m.
+    pub position_m: P2,
+    /// Its density over the reference density ρ0.
+    pub density_ratio: f64,
+    /// Its speed, m/s.
+    pub speed_m_s: f64,
+    /// Its sound speed, m/s.
+    pub sound_m_s: f64,
+    /// Whether the viscous limit ρh²/(μ + μ_t) set the step (otherwise h/(a + |u|)).
+    pub viscous: bool,
+}
+
 impl Cloud {
     /// Particles at `x` with half-widths `h`, at rest with the densities `rho` (kg/m³):
     /// their masses come from the exact volumes (axisymmetric).
@@ -640,25 +659,51 @@ impl Cloud {
     /// The largest stable step (s) at CFL number `cfl`: acoustic h/(a + |u|) and viscous
     /// ρ h²/(μ + μ_t) limits (mirror walls left out: their state is not used).
     pub fn stable_step(&self, physics: &Physics, cfl: f64) -> Result<f64, StepError> {
+        Ok(self.limiting_step(physics, cfl)?.0)
+    }
+
+    /// [`Cloud::stable_step`] and the particle that sets it, as it is now (none in an
+    /// empty cloud).
+    pub fn limiting_step(
+        &self,
+        physics: &Physics,
+        cfl: f64,
+    ) -> Result<(f64, Option<Limiter>), StepError> {
         let f = self.fields(physics)?;
         let mu_t = match &self.turbulence {
             Some(m) => m.viscosity(self, &self.x, &self.geometry, &f, physics),
             None => vec![0.0; self.x.len()],
         };
         let mut dt = f64::INFINITY;
+        let mut by: Option<(usize, bool)> = None;
         for i in 0..self.x.len() {
             // A mirror wall's own state takes no part in the fluxes.
             if self.wall_flux == WallFlux::Mirror && self.kind[i] == Kind::Wall {
                 continue;
             }
             let speed = f.u[i][0].hypot(f.u[i][1]);
-            dt = dt.min(cfl * self.h[i] / (f.a[i] + speed));
+            let acoustic = cfl * self.h[i] / (f.a[i] + speed);
+            if acoustic < dt {
+                (dt, by) = (acoustic, Some((i, false)));
+            }
             let mu = physics.viscosity + mu_t[i];
             if mu > 0.0 {
-                dt = dt.min(cfl * 0.5 * f.rho[i] * self.h[i] * self.h[i] / mu);
+                let viscous = cfl * 0.5 * f.rho[i] * self.h[i] * self.h[i] / mu;
+                if viscous < dt {
+                    (dt, by) = (viscous, Some((i, true)));
+                }
             }
         }
-        Ok(dt)
+        let limiter = by.map(|(i, viscous)| Limiter {
+            index: i,
+            kind: self.kind[i],
+            position_m: self.x[i],
+            density_ratio: f.rho[i] / physics.eos.rho0,
+            speed_m_s: f.u[i][0].hypot(f.u[i][1]),
+            sound_m_s: f.a[i],
+            viscous,
+        });
+        Ok((dt, limiter))
     }
 }
 

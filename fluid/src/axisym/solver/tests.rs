@@ -149,6 +149,35 @@ fn disc_tank(nr: usize, nz: usize, dx: f64, ratio: f64, closed: bool, physics: &
 }
 
 #[test]
+fn the_stable_step_names_the_particle_that_sets_it() {
+    // A tank at rest with one fluid particle thrown at 50 m/s: it sets the acoustic limit
+    // 0.25 h/(a + |u|); with a viscosity of 1000 Pa s the viscous limit ρh²/(2μ) sets it.
+    let mut physics = physics();
+    let (nr, nz, dx) = (6, 12, 1e-3);
+    let mut c = disc_tank(nr, nz, dx, 1.2, true, &physics);
+    let fast = (0..c.x.len())
+        .filter(|&i| c.kind[i] == Kind::Fluid)
+        .nth(20)
+        .unwrap();
+    c.momentum[fast] = [0.0, -50.0 * c.mass[fast]];
+    let (dt, by) = c.limiting_step(&physics, 0.25).unwrap();
+    assert_eq!(dt, c.stable_step(&physics, 0.25).unwrap());
+    let by = by.unwrap();
+    assert_eq!((by.index, by.kind, by.viscous), (fast, Kind::Fluid, false));
+    assert_eq!(by.position_m, c.x[fast]);
+    assert!((by.speed_m_s - 50.0).abs() < 1e-9, "{}", by.speed_m_s);
+    let want = 0.25 * c.h[fast] / (by.sound_m_s + by.speed_m_s);
+    assert!((dt - want).abs() <= 1e-15 * want, "{dt} against {want}");
+    physics.viscosity = 1000.0;
+    let (dt, by) = c.limiting_step(&physics, 0.25).unwrap();
+    let by = by.unwrap();
+    assert!(by.viscous);
+    let rho = by.density_ratio * physics.eos.rho0;
+    let want = 0.25 * 0.5 * rho * c.h[by.index].powi(2) / physics.viscosity;
+    assert!((dt - want).abs() <= 1e-12 * want, "{dt} against {want}");
+}
+
+#[test]
 fn a_closed_tank_of_moving_particles_stays_hydrostatic() {
     // Discs of radius 1.2 Δx on a 1 mm lattice (edges misaligned by round-off do not
     // matter to discs), particles moving with the fluid. At rest the largest net force is
