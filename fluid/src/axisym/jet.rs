@@ -616,24 +616,38 @@ pub fn run(
         // The outlet, and water thrown clear of the plate.
         let highest = top.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b));
         let (out_r, floor, ceiling) = (outlet, -3.0 * dx, highest + 2.0 * dx);
-        let keep: Vec<bool> = cloud
-            .kind
-            .iter()
-            .zip(&cloud.x)
-            .map(|(k, x)| *k != Kind::Fluid || (x[0] <= out_r && x[1] > floor && x[1] < ceiling))
-            .collect();
-        if keep.contains(&false) {
-            for (i, _) in keep.iter().enumerate().filter(|(_, k)| !**k) {
+        // Past the plate's radius, where nothing is measured, the outlet also takes a
+        // fluid particle that the removals ahead of it have left nearly alone: one from
+        // the columns by the axis (their mass per radian ∝ r_k) whose kernel, open on two
+        // sides, holds a thousand times its water's volume. Its viscous step ρh²/(2μ) is
+        // then shorter than water's acoustic step h/a0 (at 64 per diameter it set steps
+        // of 1.8–3.2 × 10⁻⁸ s against 1.27 × 10⁻⁷, measured); elsewhere it never is.
+        let alone = |i: usize| left_alone(cloud.mass[i] / cloud.geometry.volume[i], h, &physics);
+        let leaves: Vec<Option<usize>> = (0..cloud.x.len())
+            .map(|i| {
                 let [r, z] = cloud.x[i];
-                let slot = if r > out_r {
-                    1
+                if cloud.kind[i] != Kind::Fluid {
+                    None
+                } else if r > out_r {
+                    Some(1)
                 } else if z <= floor {
-                    2
+                    Some(2)
+                } else if z >= ceiling {
+                    Some(3)
+                } else if r > spec.plate_radius && alone(i) {
+                    Some(1)
                 } else {
-                    3
-                };
-                flow_in[slot] += -TAU * cloud.momentum[i][1];
+                    None
+                }
+            })
+            .collect();
+        if leaves.iter().any(Option::is_some) {
+            for (i, slot) in leaves.iter().enumerate() {
+                if let Some(slot) = slot {
+                    flow_in[*slot] += -TAU * cloud.momentum[i][1];
+                }
             }
+            let keep: Vec<bool> = leaves.iter().map(Option::is_none).collect();
             cloud.retain(&keep);
             changed = true;
         }
@@ -798,6 +812,12 @@ pub fn run(
             });
         }
     }
+}
+
+/// Whether a particle of density `rho` (kg/m³) and kernel radius `h` (m) is so nearly
+/// alone that its viscous step ρh²/(2μ) is shorter than water's acoustic step h/a0.
+fn left_alone(rho: f64, h: f64, physics: &Physics) -> bool {
+    physics.viscosity > 0.0 && rho * h * physics.eos.a0 < 2.0 * physics.viscosity
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {

@@ -272,3 +272,26 @@ fn the_developed_inlet_is_the_periodic_pipes_flow() {
         assert!((u[k] / u[0] - shape / d[0].0).abs() < 1e-12 && d[k].1 == 0.0);
     }
 }
+
+#[test]
+fn the_outlet_takes_only_a_particle_whose_viscous_step_undercuts_the_acoustic() {
+    // The threshold ρ* = 2μ/(h a0): at 64 per diameter (h = 56 µm) 3.5 × 10⁻⁴ ρ0, below
+    // the "0.000 ρ0" the particles that set the short steps read; a surface particle
+    // (0.5 ρ0) or the axis column's exposed one at 32 per diameter (~0.002 ρ0) stays.
+    let spec = JetSpec::default();
+    let physics = spec.physics();
+    let (rho0, a0, mu) = (physics.eos.rho0, physics.eos.a0, physics.viscosity);
+    let h = |n: f64| spec.kernel_ratio * 2.0 * spec.radius / n;
+    let star = 2.0 * mu / (h(64.0) * a0);
+    assert!((star / rho0 - 3.5e-4).abs() < 0.2e-4, "{}", star / rho0);
+    assert!(left_alone(0.99 * star, h(64.0), &physics));
+    assert!(!left_alone(1.01 * star, h(64.0), &physics));
+    assert!(left_alone(1e-4 * rho0, h(64.0), &physics));
+    assert!(!left_alone(2e-3 * rho0, h(32.0), &physics));
+    assert!(!left_alone(0.5 * rho0, h(64.0), &physics));
+    let inviscid = Physics {
+        viscosity: 0.0,
+        ..physics
+    };
+    assert!(!left_alone(0.0, h(64.0), &inviscid));
+}
