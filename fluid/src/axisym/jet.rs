@@ -619,9 +619,11 @@ pub fn run(
         // Past the plate's radius, where nothing is measured, the outlet also takes a
         // fluid particle that the removals ahead of it have left nearly alone: one from
         // the columns by the axis (their mass per radian ∝ r_k) whose kernel, open on two
-        // sides, holds a thousand times its water's volume. Its viscous step ρh²/(2μ) is
-        // then shorter than water's acoustic step h/a0 (at 64 per diameter it set steps
-        // of 1.8–3.2 × 10⁻⁸ s against 1.27 × 10⁻⁷, measured); elsewhere it never is.
+        // sides, holds thousands of times its water's volume. Its viscous step ρh²/(2μ)
+        // is then shorter than water's acoustic step h/a0 (at 64 per diameter it set
+        // steps of 1.8–3.2 × 10⁻⁸ s against 1.27 × 10⁻⁷, measured; at 8–32 per diameter
+        // no particle is that alone). Its density is read on the step's starting
+        // geometry (the rebuild follows).
         let alone = |i: usize| left_alone(cloud.mass[i] / cloud.geometry.volume[i], h, &physics);
         let leaves: Vec<Option<usize>> = (0..cloud.x.len())
             .map(|i| {

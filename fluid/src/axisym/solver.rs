@@ -398,7 +398,7 @@ pub struct Limiter {
     pub speed_m_s: f64,
     /// Its sound speed, m/s.
     pub sound_m_s: f64,
-    /// Whether the viscous limit ρh²/(μ + μ_t) set the step (otherwise h/(a + |u|)).
+    /// Whether the viscous limit ρh²/(2(μ + μ_t)) set the step (otherwise h/(a + |u|)).
     pub viscous: bool,
 }
 
