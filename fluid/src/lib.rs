@@ -1,9 +1,12 @@
 //! The macro scale's fluid: weakly compressible water solved with the finite volume
-//! particle method (paper §II.A.1, §II.B), on square top-hat kernels whose interaction
-//! vectors are exact and cheap for moving particles.
+//! particle method (paper §II.A.1, §II.B), on top-hat kernels whose interaction vectors
+//! are exact: squares (fixed particles) and discs (moving ones) in the meridional plane,
+//! spheres in 3-D.
 //!
 //! * [`axisym::geometry`]: interaction vectors Γ_ij, cloud-boundary vectors, volumes and
 //!   areas in the meridional plane of an axisymmetric flow;
+//! * [`three`]: the same fluid in 3-D on sphere-supported kernels with exact interaction
+//!   vectors ([`fvpm::geometry`]), checked against the axisymmetric solver on the jet;
 //! * [`tait`]: the Tait equation of state (paper eq. 4);
 //! * [`ausm_plus`]: Liou's AUSM+ interface flux for the isothermal, weakly compressible
 //!   equations, with the particles' own velocity (ALE).
@@ -20,3 +23,4 @@
 pub mod ausm_plus;
 pub mod axisym;
 pub mod tait;
+pub mod three;

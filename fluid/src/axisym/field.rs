@@ -238,6 +238,21 @@ impl AxisymField {
     }
 }
 
+/// A water particle as the averager sees it, in the meridional plane.
+struct Sample {
+    /// Radius and height, m.
+    r: f64,
+    z: f64,
+    /// Kernel radius, m.
+    h: f64,
+    /// (u_r, u_z), m/s.
+    u: P2,
+    /// Pressure, Pa.
+    p: f64,
+    /// k and ε, m²/s² and m²/s³ (0 when laminar).
+    turbulence: [f64; 2],
+}
+
 /// Sums the particles' values at the grid's nodes over steps ([`Averager::add`]) into an
 /// [`AxisymField`] ([`Averager::field`]).
 #[derive(Debug, Clone)]
@@ -285,12 +300,63 @@ impl Averager {
             Frame::Axisymmetric,
             "the averaged field is axisymmetric"
         );
-        self.steps += 1;
-        self.turbulent |= cloud.turbulence.is_some();
-        let water: Vec<usize> = (0..cloud.x.len())
+        let water: Vec<Sample> = (0..cloud.x.len())
             .filter(|&i| cloud.kind[i] != Kind::Wall)
+            .map(|i| Sample {
+                r: cloud.x[i][0],
+                z: cloud.x[i][1],
+                h: cloud.h[i],
+                u: f.u[i],
+                p: f.p[i],
+                turbulence: [cloud.k[i], cloud.epsilon[i]],
+            })
             .collect();
-        let Some(reach) = water.iter().map(|&i| cloud.h[i]).reduce(f64::max) else {
+        self.add_samples(&water, &cloud.plate_pressure(), cloud.turbulence.is_some());
+    }
+
+    /// Adds one step of a 3-D cloud ([`crate::three`], laminar) azimuthally averaged:
+    /// each fluid or inlet particle at its (r, z) with its velocity's radial and axial
+    /// parts, covering the nodes within its kernel radius in the meridional plane (its
+    /// kernel's section there); the plate's row takes the wall's pressure averaged over
+    /// rings one spacing wide ([`crate::three::jet::plate_pressure`]). The 3-D cloud's
+    /// axis is z, its plate at z = 0.
+    pub fn add_3d(
+        &mut self,
+        cloud: &crate::three::solver::Cloud,
+        f: &crate::three::solver::Fields,
+    ) {
+        let spacing = self.r.get(1).map_or(1.0, |r1| r1 - self.r[0]);
+        let water: Vec<Sample> = (0..cloud.x.len())
+            .filter(|&i| cloud.kind[i] != Kind::Wall)
+            .map(|i| {
+                let [x, y, z] = cloud.x[i];
+                let r = x.hypot(y);
+                let u = f.u[i];
+                let radial = if r > 0.0 {
+                    (u[0] * x + u[1] * y) / r
+                } else {
+                    0.0
+                };
+                Sample {
+                    r,
+                    z,
+                    h: cloud.h[i],
+                    u: [radial, u[2]],
+                    p: f.p[i],
+                    turbulence: [0.0; 2],
+                }
+            })
+            .collect();
+        let plate = crate::three::jet::plate_pressure(cloud, spacing);
+        self.add_samples(&water, &plate, false);
+    }
+
+    /// Adds one step of water samples, the plate's pressure `plate` ((r, p) rising in r)
+    /// on the row z = 0.
+    fn add_samples(&mut self, water: &[Sample], plate: &[(f64, f64)], turbulent: bool) {
+        self.steps += 1;
+        self.turbulent |= turbulent;
+        let Some(reach) = water.iter().map(|s| s.h).reduce(f64::max) else {
             return;
         };
         // Bins of the largest kernel radius over the grid's extent.
@@ -301,9 +367,8 @@ impl Averager {
             (z_end / reach).floor() as usize + 1,
         );
         let mut bins: Vec<Vec<usize>> = vec![Vec::new(); br * bz];
-        for &i in &water {
-            let [r, z] = cloud.x[i];
-            let (kr, kz) = ((r / reach).floor(), (z / reach).floor());
+        for (i, s) in water.iter().enumerate() {
+            let (kr, kz) = ((s.r / reach).floor(), (s.z / reach).floor());
             if kr >= -1.0 && kz >= -1.0 && kr <= br as f64 && kz <= bz as f64 {
                 // A particle just outside the grid can still cover its edge nodes.
                 let kr = (kr.max(0.0) as usize).min(br - 1);
@@ -316,7 +381,6 @@ impl Averager {
         // linearly in r (held at the ends), so that it integrates to the plate force. The
         // particles next to the wall read less (about 0.65 of it on the jet): the
         // interface pressure adds the fluid's push toward the wall.
-        let plate = cloud.plate_pressure();
         let plate_pressure = |r: f64| -> Option<f64> {
             let (first, last) = (plate.first()?, plate.last()?);
             if r <= first.0 {
@@ -340,13 +404,13 @@ impl Averager {
                 for bz_ in kz.saturating_sub(1)..(kz + 2).min(bz) {
                     for br_ in kr.saturating_sub(1)..(kr + 2).min(br) {
                         for &q in &bins[bz_ * br + br_] {
-                            let [xr, xz] = cloud.x[q];
-                            if (xr - r).hypot(xz - z) < cloud.h[q] {
-                                u[0] += f.u[q][0];
-                                u[1] += f.u[q][1];
-                                p += f.p[q];
-                                t[0] += cloud.k[q];
-                                t[1] += cloud.epsilon[q];
+                            let s = &water[q];
+                            if (s.r - r).hypot(s.z - z) < s.h {
+                                u[0] += s.u[0];
+                                u[1] += s.u[1];
+                                p += s.p;
+                                t[0] += s.turbulence[0];
+                                t[1] += s.turbulence[1];
                                 n += 1;
                             }
                         }

@@ -346,7 +346,7 @@ impl JetSpec {
         }
     }
 
-    fn check(&self) -> Result<(), JetError> {
+    pub(crate) fn check(&self) -> Result<(), JetError> {
         let pos = |name: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
@@ -818,7 +818,7 @@ pub fn run(
 
 /// Whether a particle of density `rho` (kg/m³) and kernel radius `h` (m) is so nearly
 /// alone that its viscous step ρh²/(2μ) is shorter than water's acoustic step h/a0.
-fn left_alone(rho: f64, h: f64, physics: &Physics) -> bool {
+pub(crate) fn left_alone(rho: f64, h: f64, physics: &Physics) -> bool {
     physics.viscosity > 0.0 && rho * h * physics.eos.a0 < 2.0 * physics.viscosity
 }
 

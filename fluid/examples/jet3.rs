@@ -1,0 +1,126 @@
+//! The paper's impinging jet in 3-D beside the axisymmetric one on the same spec — the 3-D
+//! solver's check (`fluid::three::jet`):
+//! `cargo run --release -p fluid --example jet3 -- [--per-diameter N] [--method exact|surface:P]
+//! [--max-time S] [--tolerance T] [--no-axisym]`.
+//! Defaults: 8 per diameter, the exact geometry, 10 ms, 2 % between windows; the paper's
+//! jet otherwise (`JetSpec::default()`, laminar). Prints each 3-D window (plate force,
+//! particles, steps, wall time), then both runs' plate force over ρQC0 as resolved, the
+//! stagnation pressure over ½ρC0², the film against r0²/(2r), and their cost.
+
+use anyhow::{Context, Result, bail};
+use fluid::axisym::jet::{JetSpec, run as run_axisym};
+use fluid::three::jet::run;
+use fvpm::Method;
+
+fn main() -> Result<()> {
+    let mut spec = JetSpec {
+        per_diameter: 8,
+        ..JetSpec::default()
+    };
+    let (mut max_time, mut tolerance, mut method, mut axisym) = (0.01, 0.02, Method::Exact, true);
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        let mut value = |name: &str| args.next().with_context(|| format!("{name} needs a value"));
+        match a.as_str() {
+            "--per-diameter" => {
+                spec.per_diameter = value("--per-diameter")?
+                    .parse()
+                    .context("--per-diameter: a whole number")?
+            }
+            "--max-time" => max_time = value("--max-time")?.parse().context("--max-time: s")?,
+            "--tolerance" => tolerance = value("--tolerance")?.parse().context("--tolerance")?,
+            "--method" => {
+                let v = value("--method")?;
+                method = match v.as_str() {
+                    "exact" => Method::Exact,
+                    s => match s.strip_prefix("surface:").map(str::parse::<usize>) {
+                        Some(Ok(points)) if points > 0 => Method::Surface { points },
+                        _ => bail!("--method {v:?}: expected exact or surface:POINTS"),
+                    },
+                }
+            }
+            "--no-axisym" => axisym = false,
+            other => bail!(
+                "{other:?}: expected --per-diameter, --method, --max-time, --tolerance or --no-axisym"
+            ),
+        }
+    }
+    let rho_c2 = 0.5 * 998.2 * spec.speed * spec.speed;
+    let film = |r: f64, r0: f64| r0 * r0 / (2.0 * r);
+    let reference = if axisym {
+        let a =
+            run_axisym(&spec, max_time, tolerance, |_, _| {}).context("the axisymmetric jet")?;
+        println!(
+            "axisymmetric, {} per diameter: {:.4} ρQC0 (past the plate radius {:.4}), {:.4} ½ρC0² (the fluid by the centre {:.3}), ∂u_r/∂r {:.3} C0/r0, steady at {:.2} ms, {:.1} s, {} steps, {} particle-steps",
+            spec.per_diameter,
+            a.plate_force_n / a.momentum_flux_n,
+            a.budget.beyond_plate_n / a.momentum_flux_n,
+            a.stagnation_pressure_pa / rho_c2,
+            a.centre_fluid_pressure_pa / rho_c2,
+            a.stagnation_gradient_per_s * spec.radius / spec.speed,
+            1e3 * a.steady_at_s,
+            a.fluid_wall_time_s,
+            a.steps,
+            a.particle_steps
+        );
+        Some(a)
+    } else {
+        None
+    };
+    let r = run(&spec, method, max_time, tolerance, |w, _| {
+        println!(
+            "t = {:.3} ms: {:.4} N ({:+.2} %), {} particles, {} steps, dt {:.2e}–{:.2e} s, {:.0} s",
+            1e3 * w.time_s,
+            w.plate_force_n,
+            100.0 * w.change,
+            w.particles,
+            w.steps,
+            w.step_range_s[0],
+            w.step_range_s[1],
+            w.wall_s
+        );
+    })
+    .context("the 3-D jet")?;
+    println!(
+        "3-D, {} per diameter ({method:?}): {} inlet columns, resolved radius {:.4} mm; {:.4} ρQC0 ({:.4} N of {:.4}), {:.4} ½ρC0² (the fluid by the centre {:.3}), ∂u_r/∂r {:.3} C0/r0, steady at {:.2} ms",
+        spec.per_diameter,
+        r.inlet_columns,
+        1e3 * r.resolved_radius_m,
+        r.plate_force_n / r.momentum_flux_n,
+        r.plate_force_n,
+        r.momentum_flux_n,
+        r.stagnation_pressure_pa / rho_c2,
+        r.centre_fluid_pressure_pa / rho_c2,
+        r.stagnation_gradient_per_s * spec.radius / spec.speed,
+        1e3 * r.steady_at_s
+    );
+    println!(
+        "3-D: the wall past the plate radius carries {:.4} N ({:.4} of the momentum flux)",
+        r.beyond_plate_force_n,
+        r.beyond_plate_force_n / r.momentum_flux_n
+    );
+    println!(
+        "3-D cost: {:.1} s ({:.1} s neighbours and geometry at the steps' ends, half of those computed), {} steps, {} particle-steps ({:.3e}/s), at most {} particles",
+        r.fluid_wall_time_s,
+        r.geometry_wall_time_s,
+        r.steps,
+        r.particle_steps,
+        r.particle_steps as f64 / r.fluid_wall_time_s,
+        r.particles_max
+    );
+    println!("film (water's depth over r0²/(2r)): r mm, 3-D, axisymmetric");
+    for (k, f) in r.film_thickness_m.iter().enumerate() {
+        let other = reference
+            .as_ref()
+            .and_then(|a| a.film_thickness_m.get(k))
+            .map_or(String::from("—"), |g| {
+                format!("{:.3}", g[1] / film(g[0], spec.radius))
+            });
+        println!(
+            "  {:.3}  {:.3}  {other}",
+            1e3 * f[0],
+            f[1] / film(f[0], spec.radius)
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,112 @@
+use super::*;
+
+#[test]
+fn the_3d_jet_refuses_what_it_does_not_build() {
+    let k = JetSpec {
+        per_diameter: 8,
+        turbulence: Some(crate::axisym::turbulence::KEpsilon::default()),
+        ..JetSpec::default()
+    };
+    let e = run(&k, Method::Exact, 1e-3, 0.02, |_, _| {});
+    assert!(matches!(e, Err(JetError::NotSupported(_))), "{e:?}");
+    let bad = JetSpec {
+        per_diameter: 2,
+        ..JetSpec::default()
+    };
+    assert!(matches!(
+        run(&bad, Method::Exact, 1e-3, 0.02, |_, _| {}),
+        Err(JetError::Spec(_))
+    ));
+}
+
+#[test]
+fn the_nominal_inlet_carries_the_jets_mass_flux() {
+    // At 8 per diameter the columns are chosen and spaced so that the resolved jet's
+    // radius is r0 to 10⁻⁵ (the secant's tolerance).
+    let spec = JetSpec {
+        per_diameter: 8,
+        ..JetSpec::default()
+    };
+    let dx = 2.0 * spec.radius / 8.0;
+    let h = spec.kernel_ratio * dx;
+    let (c, m) = inlet(&spec, dx, h, 998.2, Method::Exact).unwrap();
+    let resolved = (m.iter().sum::<f64>() / (dx * 998.2 * PI)).sqrt();
+    assert!(
+        (resolved / spec.radius - 1.0).abs() < 0.05,
+        "{resolved} with {} columns",
+        c.len()
+    );
+    // Symmetric about the axis: the columns' centroid on it.
+    let cx: f64 = c.iter().map(|p| p[0]).sum::<f64>();
+    let cy: f64 = c.iter().map(|p| p[1]).sum::<f64>();
+    assert!(cx.abs() < 1e-12 && cy.abs() < 1e-12);
+}
+
+#[test]
+fn the_plate_pressure_and_the_azimuthal_average_read_a_known_field() {
+    // Two layers of wall particles on the lattice out to 1 mm and four layers of water
+    // over 0.8 mm of it. Each wall particle carrying half of 1000 Pa × Δx² toward the
+    // plate: every ring reads 1000 Pa. Water moving radially outward at 3 m/s and down at
+    // 1 m/s everywhere: every node the water covers off the plate and the axis reads
+    // (u_r, u_z) = (3, −1) m/s to round-off.
+    let dx = 1e-4;
+    let (mut x, mut kind) = (Vec::new(), Vec::new());
+    for p in disc(1e-3, dx) {
+        for w in 0..2 {
+            x.push([p[0], p[1], -(w as f64 + 0.5) * dx]);
+            kind.push(Kind::Wall);
+        }
+    }
+    for p in disc(8e-4, dx) {
+        for l in 0..4 {
+            x.push([p[0], p[1], (l as f64 + 0.5) * dx]);
+            kind.push(Kind::Fluid);
+        }
+    }
+    let n = x.len();
+    let mut c = Cloud::at_rest(x, vec![1.2 * dx; n], kind, &vec![998.2; n], Method::Exact).unwrap();
+    c.wall_spacing = dx;
+    for i in 0..n {
+        if c.kind[i] == Kind::Wall {
+            c.wall_load[i] = [0.0, 0.0, -0.5 * 1000.0 * dx * dx];
+        }
+    }
+    let plate = plate_pressure(&c, dx);
+    assert!(plate.len() >= 10, "{}", plate.len());
+    for (r, p) in &plate {
+        assert!((p - 1000.0).abs() < 1e-9, "{r}: {p}");
+    }
+    let u: Vec<V3> =
+        c.x.iter()
+            .map(|p| {
+                let r = p[0].hypot(p[1]);
+                [3.0 * p[0] / r, 3.0 * p[1] / r, -1.0]
+            })
+            .collect();
+    let f = super::super::solver::Fields {
+        rho: vec![998.2; n],
+        p: vec![0.0; n],
+        u,
+        a: vec![100.0; n],
+    };
+    let mut averager = Averager::new(dx, 6e-4, 3e-4);
+    averager.add_3d(&c, &f);
+    let field = averager.field();
+    let mut checked = 0;
+    for j in 1..field.z.len() {
+        for i in 1..field.r.len() {
+            let k = field.index(i, j);
+            if field.liquid_fraction[k] > 0.0 {
+                let [ur, uz] = field.velocity[k];
+                assert!(
+                    (ur - 3.0).abs() < 1e-12 && (uz + 1.0).abs() < 1e-12,
+                    "{i} {j}: {ur} {uz}"
+                );
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked >= 18, "{checked}");
+    // The plate's row carries the wall's pressure.
+    assert!((field.pressure[field.index(3, 0)] - 1000.0).abs() < 1e-9);
+}

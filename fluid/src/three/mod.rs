@@ -1,0 +1,11 @@
+//! The three-dimensional formulation: particles on sphere-supported top-hat kernels
+//! whose interaction vectors, boundary vectors and volumes come from [`fvpm::geometry`]
+//! (exact, [`fvpm::Method::Exact`], or by a surface quadrature whose point count is the
+//! accuracy knob), recomputed at every stage as the particles move with the fluid.
+//! The same fluxes as the axisymmetric solver ([`crate::axisym`]), with nothing
+//! mirrored and no hoop terms: its check is the jet, run in both ([`jet`]).
+
+pub mod jet;
+/// How the 3-D geometry is computed (the accuracy knob), re-exported from `fvpm`.
+pub use fvpm::Method;
+pub mod solver;

@@ -1,0 +1,740 @@
+//! The weakly compressible FVPM fluid in three dimensions: mass and momentum of every
+//! particle (paper eqs. 1–2 with the Tait pressure, eq. 4, and the Newtonian stress,
+//! eqs. 5–6), AUSM+-up fluxes, Heun's RK2, on sphere-supported top-hat kernels whose
+//! geometry ([`fvpm::geometry`]) is recomputed at every stage. With m_i = V_i ρ_i and
+//! q_i = m_i u_i:
+//!
+//!   dm_i/dt = −Σ_j |Γ_ij| ṁ(i→j),
+//!   dq_i/dt = −Σ_j |Γ_ij| f(i→j) + Σ_j ½(s_i + s_j)·Γ_ij + m_i g,
+//!
+//! ṁ and f the AUSM+-up mass and momentum fluxes along Γ_ij/|Γ_ij| through an interface
+//! moving at ½(ẋ_i + ẋ_j). With the geometry's identity Σ_j Γ_ij + Γ_i^b = 0 a uniform
+//! pressure exerts no force. Velocity gradients are
+//! ∇u_i = [Σ_j ½(u_i + u_j) ⊗ Γ_ij + u_i ⊗ Γ_i^b]/V_i, exact for a uniform field.
+//!
+//! The axisymmetric solver's options ([`crate::axisym::solver`]) with the same meaning,
+//! as far as they are built here: the wall as particles or as a mirror with its
+//! two-point no-slip traction ([`WallFlux`]), the wall stop, the particle-velocity
+//! correction (away from every neighbour), the velocity diffusion on the raw or the
+//! reconstructed jump ([`VelocityJump`]), the stress or two-point viscous operator
+//! ([`Viscous`]). Not built in 3-D, each a typed [`StepError::NotSupported`]: the
+//! consistent reconstruction, the exact interface velocity, turbulence, periodic cells,
+//! fixed particles.
+
+// Component loops over (x, y, z) read as the formulas do.
+#![allow(clippy::needless_range_loop)]
+
+use fvpm::vec3::{V3, dot, norm, sub};
+use fvpm::{Geometry, GeometryError, Method, Neighbours, geometry};
+use rayon::prelude::*;
+
+use crate::ausm_plus::{Flux, State, flux_up_jump, flux_up_with};
+pub use crate::axisym::solver::{Kind, VelocityJump, Viscous, WallFlux};
+use crate::tait::Tait;
+
+/// The fluid's physics in 3-D.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Physics {
+    /// Equation of state.
+    pub eos: Tait,
+    /// Dynamic viscosity μ, Pa s (0: inviscid).
+    pub viscosity: f64,
+    /// Gravity (x, y, z), m/s².
+    pub gravity: V3,
+    /// AUSM+-up's reference Mach number for the low-Mach scaling (0–1]; 1: unscaled.
+    pub mach_ref: f64,
+    /// The lowest gauge pressure the water takes, Pa (−∞: none;
+    /// [`crate::axisym::solver::Physics::pressure_floor`]).
+    pub pressure_floor: f64,
+    /// AUSM+-up's velocity-diffusion coefficient K_u.
+    pub velocity_diffusion: f64,
+    /// What the velocity diffusion acts on (raw or reconstructed; the consistent
+    /// reconstruction is not built in 3-D).
+    pub velocity_jump: VelocityJump,
+    /// How the viscous force is discretised.
+    pub viscous: Viscous,
+}
+
+impl Default for Physics {
+    /// Water (μ = 1.0e-3 Pa s, ρ₀ = 998.2 kg/m³) with a0 = 100 m/s, gravity −9.81 m/s² on z.
+    fn default() -> Self {
+        Self {
+            eos: Tait::water(100.0),
+            viscosity: 1.0e-3,
+            gravity: [0.0, 0.0, -9.81],
+            mach_ref: 1.0,
+            pressure_floor: f64::NEG_INFINITY,
+            velocity_diffusion: crate::ausm_plus::K_U,
+            velocity_jump: VelocityJump::Reconstructed,
+            viscous: Viscous::Stress,
+        }
+    }
+}
+
+/// Why a step cannot be taken.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StepError {
+    /// The geometry failed (coincident kernels, or a value not finite).
+    #[error(transparent)]
+    Geometry(#[from] GeometryError),
+    /// A combination the 3-D solver does not build.
+    #[error("not supported in 3-D: {0}")]
+    NotSupported(&'static str),
+    /// A particle lost its volume or its state is not finite.
+    #[error("particle {i} at ({:.4e}, {:.4e}, {:.4e}) m: {what}", x[0], x[1], x[2])]
+    Broken {
+        /// The particle.
+        i: usize,
+        /// Where it is, m.
+        x: V3,
+        /// What went wrong.
+        what: &'static str,
+    },
+}
+
+/// A 3-D particle cloud and its state.
+#[derive(Debug, Clone)]
+pub struct Cloud {
+    /// Positions (x, y, z), m.
+    pub x: Vec<V3>,
+    /// Kernel radii, m.
+    pub h: Vec<f64>,
+    /// What each particle is.
+    pub kind: Vec<Kind>,
+    /// How the geometry is computed (the accuracy knob: exact, or a surface quadrature).
+    pub method: Method,
+    /// The neighbours at `x`.
+    pub neighbours: Neighbours,
+    /// The geometry at `x`.
+    pub geometry: Geometry,
+    /// Masses m_i = V_i ρ_i, kg.
+    pub mass: Vec<f64>,
+    /// Momenta, kg m/s.
+    pub momentum: Vec<V3>,
+    /// Simulated time, s.
+    pub time: f64,
+    /// The fluid's force on the walls over the last step, N.
+    pub wall_force: V3,
+    /// Speed of the particle-velocity correction, m/s (0: particles move with the fluid;
+    /// [`crate::axisym::solver::Cloud::shift`]).
+    pub shift: f64,
+    /// How fluid and wall particles exchange fluxes.
+    pub wall_flux: WallFlux,
+    /// Fluid particles within 0.4 (h_i + h_j) of a wall particle do not move toward the
+    /// wall ([`crate::axisym::solver::Cloud::wall_stop`]).
+    pub wall_stop: bool,
+    /// The wall particles' spacing, m (the distance to a mirror wall's surface is the
+    /// nearest wall particle's less half of it).
+    pub wall_spacing: f64,
+    /// The fluid's force on each wall particle over the last step, N (0 for the others).
+    pub wall_load: Vec<V3>,
+}
+
+/// Densities, pressures, velocities and sound speeds, per particle.
+#[derive(Debug, Clone, Default)]
+pub struct Fields {
+    /// Density, kg/m³.
+    pub rho: Vec<f64>,
+    /// Pressure, Pa.
+    pub p: Vec<f64>,
+    /// Velocity, m/s.
+    pub u: Vec<V3>,
+    /// Sound speed, m/s.
+    pub a: Vec<f64>,
+}
+
+/// The particle that sets the stable step ([`Cloud::limiting_step`]), as it was then.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limiter {
+    /// Its index in the cloud.
+    pub index: usize,
+    /// What it is.
+    pub kind: Kind,
+    /// Where it is, m.
+    pub position_m: V3,
+    /// Its density over ρ0.
+    pub density_ratio: f64,
+    /// Its speed, m/s.
+    pub speed_m_s: f64,
+    /// Whether the viscous limit set the step (otherwise the acoustic one).
+    pub viscous: bool,
+}
+
+impl Physics {
+    /// The options this solver does not build.
+    pub fn check(&self) -> Result<(), StepError> {
+        if self.velocity_jump == VelocityJump::Consistent {
+            return Err(StepError::NotSupported(
+                "the consistent reconstruction (raw or reconstructed jump only)",
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl Cloud {
+    /// Particles at `x` with kernel radii `h`, at rest with the densities `rho` (kg/m³):
+    /// their masses come from the volumes of `method`'s geometry.
+    pub fn at_rest(
+        x: Vec<V3>,
+        h: Vec<f64>,
+        kind: Vec<Kind>,
+        rho: &[f64],
+        method: Method,
+    ) -> Result<Self, StepError> {
+        let (neighbours, g) = geometry_at(&x, &h, method)?;
+        let mass = g.volume.iter().zip(rho).map(|(v, r)| v * r).collect();
+        let n = x.len();
+        Ok(Self {
+            x,
+            h,
+            kind,
+            method,
+            neighbours,
+            geometry: g,
+            mass,
+            momentum: vec![[0.0; 3]; n],
+            time: 0.0,
+            wall_force: [0.0; 3],
+            shift: 0.0,
+            wall_flux: WallFlux::Particle,
+            wall_stop: false,
+            wall_spacing: 0.0,
+            wall_load: vec![[0.0; 3]; n],
+        })
+    }
+
+    /// Densities, pressures, velocities and sound speeds now.
+    pub fn fields(&self, physics: &Physics) -> Result<Fields, StepError> {
+        fields_at(
+            &self.x,
+            &self.geometry,
+            &self.kind,
+            &self.mass,
+            &self.momentum,
+            physics,
+        )
+    }
+
+    /// One Heun step of `dt` (s): the geometry at the predictor's positions and at the
+    /// step's end.
+    pub fn step(&mut self, dt: f64, physics: &Physics) -> Result<(), StepError> {
+        self.step_deferring_geometry(dt, physics)?;
+        self.rebuild()
+    }
+
+    /// [`Cloud::step`] without the geometry at the step's end: [`Cloud::rebuild`] must
+    /// follow before the cloud is used (after the caller has added or removed particles,
+    /// so that one geometry serves).
+    pub(crate) fn step_deferring_geometry(
+        &mut self,
+        dt: f64,
+        physics: &Physics,
+    ) -> Result<(), StepError> {
+        physics.check()?;
+        let k1 = derivative(
+            &self.x,
+            &self.neighbours,
+            &self.geometry,
+            self,
+            &self.mass,
+            &self.momentum,
+            physics,
+        )?;
+        let n = self.x.len();
+        let (mut x1, mut m1, mut q1) = (self.x.clone(), self.mass.clone(), self.momentum.clone());
+        for i in 0..n {
+            for d in 0..3 {
+                x1[i][d] += dt * k1.dx[i][d];
+                q1[i][d] += dt * k1.dq[i][d];
+            }
+            m1[i] += dt * k1.dm[i];
+        }
+        let (nb1, g1) = geometry_at(&x1, &self.h, self.method)?;
+        let k2 = derivative(&x1, &nb1, &g1, self, &m1, &q1, physics)?;
+        for i in 0..n {
+            for d in 0..3 {
+                self.x[i][d] += 0.5 * dt * (k1.dx[i][d] + k2.dx[i][d]);
+                self.momentum[i][d] += 0.5 * dt * (k1.dq[i][d] + k2.dq[i][d]);
+            }
+            self.mass[i] += 0.5 * dt * (k1.dm[i] + k2.dm[i]);
+        }
+        self.wall_force = std::array::from_fn(|d| 0.5 * (k1.wall_force[d] + k2.wall_force[d]));
+        self.wall_load = k1
+            .wall_load
+            .iter()
+            .zip(&k2.wall_load)
+            .map(|(a, b)| std::array::from_fn(|d| 0.5 * (a[d] + b[d])))
+            .collect();
+        self.time += dt;
+        Ok(())
+    }
+
+    /// Adds a particle at `x` with kernel radius `h`, mass `mass` (kg) and velocity `u`
+    /// (m/s); the geometry is rebuilt by [`Cloud::rebuild`].
+    pub fn push(&mut self, x: V3, h: f64, kind: Kind, mass: f64, u: V3) {
+        self.x.push(x);
+        self.h.push(h);
+        self.kind.push(kind);
+        self.mass.push(mass);
+        self.momentum.push(u.map(|c| mass * c));
+        self.wall_load.push([0.0; 3]);
+    }
+
+    /// Keeps the particles whose `keep` entry is true (the geometry is rebuilt by
+    /// [`Cloud::rebuild`]).
+    pub fn retain(&mut self, keep: &[bool]) {
+        assert_eq!(keep.len(), self.x.len(), "one entry per particle");
+        fn by<T>(v: &mut Vec<T>, keep: &[bool]) {
+            let mut k = keep.iter();
+            v.retain(|_| k.next().copied().unwrap_or(false));
+        }
+        by(&mut self.x, keep);
+        by(&mut self.h, keep);
+        by(&mut self.kind, keep);
+        by(&mut self.mass, keep);
+        by(&mut self.momentum, keep);
+        by(&mut self.wall_load, keep);
+    }
+
+    /// Recomputes the neighbours and the geometry at the particles' positions.
+    pub fn rebuild(&mut self) -> Result<(), StepError> {
+        (self.neighbours, self.geometry) = geometry_at(&self.x, &self.h, self.method)?;
+        Ok(())
+    }
+
+    /// The largest stable step (s) at CFL number `cfl` and the particle that sets it:
+    /// acoustic h/(a + |u|) and viscous ρh²/(2μ) limits (mirror walls left out).
+    pub fn limiting_step(
+        &self,
+        physics: &Physics,
+        cfl: f64,
+    ) -> Result<(f64, Option<Limiter>), StepError> {
+        let f = self.fields(physics)?;
+        let mut dt = f64::INFINITY;
+        let mut by: Option<(usize, bool)> = None;
+        for i in 0..self.x.len() {
+            if self.wall_flux == WallFlux::Mirror && self.kind[i] == Kind::Wall {
+                continue;
+            }
+            let acoustic = cfl * self.h[i] / (f.a[i] + norm(f.u[i]));
+            if acoustic < dt {
+                (dt, by) = (acoustic, Some((i, false)));
+            }
+            if physics.viscosity > 0.0 {
+                let viscous = cfl * 0.5 * f.rho[i] * self.h[i] * self.h[i] / physics.viscosity;
+                if viscous < dt {
+                    (dt, by) = (viscous, Some((i, true)));
+                }
+            }
+        }
+        Ok((
+            dt,
+            by.map(|(i, viscous)| Limiter {
+                index: i,
+                kind: self.kind[i],
+                position_m: self.x[i],
+                density_ratio: f.rho[i] / physics.eos.rho0,
+                speed_m_s: norm(f.u[i]),
+                viscous,
+            }),
+        ))
+    }
+}
+
+/// The neighbours and geometry of particles at `x` with kernel radii `h`.
+pub(crate) fn geometry_at(
+    x: &[V3],
+    h: &[f64],
+    method: Method,
+) -> Result<(Neighbours, Geometry), StepError> {
+    let nb = Neighbours::find(x, h);
+    let g = geometry(x, h, &nb, method)?;
+    Ok((nb, g))
+}
+
+fn fields_at(
+    x: &[V3],
+    geometry: &Geometry,
+    kind: &[Kind],
+    mass: &[f64],
+    momentum: &[V3],
+    physics: &Physics,
+) -> Result<Fields, StepError> {
+    let n = x.len();
+    let (mut rho, mut p, mut u, mut a) =
+        (vec![0.0; n], vec![0.0; n], vec![[0.0; 3]; n], vec![0.0; n]);
+    for i in 0..n {
+        let v = geometry.volume[i];
+        if !(v > 0.0 && mass[i] > 0.0 && mass[i].is_finite()) {
+            return Err(StepError::Broken {
+                i,
+                x: x[i],
+                what: "no volume or mass left",
+            });
+        }
+        // An inlet is a free jet's water: reference density, no gauge pressure.
+        rho[i] = if kind[i] == Kind::Inlet {
+            physics.eos.rho0
+        } else {
+            mass[i] / v
+        };
+        p[i] = physics.eos.pressure(rho[i]).max(physics.pressure_floor);
+        a[i] = physics.eos.sound_speed(rho[i]);
+        if kind[i] != Kind::Wall {
+            u[i] = momentum[i].map(|q| q / mass[i]);
+        }
+        if !(p[i].is_finite() && u[i].iter().all(|c| c.is_finite())) {
+            return Err(StepError::Broken {
+                i,
+                x: x[i],
+                what: "pressure or velocity not finite",
+            });
+        }
+    }
+    Ok(Fields { rho, p, u, a })
+}
+
+struct Derivative {
+    wall_force: V3,
+    wall_load: Vec<V3>,
+    dx: Vec<V3>,
+    dm: Vec<f64>,
+    dq: Vec<V3>,
+}
+
+/// A fluid particle next to a mirror wall: the wall's unit normal (into the wall) and
+/// the distance to its surface, m.
+struct MirrorWall {
+    normal: V3,
+    distance: f64,
+}
+
+/// What particle `i` sees of the wall particles among its neighbours: the wall's unit
+/// normal (into the wall, Σ Γ_ij over them), the distance to the nearest, and to the
+/// nearest within 0.4 (h_i + h_j) (∞ if none is that near); none without a wall
+/// neighbour.
+fn wall_side(
+    i: usize,
+    c: &Cloud,
+    x: &[V3],
+    nb: &Neighbours,
+    g: &Geometry,
+) -> Option<(V3, f64, f64)> {
+    let (mut nearest, mut close, mut normal) = (f64::INFINITY, f64::INFINITY, [0.0; 3]);
+    let gam = &g.gamma[nb.offset[i]..nb.offset[i + 1]];
+    for (&j, gij) in nb.row(i).iter().zip(gam) {
+        let j = j as usize;
+        if c.kind[j] != Kind::Wall {
+            continue;
+        }
+        for d in 0..3 {
+            normal[d] += gij[d];
+        }
+        let dist = norm(sub(x[j], x[i]));
+        nearest = nearest.min(dist);
+        if dist < 0.4 * (c.h[i] + c.h[j]) {
+            close = close.min(dist);
+        }
+    }
+    let len = norm(normal);
+    (nearest.is_finite() && len > 0.0).then(|| (normal.map(|v| v / len), nearest, close))
+}
+
+/// The velocity gradient of particle `i`, grad[c][d] = ∂u_c/∂x_d.
+fn velocity_gradient(i: usize, nb: &Neighbours, g: &Geometry, u: &[V3]) -> [[f64; 3]; 3] {
+    let mut grad = [[0.0; 3]; 3];
+    let gam = &g.gamma[nb.offset[i]..nb.offset[i + 1]];
+    let ui = u[i];
+    for (&j, gij) in nb.row(i).iter().zip(gam) {
+        let uj = u[j as usize];
+        for c in 0..3 {
+            for d in 0..3 {
+                grad[c][d] += 0.5 * (ui[c] + uj[c]) * gij[d];
+            }
+        }
+    }
+    let v = g.volume[i];
+    for c in 0..3 {
+        for d in 0..3 {
+            grad[c][d] = (grad[c][d] + ui[c] * g.boundary[i][d]) / v;
+        }
+    }
+    grad
+}
+
+/// u_j − ½ ∇u_j d − (u_i + ½ ∇u_i d) along `n`, d = x_j − x_i.
+fn reconstructed_jump(ui: V3, uj: V3, gi: &[[f64; 3]; 3], gj: &[[f64; 3]; 3], d: V3, n: V3) -> f64 {
+    (0..3)
+        .map(|k| {
+            let slope = |gr: &[[f64; 3]; 3]| dot(gr[k], d);
+            (uj[k] - ui[k] - 0.5 * (slope(gi) + slope(gj))) * n[k]
+        })
+        .sum()
+}
+
+/// The rates at positions `x` with neighbours `nb` and geometry `g` (the cloud gives
+/// kinds, kernels and options).
+fn derivative(
+    x: &[V3],
+    nb: &Neighbours,
+    g: &Geometry,
+    c: &Cloud,
+    mass: &[f64],
+    momentum: &[V3],
+    physics: &Physics,
+) -> Result<Derivative, StepError> {
+    let kind = &c.kind;
+    let f = fields_at(x, g, kind, mass, momentum, physics)?;
+    let mirror = c.wall_flux == WallFlux::Mirror;
+    let sides: Vec<Option<(V3, f64, f64)>> = if mirror || c.wall_stop {
+        (0..x.len())
+            .into_par_iter()
+            .map(|i| {
+                (kind[i] != Kind::Wall)
+                    .then(|| wall_side(i, c, x, nb, g))
+                    .flatten()
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let walls: Vec<Option<MirrorWall>> = if mirror {
+        sides
+            .iter()
+            .map(|side| {
+                side.map(|(normal, nearest, _)| {
+                    let distance = if c.wall_spacing > 0.0 {
+                        nearest - 0.5 * c.wall_spacing
+                    } else {
+                        0.5 * nearest
+                    };
+                    MirrorWall {
+                        normal,
+                        distance: distance.max(0.05 * nearest),
+                    }
+                })
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let mu = physics.viscosity;
+    let viscous = mu > 0.0;
+    let reconstruct =
+        physics.velocity_jump != VelocityJump::Raw && physics.velocity_diffusion > 0.0;
+    let grads: Option<Vec<[[f64; 3]; 3]>> = (viscous || reconstruct).then(|| {
+        (0..x.len())
+            .into_par_iter()
+            .map(|i| velocity_gradient(i, nb, g, &f.u))
+            .collect()
+    });
+    let laplacian = physics.viscous == Viscous::Laplacian;
+    // Deviatoric stress μ(∇u + ∇uᵀ − ⅔ ∇·u I).
+    let s: Option<Vec<[[f64; 3]; 3]>> =
+        grads.as_ref().filter(|_| viscous && !laplacian).map(|gr| {
+            gr.par_iter()
+                .map(|g| {
+                    let div = g[0][0] + g[1][1] + g[2][2];
+                    std::array::from_fn(|a| {
+                        std::array::from_fn(|b| {
+                            let iso = if a == b { 2.0 * div / 3.0 } else { 0.0 };
+                            mu * (g[a][b] + g[b][a] - iso)
+                        })
+                    })
+                })
+                .collect()
+        });
+    let xdot: Vec<V3> = (0..x.len())
+        .into_par_iter()
+        .map(|i| match kind[i] {
+            Kind::Wall => [0.0; 3],
+            Kind::Inlet => f.u[i],
+            Kind::Fluid => {
+                let mut v = f.u[i];
+                if c.shift > 0.0 {
+                    for &j in nb.row(i) {
+                        let j = j as usize;
+                        let o = sub(x[i], x[j]);
+                        let d = norm(o);
+                        let q = 1.0 - d / (c.h[i] + c.h[j]);
+                        if d > 0.0 && q > 0.0 {
+                            let w = c.shift * q * q / d;
+                            for k in 0..3 {
+                                v[k] += w * o[k];
+                            }
+                        }
+                    }
+                }
+                if c.wall_stop
+                    && let Some((e, _, close)) = sides[i]
+                    && close.is_finite()
+                {
+                    let toward = dot(v, e);
+                    if toward > 0.0 {
+                        for k in 0..3 {
+                            v[k] -= toward * e[k];
+                        }
+                    }
+                }
+                v
+            }
+        })
+        .collect();
+    let state = |i: usize| State {
+        rho: f.rho[i],
+        u: f.u[i],
+        p: f.p[i],
+        a: f.a[i],
+    };
+    // The flux from fluid particle `i` into its wall image across the unit normal `n`,
+    // the interface at rest ([`crate::axisym::solver`]'s mirror wall): the Riemann
+    // problem sees only the approach along the wall's normal, reconstructed at the
+    // wall's surface and limited by the particle's own.
+    let wall_flux = |i: usize, j: usize, n: V3| {
+        let mut me = state(i);
+        if let Some(w) = &walls[i] {
+            let nw = w.normal;
+            let mut approach = dot(me.u, nw);
+            if let (Some(grads), true) = (&grads, reconstruct) {
+                let gr = &grads[i];
+                let at_wall: f64 = (0..3)
+                    .map(|k| (me.u[k] + w.distance * dot(gr[k], nw)) * nw[k])
+                    .sum();
+                approach = if approach * at_wall > 0.0 {
+                    approach.signum() * approach.abs().min(at_wall.abs())
+                } else {
+                    0.0
+                };
+            }
+            me.u = nw.map(|v| approach * v);
+        }
+        let hydro = f.rho[i] * dot(physics.gravity, sub(x[j], x[i]));
+        let image = State {
+            u: me.u.map(|v| -v),
+            p: me.p + hydro,
+            ..me
+        };
+        flux_up_with(
+            &me,
+            &image,
+            n,
+            [0.0; 3],
+            hydro,
+            physics.mach_ref,
+            physics.velocity_diffusion,
+        )
+    };
+    let rows: Vec<(f64, V3)> = (0..x.len())
+        .into_par_iter()
+        .map(|i| {
+            let me = state(i);
+            let (mut dm, mut dq) = (0.0, [0.0; 3]);
+            let span = nb.offset[i]..nb.offset[i + 1];
+            for (&j, gij) in nb.row(i).iter().zip(&g.gamma[span]) {
+                let j = j as usize;
+                let len = norm(*gij);
+                if len == 0.0 {
+                    continue;
+                }
+                let n = gij.map(|v| v / len);
+                let (wall_i, wall_j) = (kind[i] == Kind::Wall, kind[j] == Kind::Wall);
+                let fl: Flux<3> = if mirror && wall_i && wall_j {
+                    continue;
+                } else if mirror && wall_j {
+                    wall_flux(i, j, n)
+                } else if mirror && wall_i {
+                    let back = wall_flux(j, i, n.map(|v| -v));
+                    Flux {
+                        mass: -back.mass,
+                        momentum: back.momentum.map(|v| -v),
+                    }
+                } else {
+                    let other = state(j);
+                    let w: V3 = std::array::from_fn(|k| 0.5 * (xdot[i][k] + xdot[j][k]));
+                    let d = sub(x[j], x[i]);
+                    let rho = 0.5 * (f.rho[i] + f.rho[j]);
+                    let hydro = rho * dot(physics.gravity, d);
+                    let jump = grads
+                        .as_ref()
+                        .filter(|_| reconstruct && !wall_i && !wall_j)
+                        .map(|gr| reconstructed_jump(f.u[i], f.u[j], &gr[i], &gr[j], d, n));
+                    flux_up_jump(
+                        &me,
+                        &other,
+                        n,
+                        w,
+                        hydro,
+                        physics.mach_ref,
+                        physics.velocity_diffusion,
+                        jump,
+                    )
+                };
+                dm -= len * fl.mass;
+                for k in 0..3 {
+                    dq[k] -= len * fl.momentum[k];
+                }
+                if mirror && (wall_i || wall_j) {
+                    // The wall's no-slip traction on the fluid particle (its reaction on
+                    // the wall particle): −μ u_t / y over the face's share Γ_ij · n_w.
+                    let (fl_i, sign) = if wall_j { (i, 1.0) } else { (j, -1.0) };
+                    if let (true, Some(w)) = (viscous, &walls[fl_i]) {
+                        let u = f.u[fl_i];
+                        let along = dot(u, w.normal);
+                        let share = sign * dot(*gij, w.normal);
+                        let k = mu / w.distance * share;
+                        for d in 0..3 {
+                            dq[d] -= sign * k * (u[d] - along * w.normal[d]);
+                        }
+                    }
+                } else if viscous && laplacian {
+                    let k = mu * len / norm(sub(x[j], x[i]));
+                    for d in 0..3 {
+                        dq[d] += k * (f.u[j][d] - f.u[i][d]);
+                    }
+                } else if let Some(s) = &s {
+                    for a in 0..3 {
+                        for b in 0..3 {
+                            dq[a] += 0.5 * (s[i][a][b] + s[j][a][b]) * gij[b];
+                        }
+                    }
+                }
+            }
+            for k in 0..3 {
+                dq[k] += mass[i] * physics.gravity[k];
+            }
+            (dm, dq)
+        })
+        .collect();
+    let n = x.len();
+    let mut d = Derivative {
+        wall_force: [0.0; 3],
+        wall_load: vec![[0.0; 3]; n],
+        dx: vec![[0.0; 3]; n],
+        dm: vec![0.0; n],
+        dq: vec![[0.0; 3]; n],
+    };
+    for (i, (dm, dq)) in rows.into_iter().enumerate() {
+        match kind[i] {
+            Kind::Fluid => {
+                d.dm[i] = dm;
+                d.dx[i] = xdot[i];
+                d.dq[i] = dq;
+            }
+            Kind::Wall => {
+                d.dm[i] = dm;
+                // What the fluid gives it, less its own weight.
+                let force: V3 = std::array::from_fn(|k| dq[k] - mass[i] * physics.gravity[k]);
+                for k in 0..3 {
+                    d.wall_force[k] += force[k];
+                }
+                d.wall_load[i] = force;
+            }
+            Kind::Inlet => d.dx[i] = xdot[i],
+        }
+    }
+    Ok(d)
+}
+
+#[cfg(test)]
+mod tests;
