@@ -8,7 +8,8 @@
 //! # the plate's half diagonal as its radius), particles_per_diameter = 8 (4–128),
 //! # turbulence = "k-epsilon" (or "laminar"), inlet_profile = "uniform" (or "pipe", "developed"),
 //! # particle_shift = 0.1 (× C0, 0–1), velocity_diffusion = 0.75 (AUSM+-up's K_u, 0–1),
-//! # velocity_jump = "reconstructed" (or "consistent", "raw": what K_u acts on)
+//! # velocity_jump = "reconstructed" (or "consistent", "raw": what K_u acts on),
+//! # formulation = "axisymmetric" (or "3d": laminar, uniform inlet)
 //! # imported: file = "internal.vtu" (relative to the scene), axisymmetric = true,
 //! # axis = [0, 1, 0], origin = [0, 0, 0], velocity = "U",
 //! # volume_fraction = "alpha.water", gas = "air", pressure = "p" (see FluidSection)
@@ -135,6 +136,12 @@ pub struct FluidSection {
     /// (the particles' own velocities: a viscosity of order K_u a h on every sheared pair).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub velocity_jump: Option<String>,
+    /// `fvpm`: `axisymmetric` (the r–z solver, default) or `3d` (the 3-D solver on
+    /// sphere-supported kernels with exact interaction vectors, its field averaged over
+    /// the azimuth for the transport; laminar with a uniform inlet only, and some 2,000
+    /// times the axisymmetric run's cost at 8 per diameter, README).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub formulation: Option<String>,
 }
 
 fn water() -> String {
@@ -488,6 +495,40 @@ impl Scene {
                         format!("{t:?}: expected uniform, pipe or developed"),
                     );
                 }
+                match self.fluid.formulation.as_deref() {
+                    None | Some("axisymmetric") => {}
+                    Some("3d") => {
+                        let f = &self.fluid;
+                        if f.turbulence.as_deref() != Some("laminar") {
+                            return bad(
+                                "fluid.turbulence",
+                                "formulation = \"3d\" is laminar only (k–ε is built in the \
+                                 axisymmetric solver): set turbulence = \"laminar\""
+                                    .into(),
+                            );
+                        }
+                        if f.inlet_profile.as_deref().is_some_and(|p| p != "uniform") {
+                            return bad(
+                                "fluid.inlet_profile",
+                                "formulation = \"3d\" has a uniform inlet only".into(),
+                            );
+                        }
+                        if f.velocity_jump.as_deref() == Some("consistent") {
+                            return bad(
+                                "fluid.velocity_jump",
+                                "formulation = \"3d\": the consistent reconstruction is not \
+                                 built in 3-D (reconstructed or raw)"
+                                    .into(),
+                            );
+                        }
+                    }
+                    Some(t) => {
+                        return bad(
+                            "fluid.formulation",
+                            format!("{t:?}: expected axisymmetric or 3d"),
+                        );
+                    }
+                }
             }
             m => {
                 return bad(
@@ -512,6 +553,7 @@ impl Scene {
                 ),
                 ("fluid.velocity_jump", f.velocity_jump.is_some(), ""),
                 ("fluid.inlet_profile", f.inlet_profile.is_some(), ""),
+                ("fluid.formulation", f.formulation.is_some(), ""),
                 (
                     "fluid.particles_per_diameter",
                     f.particles_per_diameter.is_some(),
@@ -795,12 +837,63 @@ mod tests {
                 "standoff = 5e-3\nfile = \"f.vtk\"",
                 "fluid.file: only for model = \"imported\"",
             ),
+            (
+                "standoff = 5e-3",
+                "standoff = 5e-3\nformulation = \"2d\"",
+                "fluid.formulation: \"2d\": expected axisymmetric or 3d",
+            ),
+            (
+                "standoff = 5e-3",
+                "standoff = 5e-3\nformulation = \"3d\"",
+                "fluid.turbulence: formulation = \"3d\" is laminar only",
+            ),
         ] {
             assert!(FVPM.contains(from), "{from}");
             let text = FVPM.replacen(from, to, 1);
             let e = Scene::parse(&text, "x.toml").unwrap_err().to_string();
             assert!(e.contains(needle) && e.contains("x.toml"), "{to}: {e}");
         }
+        // 3-D: laminar, a uniform inlet, no consistent reconstruction.
+        let laminar = FVPM
+            .replacen("turbulence = \"k-epsilon\"", "turbulence = \"laminar\"", 1)
+            .replacen(
+                "standoff = 5e-3",
+                "standoff = 5e-3\nformulation = \"3d\"",
+                1,
+            );
+        let s = Scene::parse(&laminar, "x.toml").unwrap();
+        assert_eq!(s.fluid.formulation.as_deref(), Some("3d"));
+        for (from, to, needle) in [
+            (
+                "inlet_profile = \"uniform\"",
+                "inlet_profile = \"pipe\"",
+                "fluid.inlet_profile: formulation = \"3d\" has a uniform inlet only",
+            ),
+            (
+                "velocity_jump = \"reconstructed\"",
+                "velocity_jump = \"consistent\"",
+                "the consistent reconstruction is not built in 3-D",
+            ),
+        ] {
+            let e = Scene::parse(&laminar.replacen(from, to, 1), "x.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(needle), "{to}: {e}");
+        }
+        let e = Scene::parse(
+            &GOOD.replacen(
+                "standoff = 5e-3",
+                "standoff = 5e-3\nformulation = \"3d\"",
+                1,
+            ),
+            "x.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("fluid.formulation: only for model = \"fvpm\""),
+            "{e}"
+        );
         // The knob is the FVPM fluid's only.
         let text = GOOD.replacen(
             "standoff = 5e-3",

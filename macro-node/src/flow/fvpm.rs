@@ -2,6 +2,7 @@
 //! (one-way coupling, as the paper). The scene's jet — speed, radius, standoff, and the
 //! square plate's half diagonal as the plate radius (outside the field the water is at
 //! rest, and a grain leaves the plate at its corners) — runs in the `fluid` crate's axisymmetric solver
+//! (or, `formulation = "3d"`, its 3-D one, laminar, the field averaged over the azimuth)
 //! until its plate force is steady; the flow averaged over one more window is written to
 //! the run's folder as a VTK wedge (`fluid-field.vtk`, for ParaView and for the transport)
 //! with its CSV beside it and the jet's report (`flow.json`), and the transport reads the
@@ -101,6 +102,14 @@ pub struct FluidReport {
     pub field_nodes: [usize; 2],
     /// `k-epsilon` or `laminar`.
     pub turbulence: String,
+    /// `axisymmetric` or `3d` (the solver that computed it; a report without it is an
+    /// axisymmetric one's).
+    #[serde(default = "axisymmetric")]
+    pub formulation: String,
+}
+
+fn axisymmetric() -> String {
+    "axisymmetric".into()
 }
 
 /// Why the fluid gave no field.
@@ -109,6 +118,9 @@ pub enum FvpmError {
     /// The jet's parameters or its solver.
     #[error("fluid (fvpm): {0}")]
     Jet(#[from] JetError),
+    /// The 3-D jet's parameters or its solver.
+    #[error("fluid (fvpm, 3-D): {0}")]
+    Jet3d(#[from] fluid::three::jet::JetError),
     /// Writing or reading the run folder.
     #[error("fluid (fvpm): {path}: {cause}")]
     Io {
@@ -153,6 +165,30 @@ pub fn spec_of(scene: &Scene) -> JetSpec {
     }
 }
 
+/// The solver a scene asks for: `axisymmetric` (default) or `3d`.
+pub fn formulation_of(scene: &Scene) -> &str {
+    scene.fluid.formulation.as_deref().unwrap_or("axisymmetric")
+}
+
+/// What either solver's jet measured, as the report and the field need it.
+struct Measured {
+    plate_force_n: f64,
+    momentum_flux_n: f64,
+    resolved_radius_m: f64,
+    stagnation_pressure_pa: f64,
+    centre_fluid_pressure_pa: f64,
+    stagnation_gradient_per_s: f64,
+    film_thickness_m: Vec<[f64; 2]>,
+    film_volume_thickness_m: Vec<[f64; 2]>,
+    steady_at_s: f64,
+    simulated_s: f64,
+    fluid_wall_time_s: f64,
+    steps: u64,
+    particle_steps: u64,
+    particles_max: usize,
+    field: fluid::axisym::field::AxisymField,
+}
+
 fn finite(v: f64) -> Option<f64> {
     v.is_finite().then_some(v)
 }
@@ -173,7 +209,16 @@ pub fn field_in(
     if reuse && field.exists() && report_path.exists() {
         let text = std::fs::read_to_string(&report_path).map_err(|e| io(&report_path, &e))?;
         match serde_json::from_str::<FluidReport>(&text) {
-            Ok(report) => return Ok((field, report)),
+            Ok(report) if report.formulation == formulation_of(scene) => {
+                return Ok((field, report));
+            }
+            Ok(report) => eprintln!(
+                "fluid (fvpm): {}: computed by the {} solver, the scene asks for {}; computing \
+                 the fluid again",
+                report_path.display(),
+                report.formulation,
+                formulation_of(scene)
+            ),
             // A report this build cannot read (torn, or an older layout): the fluid is
             // computed again, and both files replaced, rather than trusted.
             Err(e) => eprintln!(
@@ -185,7 +230,64 @@ pub fn field_in(
     let spec = spec_of(scene);
     let mut progress = progress;
     let transit = (spec.standoff + spec.plate_radius) / spec.speed;
-    let r = run(&spec, MAX_TRANSITS * transit, TOLERANCE, |w, _| progress(w))?;
+    let three_d = formulation_of(scene) == "3d";
+    let r = if three_d {
+        let r = fluid::three::jet::run(
+            &spec,
+            fluid::three::Method::Exact,
+            MAX_TRANSITS * transit,
+            TOLERANCE,
+            |w, _| {
+                progress(&Window {
+                    time_s: w.time_s,
+                    particles: w.particles,
+                    plate_force_n: w.plate_force_n,
+                    change: w.change,
+                    wall_s: w.wall_s,
+                    steps: w.steps,
+                    step_range_s: w.step_range_s,
+                    // (The 3-D limiter's position is 3-D; the window prints without it.)
+                    shortest_by: None,
+                })
+            },
+        )?;
+        Measured {
+            plate_force_n: r.plate_force_n,
+            momentum_flux_n: r.momentum_flux_n,
+            resolved_radius_m: r.resolved_radius_m,
+            stagnation_pressure_pa: r.stagnation_pressure_pa,
+            centre_fluid_pressure_pa: r.centre_fluid_pressure_pa,
+            stagnation_gradient_per_s: r.stagnation_gradient_per_s,
+            film_thickness_m: r.film_thickness_m,
+            film_volume_thickness_m: r.film_volume_thickness_m,
+            steady_at_s: r.steady_at_s,
+            simulated_s: r.simulated_s,
+            fluid_wall_time_s: r.fluid_wall_time_s,
+            steps: r.steps,
+            particle_steps: r.particle_steps,
+            particles_max: r.particles_max,
+            field: r.field,
+        }
+    } else {
+        let r = run(&spec, MAX_TRANSITS * transit, TOLERANCE, |w, _| progress(w))?;
+        Measured {
+            plate_force_n: r.plate_force_n,
+            momentum_flux_n: r.momentum_flux_n,
+            resolved_radius_m: r.resolved_radius_m,
+            stagnation_pressure_pa: r.stagnation_pressure_pa,
+            centre_fluid_pressure_pa: r.centre_fluid_pressure_pa,
+            stagnation_gradient_per_s: r.stagnation_gradient_per_s,
+            film_thickness_m: r.film_thickness_m,
+            film_volume_thickness_m: r.film_volume_thickness_m,
+            steady_at_s: r.steady_at_s,
+            simulated_s: r.simulated_s,
+            fluid_wall_time_s: r.fluid_wall_time_s,
+            steps: r.steps,
+            particle_steps: r.particle_steps,
+            particles_max: r.particles_max,
+            field: r.field,
+        }
+    };
     let half = 0.5 * spec.physics().eos.rho0 * spec.speed * spec.speed;
     let report = FluidReport {
         particles_per_diameter: spec.per_diameter,
@@ -229,6 +331,7 @@ pub fn field_in(
         } else {
             "laminar".into()
         },
+        formulation: formulation_of(scene).into(),
     };
     let write = |path: &Path, what: &dyn Fn(&mut Vec<u8>) -> std::io::Result<()>| {
         let mut bytes = Vec::new();
