@@ -251,6 +251,9 @@ struct Sample {
     p: f64,
     /// k and ε, m²/s² and m²/s³ (0 when laminar).
     turbulence: [f64; 2],
+    /// Its weight in a node's mean: 1 for a ring; 1/r for a 3-D particle, so that the
+    /// 2πr/Δx particles of a ring count as one.
+    weight: f64,
 }
 
 /// Sums the particles' values at the grid's nodes over steps ([`Averager::add`]) into an
@@ -309,6 +312,7 @@ impl Averager {
                 u: f.u[i],
                 p: f.p[i],
                 turbulence: [cloud.k[i], cloud.epsilon[i]],
+                weight: 1.0,
             })
             .collect();
         self.add_samples(&water, &cloud.plate_pressure(), cloud.turbulence.is_some());
@@ -317,7 +321,11 @@ impl Averager {
     /// Adds one step of a 3-D cloud ([`crate::three`], laminar) azimuthally averaged:
     /// each fluid or inlet particle at its (r, z) with its velocity's radial and axial
     /// parts, covering the nodes within its kernel radius in the meridional plane (its
-    /// kernel's section there); the plate's row takes the wall's pressure averaged over
+    /// kernel's section there), weighted by 1/r (a ring holds 2πr/Δx particles: unweighted,
+    /// a node would read f + (h²/4r) ∂f/∂r, a stagnation flow's u_r = ar 30 % high one
+    /// spacing from the axis). A node counts as in the water when a particle at any
+    /// azimuth covers it, so the liquid fraction reads high where the surface is not
+    /// axisymmetric. The plate's row takes the wall's pressure averaged over
     /// rings one spacing wide ([`crate::three::jet::plate_pressure`]). The 3-D cloud's
     /// axis is z, its plate at z = 0.
     pub fn add_3d(
@@ -344,6 +352,7 @@ impl Averager {
                     u: [radial, u[2]],
                     p: f.p[i],
                     turbulence: [0.0; 2],
+                    weight: 1.0 / r.max(1e-3 * cloud.h[i]),
                 }
             })
             .collect();
@@ -400,30 +409,31 @@ impl Averager {
                     ((r / reach).floor() as usize).min(br - 1),
                     ((z / reach).floor() as usize).min(bz - 1),
                 );
-                let (mut u, mut p, mut t, mut n) = ([0.0; 2], 0.0, [0.0; 2], 0u32);
+                let (mut u, mut p, mut t, mut n) = ([0.0; 2], 0.0, [0.0; 2], 0.0);
                 for bz_ in kz.saturating_sub(1)..(kz + 2).min(bz) {
                     for br_ in kr.saturating_sub(1)..(kr + 2).min(br) {
                         for &q in &bins[bz_ * br + br_] {
                             let s = &water[q];
                             if (s.r - r).hypot(s.z - z) < s.h {
-                                u[0] += s.u[0];
-                                u[1] += s.u[1];
-                                p += s.p;
-                                t[0] += s.turbulence[0];
-                                t[1] += s.turbulence[1];
-                                n += 1;
+                                let w = s.weight;
+                                u[0] += w * s.u[0];
+                                u[1] += w * s.u[1];
+                                p += w * s.p;
+                                t[0] += w * s.turbulence[0];
+                                t[1] += w * s.turbulence[1];
+                                n += w;
                             }
                         }
                     }
                 }
-                if n > 0 {
+                if n > 0.0 {
                     if j == 0
                         && let Some(pw) = plate_pressure(r)
                     {
-                        p = pw * n as f64;
+                        p = pw * n;
                     }
                     let k = self.index(i, j);
-                    let w = 1.0 / n as f64;
+                    let w = 1.0 / n;
                     self.velocity[k][0] += u[0] * w;
                     self.velocity[k][1] += u[1] * w;
                     self.pressure[k] += p * w;

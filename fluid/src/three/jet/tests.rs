@@ -32,7 +32,7 @@ fn the_nominal_inlet_carries_the_jets_mass_flux() {
     let (c, m) = inlet(&spec, dx, h, 998.2, Method::Exact).unwrap();
     let resolved = (m.iter().sum::<f64>() / (dx * 998.2 * PI)).sqrt();
     assert!(
-        (resolved / spec.radius - 1.0).abs() < 0.05,
+        (resolved / spec.radius - 1.0).abs() < 1e-5,
         "{resolved} with {} columns",
         c.len()
     );
@@ -109,4 +109,31 @@ fn the_plate_pressure_and_the_azimuthal_average_read_a_known_field() {
     assert!(checked >= 18, "{checked}");
     // The plate's row carries the wall's pressure.
     assert!((field.pressure[field.index(3, 0)] - 1000.0).abs() < 1e-9);
+    // A radial velocity growing with r, u_r = a r: weighted by 1/r, each ring's 2πr/Δx
+    // particles count as one, so the nodes 3–6 spacings from the axis read a r on the
+    // mean within 0.5 % and each within the lattice's discreteness, 3 % (measured: 1.001
+    // on the mean, 0.975–1.026; unweighted 1.023 on the mean, 1.003–1.043, the bias
+    // (h²/4r) ∂u_r/∂r of the r-weighted mean).
+    let a = 4000.0;
+    let f = super::super::solver::Fields {
+        u: c.x.iter().map(|p| [a * p[0], a * p[1], 0.0]).collect(),
+        ..f
+    };
+    let mut averager = Averager::new(dx, 6e-4, 3e-4);
+    averager.add_3d(&c, &f);
+    let field = averager.field();
+    let (mut worst, mut sum, mut nodes) = (0.0f64, 0.0, 0.0);
+    for j in 1..3 {
+        for i in 3..=6 {
+            let ratio = field.velocity[field.index(i, j)][0] / (a * field.r[i]);
+            worst = worst.max((ratio - 1.0).abs());
+            sum += ratio;
+            nodes += 1.0;
+        }
+    }
+    let mean = sum / nodes;
+    eprintln!(
+        "u_r = a r over 3–6 spacings from the axis: {mean:.4} on the mean, each within {worst:.3e}"
+    );
+    assert!((mean - 1.0).abs() < 0.005 && worst < 0.03, "{mean} {worst}");
 }

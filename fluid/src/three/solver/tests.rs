@@ -27,9 +27,11 @@ fn block(n: usize, dx: f64, jitter: f64) -> (Vec<V3>, Vec<f64>) {
 
 #[test]
 fn the_fluxes_conserve_mass_and_momentum_between_moving_particles() {
-    // Random velocities and densities, walls on one face (as particles: they exchange
-    // mass and momentum), viscosity, the correction and the reconstructed jump: what the
-    // particles lose their neighbours gain, so Σ dm = 0 and Σ dq = Σ m g.
+    // Random velocities and densities, walls on one face (as particles, which exchange
+    // mass and momentum, and as mirrors with their no-slip traction, which pass no mass),
+    // viscosity, the correction, the wall stop and the reconstructed jump: what the
+    // particles lose their neighbours gain, so Σ dm = 0 and the fluid's Σ dq plus the
+    // walls' load is the fluid's weight.
     let dx = 1e-3;
     let (x, h) = block(5, dx, 0.3);
     let n = x.len();
@@ -46,46 +48,60 @@ fn the_fluxes_conserve_mass_and_momentum_between_moving_particles() {
     let rho: Vec<f64> = (0..n)
         .map(|i| 998.2 * (1.0 + 0.01 * ((i * 7) % 5) as f64))
         .collect();
-    let mut c = Cloud::at_rest(x, h, kind.clone(), &rho, Method::Exact).unwrap();
-    for i in 0..n {
-        if kind[i] == Kind::Fluid {
-            let u = [(i % 3) as f64 - 1.0, ((i * 5) % 7) as f64 * 0.3, -0.5];
-            c.momentum[i] = u.map(|v| v * c.mass[i]);
+    for wall_flux in [WallFlux::Particle, WallFlux::Mirror] {
+        let mut c =
+            Cloud::at_rest(x.clone(), h.clone(), kind.clone(), &rho, Method::Exact).unwrap();
+        for i in 0..n {
+            if kind[i] == Kind::Fluid {
+                let u = [(i % 3) as f64 - 1.0, ((i * 5) % 7) as f64 * 0.3, -0.5];
+                c.momentum[i] = u.map(|v| v * c.mass[i]);
+            }
         }
-    }
-    c.shift = 1.0;
-    let physics = Physics {
-        mach_ref: 0.1,
-        viscosity: 0.05,
-        ..Physics::default()
-    };
-    let d = derivative(
-        &c.x,
-        &c.neighbours,
-        &c.geometry,
-        &c,
-        &c.mass,
-        &c.momentum,
-        &physics,
-    )
-    .unwrap();
-    let scale: f64 = d.dm.iter().map(|v| v.abs()).sum();
-    assert!(scale > 0.0);
-    assert!(d.dm.iter().sum::<f64>().abs() < 1e-12 * scale, "{scale}");
-    // The walls' momentum is the load the fluid puts on them: fluid's dq + wall load =
-    // the fluid's weight.
-    let weight: f64 = (0..n)
-        .filter(|&i| kind[i] == Kind::Fluid)
-        .map(|i| c.mass[i] * physics.gravity[2])
-        .sum();
-    let qscale: f64 = d.dq.iter().map(|q| norm(*q)).sum();
-    for k in 0..3 {
-        let total: f64 = d.dq.iter().map(|q| q[k]).sum::<f64>() + d.wall_force[k];
-        let expect = if k == 2 { weight } else { 0.0 };
+        c.shift = 1.0;
+        c.wall_flux = wall_flux;
+        c.wall_stop = true;
+        c.wall_spacing = dx;
+        let physics = Physics {
+            mach_ref: 0.1,
+            viscosity: 0.05,
+            ..Physics::default()
+        };
+        let d = derivative(
+            &c.x,
+            &c.neighbours,
+            &c.geometry,
+            &c,
+            &c.mass,
+            &c.momentum,
+            &physics,
+        )
+        .unwrap();
+        let scale: f64 = d.dm.iter().map(|v| v.abs()).sum();
+        assert!(scale > 0.0);
         assert!(
-            (total - expect).abs() < 1e-11 * qscale,
-            "{k}: {total} {expect}"
+            d.dm.iter().sum::<f64>().abs() < 1e-12 * scale,
+            "{wall_flux:?}: {scale}"
         );
+        if wall_flux == WallFlux::Mirror {
+            for i in (0..n).filter(|&i| kind[i] == Kind::Wall) {
+                // (To round-off: the image's pressure p + ρg·d less p is not ρg·d to
+                // the bit.)
+                assert!(d.dm[i].abs() < 1e-12 * scale, "a mirror wall gained mass");
+            }
+        }
+        let weight: f64 = (0..n)
+            .filter(|&i| kind[i] == Kind::Fluid)
+            .map(|i| c.mass[i] * physics.gravity[2])
+            .sum();
+        let qscale: f64 = d.dq.iter().map(|q| norm(*q)).sum();
+        for k in 0..3 {
+            let total: f64 = d.dq.iter().map(|q| q[k]).sum::<f64>() + d.wall_force[k];
+            let expect = if k == 2 { weight } else { 0.0 };
+            assert!(
+                (total - expect).abs() < 1e-11 * qscale,
+                "{wall_flux:?} {k}: {total} {expect}"
+            );
+        }
     }
 }
 
