@@ -170,6 +170,30 @@ pub fn formulation_of(scene: &Scene) -> &str {
     scene.fluid.formulation.as_deref().unwrap_or("axisymmetric")
 }
 
+/// [`Measured`] from either solver's jet report (the same fields by name).
+macro_rules! measured {
+    ($r:expr) => {{
+        let r = $r;
+        Measured {
+            plate_force_n: r.plate_force_n,
+            momentum_flux_n: r.momentum_flux_n,
+            resolved_radius_m: r.resolved_radius_m,
+            stagnation_pressure_pa: r.stagnation_pressure_pa,
+            centre_fluid_pressure_pa: r.centre_fluid_pressure_pa,
+            stagnation_gradient_per_s: r.stagnation_gradient_per_s,
+            film_thickness_m: r.film_thickness_m,
+            film_volume_thickness_m: r.film_volume_thickness_m,
+            steady_at_s: r.steady_at_s,
+            simulated_s: r.simulated_s,
+            fluid_wall_time_s: r.fluid_wall_time_s,
+            steps: r.steps,
+            particle_steps: r.particle_steps,
+            particles_max: r.particles_max,
+            field: r.field,
+        }
+    }};
+}
+
 /// What either solver's jet measured, as the report and the field need it.
 struct Measured {
     plate_force_n: f64,
@@ -251,42 +275,10 @@ pub fn field_in(
                 })
             },
         )?;
-        Measured {
-            plate_force_n: r.plate_force_n,
-            momentum_flux_n: r.momentum_flux_n,
-            resolved_radius_m: r.resolved_radius_m,
-            stagnation_pressure_pa: r.stagnation_pressure_pa,
-            centre_fluid_pressure_pa: r.centre_fluid_pressure_pa,
-            stagnation_gradient_per_s: r.stagnation_gradient_per_s,
-            film_thickness_m: r.film_thickness_m,
-            film_volume_thickness_m: r.film_volume_thickness_m,
-            steady_at_s: r.steady_at_s,
-            simulated_s: r.simulated_s,
-            fluid_wall_time_s: r.fluid_wall_time_s,
-            steps: r.steps,
-            particle_steps: r.particle_steps,
-            particles_max: r.particles_max,
-            field: r.field,
-        }
+        measured!(r)
     } else {
         let r = run(&spec, MAX_TRANSITS * transit, TOLERANCE, |w, _| progress(w))?;
-        Measured {
-            plate_force_n: r.plate_force_n,
-            momentum_flux_n: r.momentum_flux_n,
-            resolved_radius_m: r.resolved_radius_m,
-            stagnation_pressure_pa: r.stagnation_pressure_pa,
-            centre_fluid_pressure_pa: r.centre_fluid_pressure_pa,
-            stagnation_gradient_per_s: r.stagnation_gradient_per_s,
-            film_thickness_m: r.film_thickness_m,
-            film_volume_thickness_m: r.film_volume_thickness_m,
-            steady_at_s: r.steady_at_s,
-            simulated_s: r.simulated_s,
-            fluid_wall_time_s: r.fluid_wall_time_s,
-            steps: r.steps,
-            particle_steps: r.particle_steps,
-            particles_max: r.particles_max,
-            field: r.field,
-        }
+        measured!(r)
     };
     let half = 0.5 * spec.physics().eos.rho0 * spec.speed * spec.speed;
     let report = FluidReport {

@@ -25,6 +25,20 @@ fn block(n: usize, dx: f64, jitter: f64) -> (Vec<V3>, Vec<f64>) {
     (x, h)
 }
 
+/// The cloud's rates as it stands.
+fn rates(c: &Cloud, physics: &Physics) -> Derivative {
+    derivative(
+        &c.x,
+        &c.neighbours,
+        &c.geometry,
+        c,
+        &c.mass,
+        &c.momentum,
+        physics,
+    )
+    .unwrap()
+}
+
 #[test]
 fn the_fluxes_conserve_mass_and_momentum_between_moving_particles() {
     // Random velocities and densities, walls on one face (as particles, which exchange
@@ -66,16 +80,7 @@ fn the_fluxes_conserve_mass_and_momentum_between_moving_particles() {
             viscosity: 0.05,
             ..Physics::default()
         };
-        let d = derivative(
-            &c.x,
-            &c.neighbours,
-            &c.geometry,
-            &c,
-            &c.mass,
-            &c.momentum,
-            &physics,
-        )
-        .unwrap();
+        let d = rates(&c, &physics);
         let scale: f64 = d.dm.iter().map(|v| v.abs()).sum();
         assert!(scale > 0.0);
         assert!(
@@ -120,16 +125,7 @@ fn a_uniform_pressure_pushes_no_interior_particle() {
     let rho = vec![1.02 * physics.eos.rho0; n];
     let c = Cloud::at_rest(x, h, vec![Kind::Fluid; n], &rho, Method::Exact).unwrap();
     let p = physics.eos.pressure(rho[0]);
-    let d = derivative(
-        &c.x,
-        &c.neighbours,
-        &c.geometry,
-        &c,
-        &c.mass,
-        &c.momentum,
-        &physics,
-    )
-    .unwrap();
+    let d = rates(&c, &physics);
     let (mut inside, mut edge_out) = (0, 0);
     let centre = [3.0 * dx; 3];
     for i in 0..n {
