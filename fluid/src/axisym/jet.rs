@@ -440,6 +440,52 @@ pub struct Window {
     pub shortest_by: Option<Limiter>,
 }
 
+/// The steady-state test on window-averaged plate forces: steady once the force has
+/// changed by less than the tolerance in successive windows spanning two transit times
+/// (at least two windows), after two transit times.
+#[derive(Debug, Clone)]
+pub(crate) struct SteadyTest {
+    tolerance: f64,
+    transit: f64,
+    calm_needed: u32,
+    calm: u32,
+    previous: Option<f64>,
+    /// The last window's relative change (∞ before two windows).
+    pub(crate) last_change: f64,
+}
+
+impl SteadyTest {
+    /// For windows of `window_over_transit` transit times of `transit` s.
+    pub(crate) fn new(tolerance: f64, transit: f64, window_over_transit: f64) -> Self {
+        Self {
+            tolerance,
+            transit,
+            calm_needed: (2.0 / window_over_transit).ceil().max(2.0) as u32,
+            calm: 0,
+            previous: None,
+            last_change: f64::INFINITY,
+        }
+    }
+
+    /// A window closing at `time` (s) with mean force `mean` (N): its relative change
+    /// from the previous one, and whether the flow is now steady.
+    pub(crate) fn close(&mut self, mean: f64, time: f64) -> (f64, bool) {
+        if let Some(p) = self.previous {
+            self.last_change = ((mean - p) / mean).abs();
+        }
+        self.calm = if self.previous.is_some() && self.last_change < self.tolerance {
+            self.calm + 1
+        } else {
+            0
+        };
+        self.previous = Some(mean);
+        (
+            self.last_change,
+            time > 2.0 * self.transit && self.calm >= self.calm_needed,
+        )
+    }
+}
+
 /// Runs the jet until steady (tolerance: relative change of the window-averaged plate
 /// force), for at most `max_time` s of simulated time; `progress` sees every window and
 /// the particles as it closes.
@@ -536,13 +582,12 @@ pub fn run(
     let transit = (spec.standoff + spec.plate_radius) / spec.speed;
     let window = spec.window_over_transit * transit;
     // Calm windows that make the flow steady: two, and at least two transit times of them.
-    let calm_needed = (2.0 / spec.window_over_transit).ceil().max(2.0) as u32;
+    let mut test = SteadyTest::new(tolerance, transit, spec.window_over_transit);
     let (mut steps, mut particle_steps, mut particles_max) = (0u64, 0u64, 0usize);
     let (mut window_force, mut window_p, mut window_n) = (0.0, 0.0, 0u64);
     let mut window_beyond = 0.0;
     let mut window_p_n = 0u64;
     let mut window_plate_p = 0.0;
-    let mut previous: Option<f64> = None;
     let mut steady_at: Option<f64> = None;
     let mut window_end = window;
     // The window's shortest and longest step, s.
@@ -560,9 +605,6 @@ pub fn run(
     let mut film = vec![[0.0; 2]; bins.len()];
     let mut film_n = 0u64;
     let mut averager = Averager::new(dx, spec.plate_radius, spec.standoff);
-    let mut last_change = f64::INFINITY;
-    // Successive windows whose force changed by less than the tolerance.
-    let mut calm = 0u32;
     // The window's momentum balance: sums (N s) and the water's momentum at its start.
     let toward = |c: &Cloud| -> f64 {
         (0..c.x.len())
@@ -767,15 +809,13 @@ pub fn run(
                     field,
                 });
             }
-            if let Some(p) = previous {
-                last_change = ((mean - p) / mean).abs();
-            }
+            let (change, steady) = test.close(mean, cloud.time);
             progress(
                 &Window {
                     time_s: cloud.time,
                     particles: cloud.x.len(),
                     plate_force_n: mean,
-                    change: last_change,
+                    change,
                     wall_s: started.elapsed().as_secs_f64(),
                     steps,
                     step_range_s: window_dt,
@@ -783,15 +823,9 @@ pub fn run(
                 },
                 &cloud,
             );
-            calm = if previous.is_some() && last_change < tolerance {
-                calm + 1
-            } else {
-                0
-            };
-            if cloud.time > 2.0 * transit && calm >= calm_needed {
+            if steady {
                 steady_at = Some(cloud.time);
             }
-            previous = Some(mean);
             window_force = 0.0;
             window_beyond = 0.0;
             window_p = 0.0;
@@ -809,7 +843,7 @@ pub fn run(
         if cloud.time > max_time && steady_at.is_none() {
             return Err(JetError::NotSteady {
                 simulated: cloud.time,
-                change: 100.0 * last_change,
+                change: 100.0 * test.last_change,
                 tolerance: 100.0 * tolerance,
             });
         }

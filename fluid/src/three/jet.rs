@@ -32,7 +32,7 @@ use fvpm::vec3::V3;
 
 use super::solver::{Cloud, Kind, Limiter, Physics, StepError};
 use crate::axisym::field::{Averager, AxisymField};
-use crate::axisym::jet::{InletProfile, InletWidth, JetSpec, left_alone};
+use crate::axisym::jet::{InletProfile, InletWidth, JetSpec, SteadyTest, left_alone};
 use crate::axisym::solver::{InterfaceVelocity, SurfaceShift};
 
 /// What the 3-D jet measured (the axisymmetric [`crate::axisym::jet::JetReport`]'s
@@ -389,11 +389,11 @@ pub fn run(
     let mut top = spec.standoff + (inlet_rows as f64 - 0.5) * dx;
     let transit = (spec.standoff + spec.plate_radius) / spec.speed;
     let window = spec.window_over_transit * transit;
-    let calm_needed = (2.0 / spec.window_over_transit).ceil().max(2.0) as u32;
+    // Calm windows that make the flow steady: two, and at least two transit times of them.
+    let mut test = SteadyTest::new(tolerance, transit, spec.window_over_transit);
     let (mut steps, mut particle_steps, mut particles_max) = (0u64, 0u64, 0usize);
     let (mut window_force, mut window_p, mut window_n) = (0.0, 0.0, 0u64);
     let mut window_beyond = 0.0;
-    let mut previous: Option<f64> = None;
     let mut steady_at: Option<f64> = None;
     let mut window_end = window;
     let mut window_dt = [f64::INFINITY, 0.0f64];
@@ -411,8 +411,6 @@ pub fn run(
     let mut averager = Averager::new(dx, spec.plate_radius, spec.standoff);
     let (mut window_centre, mut window_centre_n) = (0.0, 0u64);
     let mut film_n = 0u64;
-    let mut last_change = f64::INFINITY;
-    let mut calm = 0u32;
     let mut geometry_s = 0.0;
     loop {
         let t = cloud.time;
@@ -551,15 +549,13 @@ pub fn run(
                     particles_max,
                 });
             }
-            if let Some(p) = previous {
-                last_change = ((mean - p) / mean).abs();
-            }
+            let (change, steady) = test.close(mean, cloud.time);
             progress(
                 &Window {
                     time_s: cloud.time,
                     particles: cloud.x.len(),
                     plate_force_n: mean,
-                    change: last_change,
+                    change,
                     wall_s: started.elapsed().as_secs_f64(),
                     steps,
                     step_range_s: window_dt,
@@ -567,15 +563,9 @@ pub fn run(
                 },
                 &cloud,
             );
-            calm = if previous.is_some() && last_change < tolerance {
-                calm + 1
-            } else {
-                0
-            };
-            if cloud.time > 2.0 * transit && calm >= calm_needed {
+            if steady {
                 steady_at = Some(cloud.time);
             }
-            previous = Some(mean);
             window_force = 0.0;
             window_beyond = 0.0;
             window_p = 0.0;
@@ -589,7 +579,7 @@ pub fn run(
         if cloud.time > max_time && steady_at.is_none() {
             return Err(JetError::NotSteady {
                 simulated: cloud.time,
-                change: 100.0 * last_change,
+                change: 100.0 * test.last_change,
                 tolerance: 100.0 * tolerance,
             });
         }
