@@ -1,15 +1,18 @@
 //! The paper's impinging jet in 3-D beside the axisymmetric one on the same spec — the 3-D
 //! solver's check (`fluid::three::jet`):
-//! `cargo run --release -p fluid --example jet3 -- [--per-diameter N] [--method exact|surface:P]
-//! [--max-time S] [--tolerance T] [--no-axisym]`.
-//! Defaults: 8 per diameter, the exact geometry, 10 ms, 2 % between windows; the paper's
+//! `cargo run --release -p fluid --example jet3 -- [--per-diameter N] [--method exact|surface:P|cube]
+//! [--quarter] [--max-time S] [--tolerance T] [--no-axisym]`.
+//! Defaults: 8 per diameter, the exact sphere geometry (`cube`: cube-supported kernels
+//! of the spheres' volume, `fluid::three::Kernel::Cube`), the whole jet (`--quarter`: the
+//! quarter between two symmetry planes, `fluid::three::jet::Domain::Quarter`), 10 ms, 2 % between windows; the paper's
 //! jet otherwise (`JetSpec::default()`, laminar). Prints each 3-D window (plate force,
 //! particles, steps, wall time), then both runs' plate force over ρQC0 as resolved, the
 //! stagnation pressure over ½ρC0², the film against r0²/(2r), and their cost.
 
 use anyhow::{Context, Result, bail};
 use fluid::axisym::jet::{JetSpec, run as run_axisym};
-use fluid::three::jet::run;
+use fluid::three::Kernel;
+use fluid::three::jet::{Domain, Setup, run};
 use fvpm::Method;
 
 fn main() -> Result<()> {
@@ -17,7 +20,9 @@ fn main() -> Result<()> {
         per_diameter: 8,
         ..JetSpec::default()
     };
-    let (mut max_time, mut tolerance, mut method, mut axisym) = (0.01, 0.02, Method::Exact, true);
+    let (mut max_time, mut tolerance, mut method, mut axisym) =
+        (0.01, 0.02, Kernel::Sphere(Method::Exact), true);
+    let mut domain = Domain::Whole;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut value = |name: &str| args.next().with_context(|| format!("{name} needs a value"));
@@ -32,16 +37,20 @@ fn main() -> Result<()> {
             "--method" => {
                 let v = value("--method")?;
                 method = match v.as_str() {
-                    "exact" => Method::Exact,
+                    "exact" => Kernel::Sphere(Method::Exact),
+                    "cube" => Kernel::Cube,
                     s => match s.strip_prefix("surface:").map(str::parse::<usize>) {
-                        Some(Ok(points)) if points > 0 => Method::Surface { points },
-                        _ => bail!("--method {v:?}: expected exact or surface:POINTS"),
+                        Some(Ok(points)) if points > 0 => {
+                            Kernel::Sphere(Method::Surface { points })
+                        }
+                        _ => bail!("--method {v:?}: expected exact, surface:POINTS or cube"),
                     },
                 }
             }
             "--no-axisym" => axisym = false,
+            "--quarter" => domain = Domain::Quarter,
             other => bail!(
-                "{other:?}: expected --per-diameter, --method, --max-time, --tolerance or --no-axisym"
+                "{other:?}: expected --per-diameter, --method, --quarter, --max-time, --tolerance or --no-axisym"
             ),
         }
     }
@@ -67,7 +76,11 @@ fn main() -> Result<()> {
     } else {
         None
     };
-    let r = run(&spec, method, max_time, tolerance, |w, _| {
+    let setup = Setup {
+        kernel: method,
+        domain,
+    };
+    let r = run(&spec, setup, max_time, tolerance, |w, _| {
         println!(
             "t = {:.3} ms: {:.4} N ({:+.2} %), {} particles, {} steps, dt {:.2e}–{:.2e} s, {:.0} s",
             1e3 * w.time_s,
@@ -82,7 +95,7 @@ fn main() -> Result<()> {
     })
     .context("the 3-D jet")?;
     println!(
-        "3-D, {} per diameter ({method:?}): {} inlet columns, resolved radius {:.4} mm; {:.4} ρQC0 ({:.4} N of {:.4}), {:.4} ½ρC0² (the fluid by the centre {:.3}), ∂u_r/∂r {:.3} C0/r0, steady at {:.2} ms",
+        "3-D, {} per diameter ({method:?}, {domain:?}): {} inlet columns, resolved radius {:.4} mm; {:.4} ρQC0 ({:.4} N of {:.4}), {:.4} ½ρC0² (the fluid by the centre {:.3}), ∂u_r/∂r {:.3} C0/r0, steady at {:.2} ms",
         spec.per_diameter,
         r.inlet_columns,
         1e3 * r.resolved_radius_m,

@@ -1,7 +1,10 @@
 //! Cost and accuracy of the top-hat geometry (interaction vectors, boundary vectors,
 //! volumes): the exact line-integral method against Fibonacci surface quadratures of
 //! increasing point count, on a jittered cubic block. Run:
-//! `cargo bench -p fvpm --bench geometry` (block side and h/Δx: `-- 16 1.3`).
+//! `cargo bench -p fvpm --bench geometry` (block side and h/Δx: `-- 16 1.3`; `-- 16 1.3 cube`: the cubes only).
+//!
+//! Then the cube-supported kernels' exact geometry (`fvpm::cube`) on the same positions,
+//! at three half-widths.
 //!
 //! Errors are against the exact method: the largest |ΔΓ_ij| over the largest |Γ_ij|,
 //! the largest relative volume error, and the largest |Σ_j Γ_ij + Γ_i^b| over h².
@@ -9,7 +12,7 @@
 use std::time::Instant;
 
 use fvpm::vec3::{add, norm, sub};
-use fvpm::{Geometry, Method, Neighbours, geometry};
+use fvpm::{Geometry, Method, Neighbours, cube, geometry};
 
 fn block(n: usize, ratio: f64) -> (Vec<[f64; 3]>, Vec<f64>) {
     let mut s = 3u64;
@@ -75,6 +78,10 @@ fn main() {
         }
         (g.expect("ran"), best)
     };
+    if std::env::args().any(|a| a == "cube") {
+        cubes(&x);
+        return;
+    }
     let (exact, t_exact) = time(Method::Exact);
     let gmax = exact.gamma.iter().map(|g| norm(*g)).fold(0.0, f64::max);
     println!(
@@ -113,6 +120,48 @@ fn main() {
             eg,
             ev,
             closure_error(&g, &nb, &h)
+        );
+    }
+    cubes(&x);
+}
+
+/// Cube-supported kernels on the same positions (`cube::geometry`, exact): the
+/// half-width of the sphere's volume, and ratios either side.
+fn cubes(x: &[[f64; 3]]) {
+    let ratio = std::env::args()
+        .skip(1)
+        .filter_map(|a| a.parse::<f64>().ok())
+        .nth(1)
+        .unwrap_or(1.3);
+    println!(
+        "{:<22} {:>10} {:>13} {:>10} {:>10} {:>10}",
+        "cube half-width/Δx", "wall s", "particles/s", "neighbours", "search s", "closure"
+    );
+    let equal = ratio * (std::f64::consts::PI / 6.0).cbrt();
+    for half in [0.75, equal, 1.1] {
+        let hc = vec![half; x.len()];
+        let mut best = (f64::INFINITY, f64::INFINITY);
+        let mut out = None;
+        for _ in 0..3 {
+            let t = Instant::now();
+            let nb = Neighbours::find_cubes(x, &hc);
+            let t_nb = t.elapsed().as_secs_f64();
+            let g = cube::geometry(x, &hc, &nb).expect("cube geometry");
+            best = (
+                best.0.min(t.elapsed().as_secs_f64() - t_nb),
+                best.1.min(t_nb),
+            );
+            out = Some((nb, g));
+        }
+        let (nb, g) = out.expect("ran");
+        println!(
+            "{:<22} {:>10.3} {:>13.3e} {:>10.1} {:>10.3} {:>10.1e}",
+            format!("{half:.3}"),
+            best.0,
+            x.len() as f64 / best.0,
+            nb.index.len() as f64 / x.len() as f64,
+            best.1,
+            closure_error(&g, &nb, &hc)
         );
     }
 }

@@ -1,5 +1,5 @@
 //! Finite volume particle method (FVPM) numerics shared by the micro- and macro-nodes:
-//! particle clouds with sphere-supported top-hat kernels, their neighbour search, and the
+//! particle clouds with sphere- (or cube-) supported top-hat kernels, their neighbour search, and the
 //! geometry the method's fluxes need (physics.md §8).
 //!
 //! * [`Neighbours`]: every pair of overlapping kernel supports, row by row in index
@@ -7,6 +7,9 @@
 //! * [`geometry`]: interaction vectors Γ_ij, boundary vectors Γ_i^b and volumes V_i of
 //!   the Shepard partition of unity, exact ([`Method::Exact`]) or by a surface
 //!   quadrature whose point count is the accuracy knob ([`Method::Surface`]);
+//! * [`cube::geometry`]: the same for cube-supported kernels (the rectangular kernel of
+//!   Jahanbakhsh et al.), exact to round-off and some 20× cheaper than the exact spheres,
+//!   on the neighbours of [`Neighbours::find_cubes`];
 //! * [`consistent::consistent`]: the least change of the Γ_ij that makes the plain
 //!   gradient exact for linear fields everywhere, surfaces included;
 //! * [`gradient::gradient`]: the renormalised particle gradient, exact for linear fields;
@@ -28,6 +31,7 @@
 //! ```
 
 pub mod consistent;
+pub mod cube;
 pub mod gradient;
 pub mod neighbours;
 pub mod rk2;

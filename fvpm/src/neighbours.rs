@@ -19,6 +19,22 @@ pub struct Neighbours {
 impl Neighbours {
     /// The neighbours of particles at `x` (m) with kernel radii `h` (m).
     pub fn find(x: &[V3], h: &[f64]) -> Self {
+        Self::find_by(x, h, |d, reach| dot(d, d) < reach * reach)
+    }
+
+    /// The neighbours of particles at `x` (m) with cube-supported kernels of half-width
+    /// `h` (m): every pair whose cubes overlap, |x_i − x_j|_∞ < h_i + h_j, or meet face to
+    /// face over a positive area (|Δx| = h_i + h_j on one axis, < on the others), which
+    /// interact too ([`crate::cube`]).
+    pub fn find_cubes(x: &[V3], h: &[f64]) -> Self {
+        Self::find_by(x, h, |d, reach| {
+            d.iter().all(|c| c.abs() <= reach) && d.iter().filter(|c| c.abs() == reach).count() <= 1
+        })
+    }
+
+    /// The pairs whose offset d = x_j − x_i and reach h_i + h_j satisfy `overlap` (which
+    /// must imply |d|_∞ < reach, the cell grid's stencil).
+    fn find_by(x: &[V3], h: &[f64], overlap: impl Fn(V3, f64) -> bool + Sync) -> Self {
         assert_eq!(x.len(), h.len(), "one radius per particle");
         let n = x.len();
         if n == 0 {
@@ -104,8 +120,7 @@ impl Neighbours {
                             continue;
                         }
                         let d = sub(x[j as usize], x[i]);
-                        let reach = h[i] + h[j as usize];
-                        if dot(d, d) < reach * reach {
+                        if overlap(d, h[i] + h[j as usize]) {
                             out.push(j);
                         }
                     }

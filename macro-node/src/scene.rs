@@ -9,7 +9,8 @@
 //! # turbulence = "k-epsilon" (or "laminar"), inlet_profile = "uniform" (or "pipe", "developed"),
 //! # particle_shift = 0.1 (× C0, 0–1), velocity_diffusion = 0.75 (AUSM+-up's K_u, 0–1),
 //! # velocity_jump = "reconstructed" (or "consistent", "raw": what K_u acts on),
-//! # formulation = "axisymmetric" (or "3d": laminar, uniform inlet)
+//! # formulation = "axisymmetric" (or "3d": laminar, uniform inlet; then
+//! # kernel = "cube" (or "sphere") and domain = "whole" (or "quarter"))
 //! # imported: file = "internal.vtu" (relative to the scene), axisymmetric = true,
 //! # axis = [0, 1, 0], origin = [0, 0, 0], velocity = "U",
 //! # volume_fraction = "alpha.water", gas = "air", pressure = "p" (see FluidSection)
@@ -136,12 +137,20 @@ pub struct FluidSection {
     /// (the particles' own velocities: a viscosity of order K_u a h on every sheared pair).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub velocity_jump: Option<String>,
-    /// `fvpm`: `axisymmetric` (the r–z solver, default) or `3d` (the 3-D solver on
-    /// sphere-supported kernels with exact interaction vectors, its field averaged over
-    /// the azimuth for the transport; laminar with a uniform inlet only, and some 2,000
-    /// times the axisymmetric run's cost at 8 per diameter, README).
+    /// `fvpm`: `axisymmetric` (the r–z solver, default) or `3d` (the 3-D solver with
+    /// exact interaction vectors, its field averaged over the azimuth for the transport;
+    /// laminar with a uniform inlet only, and some 30 (cubes) to 500 (spheres) times the
+    /// axisymmetric run's cost at 8 per diameter, README).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub formulation: Option<String>,
+    /// `fvpm`, `formulation = "3d"`: the kernels' support, `cube` (default: exact and
+    /// ~14× cheaper on the jet) or `sphere` (exact).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kernel: Option<String>,
+    /// `fvpm`, `formulation = "3d"`: `whole` (default) or `quarter` (the quarter of the
+    /// jet between two symmetry planes: a quarter of the particles, README).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub domain: Option<String>,
 }
 
 fn water() -> String {
@@ -521,12 +530,35 @@ impl Scene {
                                     .into(),
                             );
                         }
+                        if let Some(k) = &f.kernel
+                            && !matches!(k.as_str(), "cube" | "sphere")
+                        {
+                            return bad("fluid.kernel", format!("{k:?}: expected cube or sphere"));
+                        }
+                        if let Some(d) = &f.domain
+                            && !matches!(d.as_str(), "whole" | "quarter")
+                        {
+                            return bad(
+                                "fluid.domain",
+                                format!("{d:?}: expected whole or quarter"),
+                            );
+                        }
                     }
                     Some(t) => {
                         return bad(
                             "fluid.formulation",
                             format!("{t:?}: expected axisymmetric or 3d"),
                         );
+                    }
+                }
+                if self.fluid.formulation.as_deref() != Some("3d") {
+                    for (key, set) in [
+                        ("fluid.kernel", self.fluid.kernel.is_some()),
+                        ("fluid.domain", self.fluid.domain.is_some()),
+                    ] {
+                        if set {
+                            return bad(key, "only for formulation = \"3d\"".into());
+                        }
                     }
                 }
             }
@@ -554,6 +586,8 @@ impl Scene {
                 ("fluid.velocity_jump", f.velocity_jump.is_some(), ""),
                 ("fluid.inlet_profile", f.inlet_profile.is_some(), ""),
                 ("fluid.formulation", f.formulation.is_some(), ""),
+                ("fluid.kernel", f.kernel.is_some(), ""),
+                ("fluid.domain", f.domain.is_some(), ""),
                 (
                     "fluid.particles_per_diameter",
                     f.particles_per_diameter.is_some(),
@@ -863,6 +897,48 @@ mod tests {
             );
         let s = Scene::parse(&laminar, "x.toml").unwrap();
         assert_eq!(s.fluid.formulation.as_deref(), Some("3d"));
+        let quarter = laminar.replacen(
+            "formulation = \"3d\"",
+            "formulation = \"3d\"\nkernel = \"sphere\"\ndomain = \"quarter\"",
+            1,
+        );
+        let s = Scene::parse(&quarter, "x.toml").unwrap();
+        assert_eq!(
+            (s.fluid.kernel.as_deref(), s.fluid.domain.as_deref()),
+            (Some("sphere"), Some("quarter"))
+        );
+        for (to, needle) in [
+            (
+                "kernel = \"box\"",
+                "fluid.kernel: \"box\": expected cube or sphere",
+            ),
+            (
+                "domain = \"half\"",
+                "fluid.domain: \"half\": expected whole or quarter",
+            ),
+        ] {
+            let text = laminar.replacen(
+                "formulation = \"3d\"",
+                &format!("formulation = \"3d\"\n{to}"),
+                1,
+            );
+            let e = Scene::parse(&text, "x.toml").unwrap_err().to_string();
+            assert!(e.contains(needle), "{to}: {e}");
+        }
+        let e = Scene::parse(
+            &FVPM.replacen(
+                "standoff = 5e-3",
+                "standoff = 5e-3\ndomain = \"quarter\"",
+                1,
+            ),
+            "x.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("fluid.domain: only for formulation = \"3d\""),
+            "{e}"
+        );
         for (from, to, needle) in [
             (
                 "inlet_profile = \"uniform\"",

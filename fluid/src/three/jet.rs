@@ -30,7 +30,7 @@ use std::time::Instant;
 use fvpm::Method;
 use fvpm::vec3::V3;
 
-use super::solver::{Cloud, Kind, Limiter, Physics, StepError};
+use super::solver::{Cloud, Kernel, Kind, Limiter, Physics, StepError};
 use crate::axisym::field::{Averager, AxisymField};
 use crate::axisym::jet::{InletProfile, InletWidth, JetSpec, SteadyTest, left_alone};
 use crate::axisym::solver::{InterfaceVelocity, SurfaceShift};
@@ -200,14 +200,14 @@ fn column_masses(
     dx: f64,
     h: f64,
     rho0: f64,
-    method: Method,
+    kernel: Kernel,
 ) -> Result<Vec<f64>, JetError> {
     let rows = 2 * (h / dx).ceil() as usize + 3;
     let x: Vec<V3> = (0..rows)
         .flat_map(|l| columns.iter().map(move |c| [c[0], c[1], l as f64 * dx]))
         .collect();
     let n = x.len();
-    let cloud = Cloud::at_rest(x, vec![h; n], vec![Kind::Fluid; n], &vec![rho0; n], method)
+    let cloud = Cloud::at_rest(x, vec![h; n], vec![Kind::Fluid; n], &vec![rho0; n], kernel)
         .map_err(|source| JetError::Step { t: 0.0, source })?;
     let middle = (rows / 2) * columns.len();
     Ok(cloud.mass[middle..middle + columns.len()].to_vec())
@@ -219,11 +219,11 @@ fn inlet(
     dx: f64,
     h: f64,
     rho0: f64,
-    method: Method,
+    kernel: Kernel,
 ) -> Result<(Vec<[f64; 2]>, Vec<f64>), JetError> {
     if spec.inlet_width == InletWidth::Particles {
         let c = disc(spec.radius, dx);
-        let m = column_masses(&c, dx, h, rho0, method)?;
+        let m = column_masses(&c, dx, h, rho0, kernel)?;
         return Ok((c, m));
     }
     // The lattice's radii a kernel radius inside r0, give or take: the one whose resolved
@@ -231,7 +231,7 @@ fn inlet(
     // secant method on the resolved radius; the rows stay Δx apart) so that it is r0 to
     // 10⁻⁵, as the axisymmetric inlet's is.
     let resolved = |c: &[[f64; 2]]| -> Result<(f64, Vec<f64>), JetError> {
-        let m = column_masses(c, dx, h, rho0, method)?;
+        let m = column_masses(c, dx, h, rho0, kernel)?;
         Ok(((m.iter().sum::<f64>() / (dx * rho0 * PI)).sqrt(), m))
     };
     let mut radii: Vec<f64> = disc(spec.radius, dx)
@@ -329,12 +329,49 @@ pub fn plate_pressure(cloud: &Cloud, spacing: f64) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// What the 3-D jet's cloud holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Domain {
+    /// The whole jet.
+    #[default]
+    Whole,
+    /// The quarter x, y > 0 between the symmetry planes x = 0 and y = 0 (the jet is
+    /// axisymmetric; [`Cloud::symmetry`]): a quarter of the particles, the forces and
+    /// fluxes reported for the whole.
+    Quarter,
+}
+
+/// How the 3-D jet is computed: its kernels and its domain.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Setup {
+    /// The kernels and their geometry.
+    pub kernel: Kernel,
+    /// The whole jet or a quarter.
+    pub domain: Domain,
+}
+
+impl From<Kernel> for Setup {
+    fn from(kernel: Kernel) -> Self {
+        Self {
+            kernel,
+            domain: Domain::Whole,
+        }
+    }
+}
+
+impl From<Method> for Setup {
+    fn from(method: Method) -> Self {
+        Kernel::from(method).into()
+    }
+}
+
 /// Runs the 3-D jet until steady (tolerance: relative change of the window-averaged
-/// plate force), for at most `max_time` s of simulated time, the geometry by `method`;
-/// `progress` sees every window and the particles as it closes.
+/// plate force), for at most `max_time` s of simulated time, on `setup`'s kernels (a
+/// cube's half-width that of the sphere of radius `spec.kernel_ratio` Δx's volume) and
+/// domain; `progress` sees every window and the particles as it closes.
 pub fn run(
     spec: &JetSpec,
-    method: Method,
+    setup: impl Into<Setup>,
     max_time: f64,
     tolerance: f64,
     mut progress: impl FnMut(&Window, &Cloud),
@@ -342,14 +379,30 @@ pub fn run(
     supported(spec)?;
     let started = Instant::now();
     let dx = 2.0 * spec.radius / spec.per_diameter as f64;
-    let h = spec.kernel_ratio * dx;
+    let Setup { kernel, domain } = setup.into();
+    let h = kernel.of_sphere(spec.kernel_ratio * dx);
     let physics = physics(spec);
     let axisym = spec.physics();
     let rho0 = physics.eos.rho0;
-    let (columns, column_mass) = inlet(spec, dx, h, rho0, method)?;
+    let (mut columns, mut column_mass) = inlet(spec, dx, h, rho0, kernel)?;
+    // The whole inlet's flux; in a quarter, its columns and the plate's there.
+    let cols = columns.len();
+    let mass_sum: f64 = column_mass.iter().sum();
+    let mut plate = disc(spec.plate_radius + 5.0 * h, dx);
+    let (copies, symmetry) = match domain {
+        Domain::Whole => (1.0, [false; 3]),
+        Domain::Quarter => {
+            let inside = |c: &[f64; 2]| c[0] > 0.0 && c[1] > 0.0;
+            let keep: Vec<bool> = columns.iter().map(inside).collect();
+            let mut k = keep.iter();
+            column_mass.retain(|_| *k.next().expect("one per column"));
+            columns.retain(inside);
+            plate.retain(inside);
+            (4.0, [true, true, false])
+        }
+    };
     let outlet = spec.plate_radius + 3.0 * h;
     let (mut x, mut kind) = (Vec::new(), Vec::new());
-    let plate = disc(outlet + 2.0 * h, dx);
     for w in 0..2 {
         for p in &plate {
             x.push([p[0], p[1], -(w as f64 + 0.5) * dx]);
@@ -367,19 +420,17 @@ pub fn run(
         }
     }
     let n = x.len();
-    let mut cloud = Cloud::at_rest(x, vec![h; n], kind, &vec![rho0; n], method)
+    let mut cloud = Cloud::at_rest_symmetric(x, vec![h; n], kind, &vec![rho0; n], kernel, symmetry)
         .map_err(|source| JetError::Step { t: 0.0, source })?;
     cloud.shift = spec.shift_over_speed * spec.speed;
     cloud.wall_flux = spec.wall_flux;
     cloud.wall_stop = spec.wall_stop;
     cloud.wall_spacing = dx;
-    let cols = columns.len();
     for i in first..cloud.x.len() {
-        let m = column_mass[(i - first) % cols];
+        let m = column_mass[(i - first) % columns.len()];
         cloud.mass[i] = m;
         cloud.momentum[i] = [0.0, 0.0, -m * spec.speed];
     }
-    let mass_sum: f64 = column_mass.iter().sum();
     let mass_flux = mass_sum * spec.speed / dx;
     let momentum_flux = mass_flux * spec.speed;
     let resolved_radius = (mass_flux / (rho0 * PI * spec.speed)).sqrt();
@@ -469,9 +520,10 @@ pub fn run(
                     && cloud.x[i][0].hypot(cloud.x[i][1]) <= spec.plate_radius
             })
             .map(|i| -cloud.wall_load[i][2])
-            .sum();
+            .sum::<f64>()
+            * copies;
         window_force += on_plate;
-        window_beyond += -cloud.wall_force[2] - on_plate;
+        window_beyond += -cloud.wall_force[2] * copies - on_plate;
         window_p += (0..cloud.x.len())
             .filter(|&i| cloud.kind[i] == Kind::Wall && central(&cloud.x[i]))
             .map(|i| -cloud.wall_load[i][2])
@@ -499,8 +551,8 @@ pub fn run(
             for (i, p) in cloud.x.iter().enumerate() {
                 let b = ((p[0].hypot(p[1]) - spec.radius) / dx).floor();
                 if cloud.kind[i] == Kind::Fluid && b >= 0.0 && (b as usize) < bins.len() {
-                    water[b as usize][0] += cloud.mass[i] / rho0;
-                    water[b as usize][1] += cloud.geometry.volume[i];
+                    water[b as usize][0] += copies * cloud.mass[i] / rho0;
+                    water[b as usize][1] += copies * cloud.geometry.volume[i];
                 }
             }
             for ((f, w), r0) in film.iter_mut().zip(&water).zip(&bins) {

@@ -1,7 +1,8 @@
-//! The three-dimensional formulation: particles on sphere-supported top-hat kernels
-//! whose interaction vectors, boundary vectors and volumes come from [`fvpm::geometry`]
-//! (exact, [`fvpm::Method::Exact`], or by a surface quadrature whose point count is the
-//! accuracy knob), recomputed at every stage as the particles move with the fluid.
+//! The three-dimensional formulation: particles on top-hat kernels whose interaction
+//! vectors, boundary vectors and volumes are recomputed at every stage as the particles
+//! move with the fluid ([`solver::Kernel`]): sphere-supported ([`fvpm::geometry`], exact,
+//! [`fvpm::Method::Exact`], or by a surface quadrature whose point count is the accuracy
+//! knob) or cube-supported ([`fvpm::cube::geometry`], exact and ~20× cheaper).
 //! The same fluxes as the axisymmetric solver ([`crate::axisym`]), with nothing
 //! mirrored and no hoop terms: its check is the jet, run in both ([`jet`]).
 
@@ -9,3 +10,4 @@ pub mod jet;
 /// How the 3-D geometry is computed (the accuracy knob), re-exported from `fvpm`.
 pub use fvpm::Method;
 pub mod solver;
+pub use solver::Kernel;

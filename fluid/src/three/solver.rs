@@ -1,8 +1,8 @@
 //! The weakly compressible FVPM fluid in three dimensions: mass and momentum of every
 //! particle (paper eqs. 1–2 with the Tait pressure, eq. 4, and the Newtonian stress,
-//! eqs. 5–6), AUSM+-up fluxes, Heun's RK2, on sphere-supported top-hat kernels whose
-//! geometry ([`fvpm::geometry`]) is recomputed at every stage. With m_i = V_i ρ_i and
-//! q_i = m_i u_i:
+//! eqs. 5–6), AUSM+-up fluxes, Heun's RK2, on sphere- or cube-supported top-hat kernels
+//! ([`Kernel`]) whose geometry ([`fvpm::geometry`], [`fvpm::cube::geometry`]) is
+//! recomputed at every stage. With m_i = V_i ρ_i and q_i = m_i u_i:
 //!
 //!   dm_i/dt = −Σ_j |Γ_ij| ṁ(i→j),
 //!   dq_i/dt = −Σ_j |Γ_ij| f(i→j) + Σ_j ½(s_i + s_j)·Γ_ij + m_i g,
@@ -17,7 +17,10 @@
 //! two-point no-slip traction ([`WallFlux`]), the wall stop, the particle-velocity
 //! correction (away from every neighbour), the velocity diffusion on the raw or the
 //! reconstructed jump ([`VelocityJump`]), the stress or two-point viscous operator
-//! ([`Viscous`]). Not built in 3-D, each a typed [`StepError::NotSupported`]: the
+//! ([`Viscous`]). Symmetry planes x_d = 0 ([`Cloud::symmetry`]): the particles within two
+//! kernel sizes of a plane are mirrored across it at every stage ([`Images`]), their
+//! images' states the particles' reflected, so a quarter of a symmetric flow moves as
+//! the whole (test). Not built in 3-D, each a typed [`StepError::NotSupported`]: the
 //! consistent reconstruction, the exact interface velocity, turbulence, periodic cells,
 //! fixed particles.
 
@@ -25,7 +28,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use fvpm::vec3::{V3, dot, norm, sub};
-use fvpm::{Geometry, GeometryError, Method, Neighbours, geometry};
+use fvpm::{Geometry, GeometryError, Method, Neighbours, cube, geometry};
 use rayon::prelude::*;
 
 use crate::ausm_plus::{Flux, State, flux_up_jump, flux_up_with};
@@ -71,6 +74,98 @@ impl Default for Physics {
     }
 }
 
+/// The kernels' support and how their geometry is computed (the accuracy and cost knob).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Kernel {
+    /// Spheres of radius h ([`fvpm::geometry`]: exact, or a surface quadrature).
+    Sphere(Method),
+    /// Axis-aligned cubes of half-width h ([`fvpm::cube::geometry`], exact; the
+    /// rectangular kernel of Jahanbakhsh et al. 2016): about 20× cheaper than the exact
+    /// spheres at the same volume (`cargo bench -p fvpm --bench geometry`), 14× on the
+    /// jet (README).
+    Cube,
+}
+
+impl From<Method> for Kernel {
+    fn from(method: Method) -> Self {
+        Self::Sphere(method)
+    }
+}
+
+impl Kernel {
+    /// The size h of this kernel with the volume of a sphere of radius `radius` (m): the
+    /// radius itself, or the cube's half-width (π/6)^⅓ radius.
+    pub fn of_sphere(self, radius: f64) -> f64 {
+        match self {
+            Self::Sphere(_) => radius,
+            Self::Cube => radius * (std::f64::consts::PI / 6.0).cbrt(),
+        }
+    }
+}
+
+/// Mirror images of the particles near the cloud's symmetry planes ([`Cloud::symmetry`]),
+/// numbered after the particles in the neighbours and the geometry: image k is particle
+/// `source[k]` reflected on the axes `flip[k]`, its state the source's mirrored.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Images {
+    /// The particle each image mirrors.
+    pub source: Vec<usize>,
+    /// The axes each image is reflected on.
+    pub flip: Vec<[bool; 3]>,
+}
+
+/// `v` reflected on the axes `flip`.
+fn reflect(v: V3, flip: [bool; 3]) -> V3 {
+    std::array::from_fn(|d| if flip[d] { -v[d] } else { v[d] })
+}
+
+impl Images {
+    /// The images of the particles at `x` (kernel sizes `h`) across the planes x_d = 0 of
+    /// the axes in `symmetry`: every particle within 2 max h of a plane, and of two
+    /// planes for the image across both (all the kernels that can reach a particle's).
+    fn of(x: &[V3], h: &[f64], symmetry: [bool; 3]) -> Self {
+        let mut out = Self::default();
+        if !symmetry.contains(&true) {
+            return out;
+        }
+        let reach = 2.0 * h.iter().fold(0.0_f64, |m, &v| m.max(v));
+        for (i, p) in x.iter().enumerate() {
+            for mask in 1..8u8 {
+                let flip: [bool; 3] = std::array::from_fn(|d| mask >> d & 1 == 1);
+                if (0..3).all(|d| !flip[d] || (symmetry[d] && p[d] < reach)) {
+                    out.source.push(i);
+                    out.flip.push(flip);
+                }
+            }
+        }
+        out
+    }
+
+    /// Number of images.
+    pub fn len(&self) -> usize {
+        self.source.len()
+    }
+
+    /// No images.
+    pub fn is_empty(&self) -> bool {
+        self.source.is_empty()
+    }
+
+    /// `v` (one entry per particle) followed by its images' entries, `mirror` mapping a
+    /// source's entry to its image's.
+    fn extend<T: Copy>(&self, v: &[T], mirror: impl Fn(T, [bool; 3]) -> T) -> Vec<T> {
+        let mut out = Vec::with_capacity(v.len() + self.len());
+        out.extend_from_slice(v);
+        out.extend(
+            self.source
+                .iter()
+                .zip(&self.flip)
+                .map(|(&s, &f)| mirror(v[s], f)),
+        );
+        out
+    }
+}
+
 /// Why a step cannot be taken.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StepError {
@@ -97,15 +192,22 @@ pub enum StepError {
 pub struct Cloud {
     /// Positions (x, y, z), m.
     pub x: Vec<V3>,
-    /// Kernel radii, m.
+    /// Kernel sizes (a sphere's radius, a cube's half-width), m.
     pub h: Vec<f64>,
     /// What each particle is.
     pub kind: Vec<Kind>,
-    /// How the geometry is computed (the accuracy knob: exact, or a surface quadrature).
-    pub method: Method,
-    /// The neighbours at `x`.
+    /// The kernels' support and how their geometry is computed.
+    pub kernel: Kernel,
+    /// Symmetry planes x_d = 0 (per axis; the cloud lies on their positive side): the
+    /// particles near them are mirrored across them ([`Images`]). Set by
+    /// [`Cloud::at_rest_symmetric`].
+    pub symmetry: [bool; 3],
+    /// The mirror images at `x`, numbered after the particles in `neighbours` and
+    /// `geometry` (their rows and volumes are partial; only the particles' are used).
+    pub images: Images,
+    /// The neighbours at `x`, images included.
     pub neighbours: Neighbours,
-    /// The geometry at `x`.
+    /// The geometry at `x`, images included.
     pub geometry: Geometry,
     /// Masses m_i = V_i ρ_i, kg.
     pub mass: Vec<f64>,
@@ -173,23 +275,50 @@ impl Physics {
 }
 
 impl Cloud {
-    /// Particles at `x` with kernel radii `h`, at rest with the densities `rho` (kg/m³):
-    /// their masses come from the volumes of `method`'s geometry.
+    /// Particles at `x` with kernel sizes `h`, at rest with the densities `rho` (kg/m³):
+    /// their masses come from the volumes of `kernel`'s geometry.
     pub fn at_rest(
         x: Vec<V3>,
         h: Vec<f64>,
         kind: Vec<Kind>,
         rho: &[f64],
-        method: Method,
+        kernel: impl Into<Kernel>,
     ) -> Result<Self, StepError> {
-        let (neighbours, g) = geometry_at(&x, &h, method)?;
+        Self::at_rest_symmetric(x, h, kind, rho, kernel, [false; 3])
+    }
+
+    /// [`Cloud::at_rest`] with the symmetry planes x_d = 0 of the axes in `symmetry` (the
+    /// particles on their positive side).
+    pub fn at_rest_symmetric(
+        x: Vec<V3>,
+        h: Vec<f64>,
+        kind: Vec<Kind>,
+        rho: &[f64],
+        kernel: impl Into<Kernel>,
+        symmetry: [bool; 3],
+    ) -> Result<Self, StepError> {
+        let kernel = kernel.into();
+        if let Some(i) = (0..x.len()).find(|&i| {
+            (0..3).any(|d| {
+                symmetry[d] && x[i][d].partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+            })
+        }) {
+            return Err(StepError::Broken {
+                i,
+                x: x[i],
+                what: "not on the positive side of a symmetry plane",
+            });
+        }
+        let (images, neighbours, g) = geometry_at(&x, &h, kernel, symmetry)?;
         let mass = g.volume.iter().zip(rho).map(|(v, r)| v * r).collect();
         let n = x.len();
         Ok(Self {
             x,
             h,
             kind,
-            method,
+            kernel,
+            symmetry,
+            images,
             neighbours,
             geometry: g,
             mass,
@@ -234,6 +363,7 @@ impl Cloud {
         physics.check()?;
         let k1 = derivative(
             &self.x,
+            &self.images,
             &self.neighbours,
             &self.geometry,
             self,
@@ -250,8 +380,9 @@ impl Cloud {
             }
             m1[i] += dt * k1.dm[i];
         }
-        let (nb1, g1) = geometry_at(&x1, &self.h, self.method)?;
-        let k2 = derivative(&x1, &nb1, &g1, self, &m1, &q1, physics)?;
+        self.stay_positive(&mut x1, &mut q1);
+        let (images1, nb1, g1) = geometry_at(&x1, &self.h, self.kernel, self.symmetry)?;
+        let k2 = derivative(&x1, &images1, &nb1, &g1, self, &m1, &q1, physics)?;
         for i in 0..n {
             for d in 0..3 {
                 self.x[i][d] += 0.5 * dt * (k1.dx[i][d] + k2.dx[i][d]);
@@ -259,6 +390,12 @@ impl Cloud {
             }
             self.mass[i] += 0.5 * dt * (k1.dm[i] + k2.dm[i]);
         }
+        let (mut x, mut q) = (
+            std::mem::take(&mut self.x),
+            std::mem::take(&mut self.momentum),
+        );
+        self.stay_positive(&mut x, &mut q);
+        (self.x, self.momentum) = (x, q);
         self.wall_force = std::array::from_fn(|d| 0.5 * (k1.wall_force[d] + k2.wall_force[d]));
         self.wall_load = k1
             .wall_load
@@ -270,7 +407,7 @@ impl Cloud {
         Ok(())
     }
 
-    /// Adds a particle at `x` with kernel radius `h`, mass `mass` (kg) and velocity `u`
+    /// Adds a particle at `x` with kernel size `h`, mass `mass` (kg) and velocity `u`
     /// (m/s); the geometry is rebuilt by [`Cloud::rebuild`].
     pub fn push(&mut self, x: V3, h: f64, kind: Kind, mass: f64, u: V3) {
         self.x.push(x);
@@ -297,10 +434,25 @@ impl Cloud {
         by(&mut self.wall_load, keep);
     }
 
-    /// Recomputes the neighbours and the geometry at the particles' positions.
+    /// Recomputes the images, the neighbours and the geometry at the particles'
+    /// positions.
     pub fn rebuild(&mut self) -> Result<(), StepError> {
-        (self.neighbours, self.geometry) = geometry_at(&self.x, &self.h, self.method)?;
+        (self.images, self.neighbours, self.geometry) =
+            geometry_at(&self.x, &self.h, self.kernel, self.symmetry)?;
         Ok(())
+    }
+
+    /// A particle that crossed a symmetry plane is its image: reflected back, with its
+    /// momentum.
+    fn stay_positive(&self, x: &mut [V3], q: &mut [V3]) {
+        for d in (0..3).filter(|&d| self.symmetry[d]) {
+            for (p, m) in x.iter_mut().zip(q.iter_mut()) {
+                if p[d] < 0.0 {
+                    p[d] = -p[d];
+                    m[d] = -m[d];
+                }
+            }
+        }
     }
 
     /// The largest stable step (s) at CFL number `cfl` and the particle that sets it:
@@ -342,15 +494,42 @@ impl Cloud {
     }
 }
 
-/// The neighbours and geometry of particles at `x` with kernel radii `h`.
+/// The images across the planes of `symmetry`, and the neighbours and geometry of the
+/// particles at `x` with kernel sizes `h` and their images.
 pub(crate) fn geometry_at(
     x: &[V3],
     h: &[f64],
-    method: Method,
+    kernel: Kernel,
+    symmetry: [bool; 3],
+) -> Result<(Images, Neighbours, Geometry), StepError> {
+    let images = Images::of(x, h, symmetry);
+    if images.is_empty() {
+        let (nb, g) = plain_geometry(x, h, kernel)?;
+        return Ok((images, nb, g));
+    }
+    let (xe, he) = (images.extend(x, reflect), images.extend(h, |v, _| v));
+    let (nb, g) = plain_geometry(&xe, &he, kernel)?;
+    Ok((images, nb, g))
+}
+
+/// The neighbours and geometry of particles at `x` with kernel sizes `h`.
+fn plain_geometry(
+    x: &[V3],
+    h: &[f64],
+    kernel: Kernel,
 ) -> Result<(Neighbours, Geometry), StepError> {
-    let nb = Neighbours::find(x, h);
-    let g = geometry(x, h, &nb, method)?;
-    Ok((nb, g))
+    Ok(match kernel {
+        Kernel::Sphere(method) => {
+            let nb = Neighbours::find(x, h);
+            let g = geometry(x, h, &nb, method)?;
+            (nb, g)
+        }
+        Kernel::Cube => {
+            let nb = Neighbours::find_cubes(x, h);
+            let g = cube::geometry(x, h, &nb)?;
+            (nb, g)
+        }
+    })
 }
 
 fn fields_at(
@@ -416,7 +595,7 @@ struct MirrorWall {
 /// neighbour.
 fn wall_side(
     i: usize,
-    c: &Cloud,
+    (kind, h): (&[Kind], &[f64]),
     x: &[V3],
     nb: &Neighbours,
     g: &Geometry,
@@ -425,7 +604,7 @@ fn wall_side(
     let gam = &g.gamma[nb.offset[i]..nb.offset[i + 1]];
     for (&j, gij) in nb.row(i).iter().zip(gam) {
         let j = j as usize;
-        if c.kind[j] != Kind::Wall {
+        if kind[j] != Kind::Wall {
             continue;
         }
         for d in 0..3 {
@@ -433,7 +612,7 @@ fn wall_side(
         }
         let dist = norm(sub(x[j], x[i]));
         nearest = nearest.min(dist);
-        if dist < 0.4 * (c.h[i] + c.h[j]) {
+        if dist < 0.4 * (h[i] + h[j]) {
             close = close.min(dist);
         }
     }
@@ -475,8 +654,10 @@ fn reconstructed_jump(ui: V3, uj: V3, gi: &[[f64; 3]; 3], gj: &[[f64; 3]; 3], d:
 
 /// The rates at positions `x` with neighbours `nb` and geometry `g` (the cloud gives
 /// kinds, kernels and options).
+#[allow(clippy::too_many_arguments)]
 fn derivative(
     x: &[V3],
+    images: &Images,
     nb: &Neighbours,
     g: &Geometry,
     c: &Cloud,
@@ -484,18 +665,32 @@ fn derivative(
     momentum: &[V3],
     physics: &Physics,
 ) -> Result<Derivative, StepError> {
-    let kind = &c.kind;
-    let f = fields_at(x, g, kind, mass, momentum, physics)?;
+    let n = x.len();
+    // The particles then their images: positions and kernels reflected, fields the
+    // sources' mirrored (an image's own geometry row is partial and not read).
+    let own = fields_at(x, g, &c.kind, mass, momentum, physics)?;
+    let f = Fields {
+        rho: images.extend(&own.rho, |v, _| v),
+        p: images.extend(&own.p, |v, _| v),
+        u: images.extend(&own.u, reflect),
+        a: images.extend(&own.a, |v, _| v),
+    };
+    let x = &images.extend(x, reflect)[..];
+    let kind = &images.extend(&c.kind, |v, _| v)[..];
+    let h = &images.extend(&c.h, |v, _| v)[..];
     let mirror = c.wall_flux == WallFlux::Mirror;
     let sides: Vec<Option<(V3, f64, f64)>> = if mirror || c.wall_stop {
-        (0..x.len())
+        let own: Vec<Option<(V3, f64, f64)>> = (0..n)
             .into_par_iter()
             .map(|i| {
                 (kind[i] != Kind::Wall)
-                    .then(|| wall_side(i, c, x, nb, g))
+                    .then(|| wall_side(i, (kind, h), x, nb, g))
                     .flatten()
             })
-            .collect()
+            .collect();
+        images.extend(&own, |side, flip| {
+            side.map(|(normal, nearest, close)| (reflect(normal, flip), nearest, close))
+        })
     } else {
         Vec::new()
     };
@@ -524,10 +719,15 @@ fn derivative(
     let reconstruct =
         physics.velocity_jump != VelocityJump::Raw && physics.velocity_diffusion > 0.0;
     let grads: Option<Vec<[[f64; 3]; 3]>> = (viscous || reconstruct).then(|| {
-        (0..x.len())
+        let own: Vec<[[f64; 3]; 3]> = (0..n)
             .into_par_iter()
             .map(|i| velocity_gradient(i, nb, g, &f.u))
-            .collect()
+            .collect();
+        // ∂u_a/∂x_b changes sign with each of a and b reflected.
+        images.extend(&own, |gr, flip| {
+            let s = |d: usize| if flip[d] { -1.0 } else { 1.0 };
+            std::array::from_fn(|a| std::array::from_fn(|b| s(a) * s(b) * gr[a][b]))
+        })
     });
     let laplacian = physics.viscous == Viscous::Laplacian;
     // Deviatoric stress μ(∇u + ∇uᵀ − ⅔ ∇·u I).
@@ -545,7 +745,7 @@ fn derivative(
                 })
                 .collect()
         });
-    let xdot: Vec<V3> = (0..x.len())
+    let xdot: Vec<V3> = (0..n)
         .into_par_iter()
         .map(|i| match kind[i] {
             Kind::Wall => [0.0; 3],
@@ -557,7 +757,7 @@ fn derivative(
                         let j = j as usize;
                         let o = sub(x[i], x[j]);
                         let d = norm(o);
-                        let q = 1.0 - d / (c.h[i] + c.h[j]);
+                        let q = 1.0 - d / (h[i] + h[j]);
                         if d > 0.0 && q > 0.0 {
                             let w = c.shift * q * q / d;
                             for k in 0..3 {
@@ -581,6 +781,7 @@ fn derivative(
             }
         })
         .collect();
+    let xdot = images.extend(&xdot, reflect);
     let state = |i: usize| State {
         rho: f.rho[i],
         u: f.u[i],
@@ -625,7 +826,7 @@ fn derivative(
             physics.velocity_diffusion,
         )
     };
-    let rows: Vec<(f64, V3)> = (0..x.len())
+    let rows: Vec<(f64, V3)> = (0..n)
         .into_par_iter()
         .map(|i| {
             let me = state(i);
@@ -706,7 +907,6 @@ fn derivative(
             (dm, dq)
         })
         .collect();
-    let n = x.len();
     let mut d = Derivative {
         wall_force: [0.0; 3],
         wall_load: vec![[0.0; 3]; n],

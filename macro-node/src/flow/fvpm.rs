@@ -106,6 +106,25 @@ pub struct FluidReport {
     /// axisymmetric one's).
     #[serde(default = "axisymmetric")]
     pub formulation: String,
+    /// 3-D: the kernels, `cube` or `sphere` (a 3-D report without it is a sphere one's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kernel: Option<String>,
+    /// 3-D: `whole` or `quarter` (a 3-D report without it is a whole one's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub domain: Option<String>,
+}
+
+impl FluidReport {
+    /// The solver that computed it: formulation, and in 3-D kernel and domain.
+    fn solver(&self) -> (String, Option<String>, Option<String>) {
+        let three_d = self.formulation == "3d";
+        let or = |v: &Option<String>, d: &str| three_d.then(|| v.clone().unwrap_or(d.into()));
+        (
+            self.formulation.clone(),
+            or(&self.kernel, "sphere"),
+            or(&self.domain, "whole"),
+        )
+    }
 }
 
 fn axisymmetric() -> String {
@@ -168,6 +187,18 @@ pub fn spec_of(scene: &Scene) -> JetSpec {
 /// The solver a scene asks for: `axisymmetric` (default) or `3d`.
 pub fn formulation_of(scene: &Scene) -> &str {
     scene.fluid.formulation.as_deref().unwrap_or("axisymmetric")
+}
+
+/// The solver a scene asks for: formulation, and in 3-D kernel (`cube` by default) and
+/// domain (`whole` by default).
+fn solver_of(scene: &Scene) -> (String, Option<String>, Option<String>) {
+    let three_d = formulation_of(scene) == "3d";
+    let or = |v: &Option<String>, d: &str| three_d.then(|| v.clone().unwrap_or(d.into()));
+    (
+        formulation_of(scene).into(),
+        or(&scene.fluid.kernel, "cube"),
+        or(&scene.fluid.domain, "whole"),
+    )
 }
 
 /// [`Measured`] from either solver's jet report (the same fields by name).
@@ -233,15 +264,15 @@ pub fn field_in(
     if reuse && field.exists() && report_path.exists() {
         let text = std::fs::read_to_string(&report_path).map_err(|e| io(&report_path, &e))?;
         match serde_json::from_str::<FluidReport>(&text) {
-            Ok(report) if report.formulation == formulation_of(scene) => {
+            Ok(report) if report.solver() == solver_of(scene) => {
                 return Ok((field, report));
             }
             Ok(report) => eprintln!(
-                "fluid (fvpm): {}: computed by the {} solver, the scene asks for {}; computing \
-                 the fluid again",
+                "fluid (fvpm): {}: computed by the {:?} solver, the scene asks for {:?}; \
+                 computing the fluid again",
                 report_path.display(),
-                report.formulation,
-                formulation_of(scene)
+                report.solver(),
+                solver_of(scene)
             ),
             // A report this build cannot read (torn, or an older layout): the fluid is
             // computed again, and both files replaced, rather than trusted.
@@ -254,27 +285,31 @@ pub fn field_in(
     let spec = spec_of(scene);
     let mut progress = progress;
     let transit = (spec.standoff + spec.plate_radius) / spec.speed;
-    let three_d = formulation_of(scene) == "3d";
-    let r = if three_d {
-        let r = fluid::three::jet::run(
-            &spec,
-            fluid::three::Method::Exact,
-            MAX_TRANSITS * transit,
-            TOLERANCE,
-            |w, _| {
-                progress(&Window {
-                    time_s: w.time_s,
-                    particles: w.particles,
-                    plate_force_n: w.plate_force_n,
-                    change: w.change,
-                    wall_s: w.wall_s,
-                    steps: w.steps,
-                    step_range_s: w.step_range_s,
-                    // (The 3-D limiter's position is 3-D; the window prints without it.)
-                    shortest_by: None,
-                })
+    let (formulation, kernel, domain) = solver_of(scene);
+    let r = if formulation == "3d" {
+        let setup = fluid::three::jet::Setup {
+            kernel: match kernel.as_deref() {
+                Some("sphere") => fluid::three::Kernel::Sphere(fluid::three::Method::Exact),
+                _ => fluid::three::Kernel::Cube,
             },
-        )?;
+            domain: match domain.as_deref() {
+                Some("quarter") => fluid::three::jet::Domain::Quarter,
+                _ => fluid::three::jet::Domain::Whole,
+            },
+        };
+        let r = fluid::three::jet::run(&spec, setup, MAX_TRANSITS * transit, TOLERANCE, |w, _| {
+            progress(&Window {
+                time_s: w.time_s,
+                particles: w.particles,
+                plate_force_n: w.plate_force_n,
+                change: w.change,
+                wall_s: w.wall_s,
+                steps: w.steps,
+                step_range_s: w.step_range_s,
+                // (The 3-D limiter's position is 3-D; the window prints without it.)
+                shortest_by: None,
+            })
+        })?;
         measured!(r)
     } else {
         let r = run(&spec, MAX_TRANSITS * transit, TOLERANCE, |w, _| progress(w))?;
@@ -323,7 +358,9 @@ pub fn field_in(
         } else {
             "laminar".into()
         },
-        formulation: formulation_of(scene).into(),
+        formulation,
+        kernel,
+        domain,
     };
     let write = |path: &Path, what: &dyn Fn(&mut Vec<u8>) -> std::io::Result<()>| {
         let mut bytes = Vec::new();

@@ -1,4 +1,5 @@
 use super::*;
+use fvpm::Method;
 
 #[test]
 fn the_3d_jet_refuses_what_it_does_not_build() {
@@ -29,7 +30,7 @@ fn the_nominal_inlet_carries_the_jets_mass_flux() {
     };
     let dx = 2.0 * spec.radius / 8.0;
     let h = spec.kernel_ratio * dx;
-    let (c, m) = inlet(&spec, dx, h, 998.2, Method::Exact).unwrap();
+    let (c, m) = inlet(&spec, dx, h, 998.2, Method::Exact.into()).unwrap();
     let resolved = (m.iter().sum::<f64>() / (dx * 998.2 * PI)).sqrt();
     assert!(
         (resolved / spec.radius - 1.0).abs() < 1e-5,

@@ -1,7 +1,11 @@
 use super::*;
 
-/// A jittered n×n×n lattice of spacing `dx` (deterministic), kernels 1.2 spacings.
-fn block(n: usize, dx: f64, jitter: f64) -> (Vec<V3>, Vec<f64>) {
+/// Both kernels: the exact spheres and the cubes.
+const KERNELS: [Kernel; 2] = [Kernel::Sphere(Method::Exact), Kernel::Cube];
+
+/// A jittered n×n×n lattice of spacing `dx` (deterministic), spheres of radius 1.2
+/// spacings (or cubes of their volume: `of` the kernel).
+fn block(n: usize, dx: f64, jitter: f64, of: Kernel) -> (Vec<V3>, Vec<f64>) {
     let mut s = 11u64;
     let mut r = || {
         s = s
@@ -21,7 +25,7 @@ fn block(n: usize, dx: f64, jitter: f64) -> (Vec<V3>, Vec<f64>) {
             }
         }
     }
-    let h = vec![1.2 * dx; x.len()];
+    let h = vec![of.of_sphere(1.2 * dx); x.len()];
     (x, h)
 }
 
@@ -29,6 +33,7 @@ fn block(n: usize, dx: f64, jitter: f64) -> (Vec<V3>, Vec<f64>) {
 fn rates(c: &Cloud, physics: &Physics) -> Derivative {
     derivative(
         &c.x,
+        &c.images,
         &c.neighbours,
         &c.geometry,
         c,
@@ -46,8 +51,14 @@ fn the_fluxes_conserve_mass_and_momentum_between_moving_particles() {
     // viscosity, the correction, the wall stop and the reconstructed jump: what the
     // particles lose their neighbours gain, so Σ dm = 0 and the fluid's Σ dq plus the
     // walls' load is the fluid's weight.
+    for kernel in KERNELS {
+        conserves(kernel);
+    }
+}
+
+fn conserves(kernel: Kernel) {
     let dx = 1e-3;
-    let (x, h) = block(5, dx, 0.3);
+    let (x, h) = block(5, dx, 0.3, kernel);
     let n = x.len();
     let kind: Vec<Kind> = x
         .iter()
@@ -63,8 +74,7 @@ fn the_fluxes_conserve_mass_and_momentum_between_moving_particles() {
         .map(|i| 998.2 * (1.0 + 0.01 * ((i * 7) % 5) as f64))
         .collect();
     for wall_flux in [WallFlux::Particle, WallFlux::Mirror] {
-        let mut c =
-            Cloud::at_rest(x.clone(), h.clone(), kind.clone(), &rho, Method::Exact).unwrap();
+        let mut c = Cloud::at_rest(x.clone(), h.clone(), kind.clone(), &rho, kernel).unwrap();
         for i in 0..n {
             if kind[i] == Kind::Fluid {
                 let u = [(i % 3) as f64 - 1.0, ((i * 5) % 7) as f64 * 0.3, -0.5];
@@ -85,7 +95,7 @@ fn the_fluxes_conserve_mass_and_momentum_between_moving_particles() {
         assert!(scale > 0.0);
         assert!(
             d.dm.iter().sum::<f64>().abs() < 1e-12 * scale,
-            "{wall_flux:?}: {scale}"
+            "{kernel:?} {wall_flux:?}: {scale}"
         );
         if wall_flux == WallFlux::Mirror {
             for i in (0..n).filter(|&i| kind[i] == Kind::Wall) {
@@ -104,7 +114,7 @@ fn the_fluxes_conserve_mass_and_momentum_between_moving_particles() {
             let expect = if k == 2 { weight } else { 0.0 };
             assert!(
                 (total - expect).abs() < 1e-11 * qscale,
-                "{wall_flux:?} {k}: {total} {expect}"
+                "{kernel:?} {wall_flux:?} {k}: {total} {expect}"
             );
         }
     }
@@ -114,8 +124,14 @@ fn the_fluxes_conserve_mass_and_momentum_between_moving_particles() {
 fn a_uniform_pressure_pushes_no_interior_particle() {
     // A jittered block at 1.02 ρ0 (2.9 kPa), at rest, no gravity: Σ_j Γ_ij = 0 inside,
     // so the interior particles feel no force; the edge ones are pushed outward.
+    for kernel in KERNELS {
+        uniform_pressure(kernel);
+    }
+}
+
+fn uniform_pressure(kernel: Kernel) {
     let dx = 1e-3;
-    let (x, h) = block(7, dx, 0.2);
+    let (x, h) = block(7, dx, 0.2, kernel);
     let n = x.len();
     let physics = Physics {
         gravity: [0.0; 3],
@@ -123,7 +139,7 @@ fn a_uniform_pressure_pushes_no_interior_particle() {
         ..Physics::default()
     };
     let rho = vec![1.02 * physics.eos.rho0; n];
-    let c = Cloud::at_rest(x, h, vec![Kind::Fluid; n], &rho, Method::Exact).unwrap();
+    let c = Cloud::at_rest(x, h, vec![Kind::Fluid; n], &rho, kernel).unwrap();
     let p = physics.eos.pressure(rho[0]);
     let d = rates(&c, &physics);
     let (mut inside, mut edge_out) = (0, 0);
@@ -132,7 +148,11 @@ fn a_uniform_pressure_pushes_no_interior_particle() {
         let b = norm(c.geometry.boundary[i]);
         if b == 0.0 {
             inside += 1;
-            assert!(norm(d.dq[i]) < 1e-12 * p * dx * dx, "{i}: {:?}", d.dq[i]);
+            assert!(
+                norm(d.dq[i]) < 1e-12 * p * dx * dx,
+                "{kernel:?} {i}: {:?}",
+                d.dq[i]
+            );
             assert!(d.dm[i].abs() < 1e-15, "{i}: {}", d.dm[i]);
         } else if dot(d.dq[i], sub(c.x[i], centre)) > 0.0 {
             edge_out += 1;
@@ -145,7 +165,7 @@ fn a_uniform_pressure_pushes_no_interior_particle() {
 #[test]
 fn what_the_3d_solver_does_not_build_is_a_typed_error() {
     let dx = 1e-3;
-    let (x, h) = block(3, dx, 0.1);
+    let (x, h) = block(3, dx, 0.1, KERNELS[0]);
     let n = x.len();
     let mut c = Cloud::at_rest(x, h, vec![Kind::Fluid; n], &vec![998.2; n], Method::Exact).unwrap();
     let physics = Physics {
@@ -169,9 +189,11 @@ fn what_the_3d_solver_does_not_build_is_a_typed_error() {
 
 /// An open tank: `n` × `n` × `nz` fluid particles of spacing `dx` on a lattice, two layers
 /// of wall particles under and around them (up to two layers above the water), the
-/// densities hydrostatic from the free surface a kernel radius above the top layer;
-/// returns the cloud and the surface's height.
-fn open_tank(n: usize, nz: usize, dx: f64, physics: &Physics) -> (Cloud, f64) {
+/// densities hydrostatic from the free surface a kernel size above the top layer
+/// (spheres of radius 1.2 Δx, or cubes of their volume); returns the cloud and the
+/// surface's height.
+fn open_tank(n: usize, nz: usize, dx: f64, physics: &Physics, kernel: Kernel) -> (Cloud, f64) {
+    let size = kernel.of_sphere(1.2 * dx);
     let (mut x, mut kind) = (Vec::new(), Vec::new());
     for k in 0..nz {
         for i in 0..n {
@@ -201,7 +223,7 @@ fn open_tank(n: usize, nz: usize, dx: f64, physics: &Physics) -> (Cloud, f64) {
             }
         }
     }
-    let surface = (nz as f64 - 0.5 + 1.2) * dx;
+    let surface = (nz as f64 - 0.5) * dx + size;
     let g = -physics.gravity[2];
     let rho: Vec<f64> = x
         .iter()
@@ -211,11 +233,8 @@ fn open_tank(n: usize, nz: usize, dx: f64, physics: &Physics) -> (Cloud, f64) {
                 .density(physics.eos.rho0 * g * (surface - p[2]).max(0.0))
         })
         .collect();
-    let h = vec![1.2 * dx; x.len()];
-    (
-        Cloud::at_rest(x, h, kind, &rho, Method::Exact).unwrap(),
-        surface,
-    )
+    let h = vec![size; x.len()];
+    (Cloud::at_rest(x, h, kind, &rho, kernel).unwrap(), surface)
 }
 
 #[test]
@@ -230,12 +249,28 @@ fn an_open_tank_of_moving_particles_stays_hydrostatic_in_3d() {
     // 0.19 Δx above it, in an acoustic oscillation of 0–0.33 Δx over 2.6 ms that nothing
     // damps: the discrete balance next to the cloud's edge is first order); and no
     // particle moves faster than 1 % of √(gH) = 0.29 m/s (measured: 0.15 %).
+    tank(Kernel::Sphere(Method::Exact), 0.01, 0.5);
+}
+
+#[test]
+fn an_open_tank_of_cube_kernels_stays_hydrostatic() {
+    // The tank above on cubes of the spheres' volume (half-width 0.967 Δx), the surface a
+    // half-width above the top layer (the cubes' top faces). Measured: the layers'
+    // pressure gradient within 2.8 % of ρ₀g (within 1.6 % but between the fifth and sixth
+    // layers, under the top two; the spheres' 0.9 %), the implied surface 0.14–0.16 Δx
+    // above the edge at every layer, |u| ≤ 0.26 % of √(gH).
+    tank(Kernel::Cube, 0.03, 0.5);
+}
+
+/// The open tank on `kernel`, the layers' pressure gradient within `gradient_tol` of
+/// ρ₀g and the implied surface within `level_tol` Δx of the cloud's edge.
+fn tank(kernel: Kernel, gradient_tol: f64, level_tol: f64) {
     let physics = Physics {
         eos: Tait::water(20.0),
         ..Physics::default()
     };
     let (n, nz, dx) = (4, 8, 1e-3);
-    let (mut c, surface) = open_tank(n, nz, dx, &physics);
+    let (mut c, surface) = open_tank(n, nz, dx, &physics, kernel);
     c.wall_flux = WallFlux::Mirror;
     c.wall_spacing = dx;
     let walls: Vec<usize> = (0..c.x.len())
@@ -269,12 +304,115 @@ fn an_open_tank_of_moving_particles_stays_hydrostatic_in_3d() {
         .fold(0.0, f64::max);
     let reference = (-physics.gravity[2] * surface).sqrt();
     eprintln!(
-        "3-D open tank after 2 ms: layer-to-layer pressure within {gradient:.2e} of ρgΔz, \
+        "3-D open tank ({kernel:?}) after 2 ms: layer-to-layer pressure within {gradient:.2e} of ρgΔz, \
          implied surface within {level:.3} Δx of the cloud's edge, |u| ≤ {speed:.2e} m/s \
          ({:.2e} √(gH))",
         speed / reference
     );
-    assert!(gradient < 0.01, "{gradient}");
-    assert!(level < 0.5, "{level}");
+    assert!(gradient < gradient_tol, "{gradient}");
+    assert!(level < level_tol, "{level}");
     assert!(speed < 0.01 * reference, "{speed}");
+}
+
+#[test]
+fn a_quarter_with_two_symmetry_planes_moves_as_the_whole() {
+    // A jittered 3 × 3 × 5 quarter block (walls under it) with symmetry planes x = 0 and
+    // y = 0, against the whole it stands for (the quarter and its three reflections):
+    // every rate of the quarter's particles is the whole's, for both kernels, with mirror
+    // walls, viscosity, the correction, the wall stop and the reconstructed jump; the
+    // quarter's Σ dm = 0.
+    let dx = 1e-3;
+    for kernel in KERNELS {
+        let mut s = 5u64;
+        let mut r = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let (mut x, mut kind, mut u) = (Vec::new(), Vec::new(), Vec::new());
+        for k in 0..5 {
+            for i in 0..3 {
+                for j in 0..3 {
+                    let wall = k == 0;
+                    let jitter = if wall { 0.0 } else { 0.3 };
+                    x.push([
+                        (i as f64 + 0.5 + jitter * r()) * dx,
+                        (j as f64 + 0.5 + jitter * r()) * dx,
+                        (k as f64 - 0.5 + jitter * r()) * dx,
+                    ]);
+                    kind.push(if wall { Kind::Wall } else { Kind::Fluid });
+                    u.push(if wall {
+                        [0.0; 3]
+                    } else {
+                        [r(), r(), r() - 0.5]
+                    });
+                }
+            }
+        }
+        let n = x.len();
+        let size = kernel.of_sphere(1.2 * dx);
+        let rho: Vec<f64> = (0..n)
+            .map(|i| 998.2 * (1.0 + 0.002 * (i % 5) as f64))
+            .collect();
+        let setup = |x: Vec<V3>, kind: Vec<Kind>, rho: &[f64], u: &[V3], symmetry| {
+            let m = x.len();
+            let mut c =
+                Cloud::at_rest_symmetric(x, vec![size; m], kind, rho, kernel, symmetry).unwrap();
+            for i in 0..m {
+                c.momentum[i] = u[i].map(|v| v * c.mass[i]);
+            }
+            c.shift = 1.0;
+            c.wall_flux = WallFlux::Mirror;
+            c.wall_stop = true;
+            c.wall_spacing = dx;
+            c
+        };
+        let quarter = setup(x.clone(), kind.clone(), &rho, &u, [true, true, false]);
+        let (mut xw, mut kw, mut rw, mut uw) = (x.clone(), kind.clone(), rho.clone(), u.clone());
+        for flip in [
+            [true, false, false],
+            [false, true, false],
+            [true, true, false],
+        ] {
+            xw.extend(x.iter().map(|p| reflect(*p, flip)));
+            kw.extend_from_slice(&kind);
+            rw.extend_from_slice(&rho);
+            uw.extend(u.iter().map(|v| reflect(*v, flip)));
+        }
+        let whole = setup(xw, kw, &rw, &uw, [false; 3]);
+        assert!(quarter.images.len() > n, "{}", quarter.images.len());
+        let physics = Physics {
+            mach_ref: 0.1,
+            viscosity: 0.05,
+            ..Physics::default()
+        };
+        let (dq, dw) = (rates(&quarter, &physics), rates(&whole, &physics));
+        let scale_m: f64 = dw.dm.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        let scale_q: f64 = dw.dq.iter().map(|v| norm(*v)).fold(0.0, f64::max);
+        for i in 0..n {
+            assert!(
+                (quarter.mass[i] / whole.mass[i] - 1.0).abs() < 1e-12,
+                "{kernel:?} m {i}"
+            );
+            assert!(
+                (dq.dm[i] - dw.dm[i]).abs() < 1e-9 * scale_m,
+                "{kernel:?} dm {i}: {} {}",
+                dq.dm[i],
+                dw.dm[i]
+            );
+            assert!(
+                norm(sub(dq.dq[i], dw.dq[i])) < 1e-9 * scale_q,
+                "{kernel:?} dq {i}: {:?} {:?}",
+                dq.dq[i],
+                dw.dq[i]
+            );
+            assert!(norm(sub(dq.dx[i], dw.dx[i])) < 1e-12, "{kernel:?} dx {i}");
+        }
+        let total: f64 = dq.dm.iter().sum();
+        assert!(
+            total.abs() < 1e-12 * scale_m * n as f64,
+            "{kernel:?} Σ dm {total}"
+        );
+    }
 }

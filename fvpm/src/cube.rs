@@ -1,0 +1,345 @@
+//! Interaction vectors, boundary vectors and volumes of top-hat kernels with cube
+//! supports (the rectangular kernel of Jahanbakhsh et al. 2016 and Quinlan et al. 2014,
+//! physics.md §8.2), exact to round-off and cheap for moving particles.
+//!
+//! W_i is the indicator of the axis-aligned cube B_i = x_i + [−h_i, h_i]³ (h_i its
+//! half-width) and ψ_i = W_i/σ, σ = Σ_k W_k. Every jump of a ψ lies on a plane normal to
+//! an axis e, where kernels end or begin. Smoothing every kernel's edge alike and letting
+//! the smoothing vanish gives, at a point of such a plane with σ_L kernels on its
+//! negative side and σ_R on its positive one,
+//!
+//!   ψ_i∇ψ_j − ψ_j∇ψ_i → (W_i^L W_j^R − W_j^L W_i^R)/(σ_L σ_R) e δ(plane),
+//!
+//! whatever the number of kernels that end or begin there together (lattices put many
+//! faces in one plane). So Γ_ij = ∫(ψ_i∇ψ_j − ψ_j∇ψ_i) dV = A_ij − A_ji with A_ij summed
+//! over the faces F of B_i (outward normal n):
+//!
+//! * A_ij = ∫_{F ∩ B_j} n/(σ_in σ_out) dS where j covers the face's plane on both sides,
+//!   σ_in (σ_out) the kernels inside (outside) B_i's side of it; half of that where j's
+//!   own face lies in the same plane facing the other way; nothing where j's face lies
+//!   in it facing the same way (ψ_i and ψ_j jump together);
+//! * Γ_i^b = ∫_{F, σ_out = 0} n/σ_in dS (the cloud's boundary), so Σ_j Γ_ij + Γ_i^b = 0;
+//! * V_i = ∫ ψ_i dV = ⅓ [h_i ∫_{∂B_i} dS/σ_in − Σ_j (h_j w_ji + (x_j − x_i)·A'_ji)]
+//!   (divergence theorem on (x − x_i) ψ_i), A'_ji and w_ji = ∫ dS/(σ_in σ_out) the parts
+//!   of A_ji where i covers j's face on both sides.
+//!
+//! On one face the other kernels are rectangles, σ_in and σ_out are constant on the cells
+//! of the grid their edges make, and each A_ij is a sum over the cells its rectangle
+//! covers, read from a running (summed-area) table of 1/(σ_in σ_out): O(m²) per face for
+//! m rectangles, arithmetic only.
+
+use rayon::prelude::*;
+
+use crate::neighbours::Neighbours;
+use crate::tophat::{Geometry, GeometryError};
+use crate::vec3::{V3, dot, sub};
+
+/// How a neighbour's cube meets a face's plane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Meets {
+    /// The plane crosses the cube's inside: it covers both sides.
+    Both,
+    /// The cube's own face lies in the plane facing the same way (inside only).
+    Same,
+    /// The cube's own face lies in the plane facing the other way (outside only).
+    Opposite,
+}
+
+/// A neighbour's rectangle on a face: its slot, how it meets the plane, and its extent
+/// across the face as indices into the face's edges (`Scratch::us`, `Scratch::vs`).
+#[derive(Debug, Clone, Copy)]
+struct Rect {
+    slot: usize,
+    meets: Meets,
+    span: [usize; 4],
+}
+
+/// No rectangle on this face.
+const NONE: u32 = u32::MAX;
+
+/// Scratch space for one row, reused over the rows a thread computes.
+#[derive(Debug, Default)]
+struct Scratch {
+    /// Per axis, the neighbours' cube edges strictly inside B_i's extent, sorted, each
+    /// with its slot and end (2 slot + 0 for the low edge, + 1 for the high one).
+    edges: [Vec<(f64, u32)>; 3],
+    /// Per slot, its rectangle's index on the face at hand, or [`NONE`].
+    rect_of: Vec<u32>,
+    rects: Vec<Rect>,
+    us: Vec<f64>,
+    vs: Vec<f64>,
+    /// Difference, then running counts, of the kernels inside (σ_in − 1) and outside,
+    /// packed.
+    counts: Vec<i32>,
+    /// 1/k for k = 0, 1, … (1/0 unused).
+    recip: Vec<f64>,
+    /// 1/k, 0 for k = 0.
+    pair: Vec<f64>,
+    /// 1 for k = 0, else 0.
+    edge: Vec<f64>,
+    /// Summed-area table of area/(σ_in σ_out), (nu) × (nv) with a zero first row and column.
+    table: Vec<f64>,
+}
+
+/// The face integrals of one cube B_i.
+#[derive(Debug, Clone, Default)]
+struct Row {
+    /// A_ij per neighbour slot, m².
+    a: Vec<V3>,
+    /// A'_ij (where j covers both sides), m².
+    a_both: Vec<V3>,
+    /// w_ij = ∫ dS/(σ_in σ_out) where j covers both sides, m².
+    w: Vec<f64>,
+    /// Γ_i^b, m².
+    boundary: V3,
+    /// ∫_{∂B_i} dS/σ_in, m².
+    own: f64,
+}
+
+/// The face integrals of cube `i` against its neighbours `row` (cubes `lo`–`hi`).
+fn cube_row(
+    i: usize,
+    lo: &[V3],
+    hi: &[V3],
+    row: &[u32],
+    s: &mut Scratch,
+) -> Result<Row, GeometryError> {
+    let mut out = Row {
+        a: vec![[0.0; 3]; row.len()],
+        a_both: vec![[0.0; 3]; row.len()],
+        w: vec![0.0; row.len()],
+        ..Row::default()
+    };
+    for &j in row {
+        let j = j as usize;
+        if lo[j] == lo[i] && hi[j] == hi[i] {
+            return Err(GeometryError::Coincident {
+                i: i.min(j),
+                j: i.max(j),
+            });
+        }
+    }
+    // The neighbours' edges across each axis, sorted once for the four faces that use
+    // them.
+    for d in 0..3 {
+        let e = &mut s.edges[d];
+        e.clear();
+        for (slot, &j) in row.iter().enumerate() {
+            let j = j as usize;
+            for (end, x) in [lo[j][d], hi[j][d]].into_iter().enumerate() {
+                if lo[i][d] < x && x < hi[i][d] {
+                    e.push((x, 2 * slot as u32 + end as u32));
+                }
+            }
+        }
+        e.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+    }
+    s.rect_of.clear();
+    s.rect_of.resize(row.len(), NONE);
+    for axis in 0..3 {
+        let (b, c) = ((axis + 1) % 3, (axis + 2) % 3);
+        for outward in [false, true] {
+            let plane = if outward { hi[i][axis] } else { lo[i][axis] };
+            let sign = if outward { 1.0 } else { -1.0 };
+            s.rects.clear();
+            for (slot, &j) in row.iter().enumerate() {
+                let j = j as usize;
+                if plane < lo[j][axis] || plane > hi[j][axis] {
+                    continue;
+                }
+                if lo[i][b].max(lo[j][b]) >= hi[i][b].min(hi[j][b])
+                    || lo[i][c].max(lo[j][c]) >= hi[i][c].min(hi[j][c])
+                {
+                    continue;
+                }
+                let meets = if lo[j][axis] < plane && plane < hi[j][axis] {
+                    Meets::Both
+                } else if (plane == hi[j][axis]) == outward {
+                    Meets::Same
+                } else {
+                    Meets::Opposite
+                };
+                s.rect_of[slot] = s.rects.len() as u32;
+                s.rects.push(Rect {
+                    slot,
+                    meets,
+                    span: [0, usize::MAX, 0, usize::MAX],
+                });
+            }
+            // The face's edges across it: its own and its rectangles', in order.
+            for (lateral, out_edges, first) in [(b, &mut s.us, 0), (c, &mut s.vs, 2)] {
+                out_edges.clear();
+                out_edges.push(lo[i][lateral]);
+                for &(x, tag) in &s.edges[lateral] {
+                    let r = s.rect_of[(tag >> 1) as usize];
+                    if r == NONE {
+                        continue;
+                    }
+                    if *out_edges.last().expect("the face's low edge") != x {
+                        out_edges.push(x);
+                    }
+                    s.rects[r as usize].span[first + (tag & 1) as usize] = out_edges.len() - 1;
+                }
+                out_edges.push(hi[i][lateral]);
+                let last = out_edges.len() - 1;
+                for r in &mut s.rects {
+                    if r.span[first + 1] == usize::MAX {
+                        r.span[first + 1] = last;
+                    }
+                }
+            }
+            face(s, axis, sign, &mut out);
+            for r in &s.rects {
+                s.rect_of[r.slot] = NONE;
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Integrates one face (normal `sign` e_axis, its edges across in `s.us` and `s.vs`)
+/// against the rectangles in `s.rects`, adding to `out`.
+fn face(s: &mut Scratch, axis: usize, sign: f64, out: &mut Row) {
+    let (nu, nv) = (s.us.len(), s.vs.len());
+    // Counts on the (nu − 1) × (nv − 1) cells by two-dimensional differences, the kernels
+    // inside (less i) and outside packed in one integer: inside + OUT · outside.
+    const OUT: i32 = 1 << 16;
+    s.counts.clear();
+    s.counts.resize(nu * nv, 0);
+    for r in &s.rects {
+        let add = match r.meets {
+            Meets::Both => 1 + OUT,
+            Meets::Same => 1,
+            Meets::Opposite => OUT,
+        };
+        let [u0, u1, v0, v1] = r.span;
+        s.counts[u0 * nv + v0] += add;
+        s.counts[u0 * nv + v1] -= add;
+        s.counts[u1 * nv + v0] -= add;
+        s.counts[u1 * nv + v1] += add;
+    }
+    for iu in 0..nu {
+        let row = &mut s.counts[iu * nv..(iu + 1) * nv];
+        for iv in 1..nv {
+            row[iv] += row[iv - 1];
+        }
+    }
+    for iu in 1..nu {
+        let (done, row) = s.counts.split_at_mut(iu * nv);
+        let above = &done[(iu - 1) * nv..];
+        for iv in 0..nv {
+            row[iv] += above[iv];
+        }
+    }
+    // The summed-area table of the pair weight; the boundary and own integrals.
+    let need = s.rects.len() + 2;
+    if s.recip.len() < need {
+        let k = need.max(64);
+        s.recip = (0..k).map(|k| 1.0 / k as f64).collect();
+        // By the count outside: the pair weight's 1/σ_out (none on the boundary), and the
+        // boundary's indicator.
+        s.pair = (0..k)
+            .map(|k| if k == 0 { 0.0 } else { 1.0 / k as f64 })
+            .collect();
+        s.edge = (0..k).map(|k| if k == 0 { 1.0 } else { 0.0 }).collect();
+    }
+    s.table.clear();
+    s.table.resize(nu * nv, 0.0);
+    let (mut boundary, mut own) = (0.0, 0.0);
+    for iu in 0..nu - 1 {
+        let du = s.us[iu + 1] - s.us[iu];
+        let counts = &s.counts[iu * nv..iu * nv + nv - 1];
+        let (done, rest) = s.table.split_at_mut((iu + 1) * nv);
+        let above = &done[iu * nv + 1..];
+        let row = &mut rest[1..nv];
+        let mut running = 0.0;
+        for (((&packed, dv), up), cell) in counts
+            .iter()
+            .zip(s.vs.windows(2))
+            .zip(above)
+            .zip(row.iter_mut())
+        {
+            let by_inside = du * (dv[1] - dv[0]) * s.recip[1 + (packed & (OUT - 1)) as usize];
+            let outside = (packed >> 16) as usize;
+            own += by_inside;
+            boundary += by_inside * s.edge[outside];
+            running += by_inside * s.pair[outside];
+            *cell = up + running;
+        }
+    }
+    out.own += own;
+    out.boundary[axis] += sign * boundary;
+    for r in &s.rects {
+        if r.meets == Meets::Same {
+            continue;
+        }
+        let [u0, u1, v0, v1] = r.span;
+        let t = &s.table;
+        let w = t[u1 * nv + v1] - t[u0 * nv + v1] - t[u1 * nv + v0] + t[u0 * nv + v0];
+        if r.meets == Meets::Both {
+            out.a[r.slot][axis] += sign * w;
+            out.a_both[r.slot][axis] += sign * w;
+            out.w[r.slot] += w;
+        } else {
+            out.a[r.slot][axis] += 0.5 * sign * w;
+        }
+    }
+}
+
+/// Γ_ij, Γ_i^b and V_i of cube-supported kernels at `x` (m) with half-widths `h` (m)
+/// and neighbours `nb` (from [`Neighbours::find_cubes`] on the same particles). Rows are
+/// computed in parallel; the result does not depend on the thread count.
+pub fn geometry(x: &[V3], h: &[f64], nb: &Neighbours) -> Result<Geometry, GeometryError> {
+    for i in 0..x.len() {
+        if !(x[i].iter().all(|v| v.is_finite()) && h[i].is_finite() && h[i] > 0.0) {
+            return Err(GeometryError::Invalid { i });
+        }
+    }
+    let lo: Vec<V3> = x.iter().zip(h).map(|(p, r)| p.map(|c| c - r)).collect();
+    let hi: Vec<V3> = x.iter().zip(h).map(|(p, r)| p.map(|c| c + r)).collect();
+    let rows: Vec<Row> = (0..x.len())
+        .into_par_iter()
+        .map_init(Scratch::default, |s, i| cube_row(i, &lo, &hi, nb.row(i), s))
+        .collect::<Result<_, _>>()?;
+    let mirror: Vec<usize> = (0..x.len())
+        .into_par_iter()
+        .flat_map_iter(|i| {
+            nb.row(i).iter().map(move |&j| {
+                nb.position(j as usize, i as u32)
+                    .expect("neighbour rows are symmetric")
+                    - nb.offset[j as usize]
+            })
+        })
+        .collect();
+    let gamma: Vec<V3> = (0..x.len())
+        .into_par_iter()
+        .flat_map_iter(|i| {
+            let rows = &rows;
+            let mirror = &mirror;
+            nb.row(i).iter().enumerate().map(move |(s, &j)| {
+                let back = mirror[nb.offset[i] + s];
+                sub(rows[i].a[s], rows[j as usize].a[back])
+            })
+        })
+        .collect();
+    let volume: Vec<f64> = (0..x.len())
+        .into_par_iter()
+        .map(|i| {
+            let mut v = h[i] * rows[i].own;
+            for (s, &j) in nb.row(i).iter().enumerate() {
+                let j = j as usize;
+                let back = mirror[nb.offset[i] + s];
+                v -= dot(sub(x[j], x[i]), rows[j].a_both[back]) + h[j] * rows[j].w[back];
+            }
+            v / 3.0
+        })
+        .collect();
+    Ok(Geometry {
+        gamma,
+        boundary: rows.iter().map(|r| r.boundary).collect(),
+        volume,
+    })
+}
+
+#[cfg(test)]
+mod tests;

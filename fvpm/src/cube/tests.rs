@@ -1,0 +1,240 @@
+// Index loops over particles read as the formulas do.
+#![allow(clippy::needless_range_loop)]
+
+use super::*;
+use crate::Lcg;
+use crate::vec3::{add, norm};
+
+/// The sorted distinct values of `v`, in place.
+fn sort_dedup(v: &mut Vec<f64>) {
+    v.sort_unstable_by(f64::total_cmp);
+    v.dedup();
+}
+
+/// Γ_ij (dense), Γ_i^b and V_i by brute force: the cells of the grid every cube's faces
+/// make, each cell's covering set as a bit mask, and the plane formula of the module's
+/// doc applied on every cell face (at most 64 cubes).
+struct Reference {
+    gamma: Vec<Vec<V3>>,
+    boundary: Vec<V3>,
+    volume: Vec<f64>,
+}
+
+fn reference(x: &[V3], h: &[f64]) -> Reference {
+    let n = x.len();
+    assert!(n <= 64);
+    let lo: Vec<V3> = x.iter().zip(h).map(|(p, r)| p.map(|c| c - r)).collect();
+    let hi: Vec<V3> = x.iter().zip(h).map(|(p, r)| p.map(|c| c + r)).collect();
+    let edges: [Vec<f64>; 3] = std::array::from_fn(|d| {
+        let mut e: Vec<f64> = lo.iter().chain(&hi).map(|p| p[d]).collect();
+        sort_dedup(&mut e);
+        e
+    });
+    let dims: [usize; 3] = std::array::from_fn(|d| edges[d].len() - 1);
+    let width = |d: usize, k: usize| edges[d][k + 1] - edges[d][k];
+    let mid = |d: usize, k: usize| 0.5 * (edges[d][k] + edges[d][k + 1]);
+    // Covering masks, with one cell of nothing around the grid.
+    let mask = |c: [isize; 3]| -> u64 {
+        if (0..3).any(|d| c[d] < 0 || c[d] >= dims[d] as isize) {
+            return 0;
+        }
+        let p: V3 = std::array::from_fn(|d| mid(d, c[d] as usize));
+        (0..n)
+            .filter(|&i| (0..3).all(|d| lo[i][d] < p[d] && p[d] < hi[i][d]))
+            .fold(0, |m, i| m | 1 << i)
+    };
+    let mut out = Reference {
+        gamma: vec![vec![[0.0; 3]; n]; n],
+        boundary: vec![[0.0; 3]; n],
+        volume: vec![0.0; n],
+    };
+    for a in 0..3 {
+        let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+        for kb in 0..dims[b] {
+            for kc in 0..dims[c] {
+                let area = width(b, kb) * width(c, kc);
+                let mut cell = [0isize; 3];
+                cell[b] = kb as isize;
+                cell[c] = kc as isize;
+                for ka in -1..dims[a] as isize {
+                    cell[a] = ka;
+                    let left = mask(cell);
+                    cell[a] = ka + 1;
+                    let right = mask(cell);
+                    if a == 0 && ka >= 0 {
+                        let vol = area * width(0, ka as usize);
+                        let sigma = f64::from(left.count_ones());
+                        for i in (0..n).filter(|&i| left >> i & 1 == 1) {
+                            out.volume[i] += vol / sigma;
+                        }
+                    }
+                    if left == right {
+                        continue;
+                    }
+                    let (sl, sr) = (f64::from(left.count_ones()), f64::from(right.count_ones()));
+                    let on = |m: u64, i: usize| f64::from((m >> i & 1) as u8);
+                    if sl > 0.0 && sr > 0.0 {
+                        for i in 0..n {
+                            for j in 0..n {
+                                let f = on(left, i) * on(right, j) - on(left, j) * on(right, i);
+                                out.gamma[i][j][a] += f * area / (sl * sr);
+                            }
+                        }
+                    } else if sr == 0.0 {
+                        for i in (0..n).filter(|&i| left >> i & 1 == 1) {
+                            out.boundary[i][a] += area / sl;
+                        }
+                    } else {
+                        for i in (0..n).filter(|&i| right >> i & 1 == 1) {
+                            out.boundary[i][a] -= area / sr;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The geometry of `x`, `h` checked against the brute force to `tol` (of h²), with the
+/// identity Σ_j Γ_ij + Γ_i^b = 0 and the volumes summing to the union's.
+fn check(x: &[V3], h: &[f64], tol: f64) {
+    let nb = Neighbours::find_cubes(x, h);
+    let g = geometry(x, h, &nb).expect("geometry");
+    let r = reference(x, h);
+    let scale = h.iter().fold(0.0_f64, |m, &v| m.max(v)).powi(2);
+    let mut checked = 0;
+    for i in 0..x.len() {
+        let mut sum = g.boundary[i];
+        for (k, &j) in nb.row(i).iter().enumerate() {
+            let gij = g.gamma[nb.offset[i] + k];
+            let want = r.gamma[i][j as usize];
+            assert!(
+                norm(sub(gij, want)) < tol * scale,
+                "Γ_{i}{j}: {gij:?} against {want:?}"
+            );
+            sum = add(sum, gij);
+            checked += usize::from(norm(want) > 1e-3 * scale);
+        }
+        // Pairs the search left out have no interaction.
+        for j in 0..x.len() {
+            if nb.position(i, j as u32).is_none() {
+                assert!(norm(r.gamma[i][j]) < tol * scale, "Γ_{i}{j} missed");
+            }
+        }
+        assert!(
+            norm(sub(g.boundary[i], r.boundary[i])) < tol * scale,
+            "Γ_{i}^b: {:?} against {:?}",
+            g.boundary[i],
+            r.boundary[i]
+        );
+        assert!(norm(sum) < tol * scale, "Σ_j Γ_{i}j + Γ_{i}^b = {sum:?}");
+        assert!(
+            (g.volume[i] - r.volume[i]).abs() < tol * scale * h[i],
+            "V_{i}: {} against {}",
+            g.volume[i],
+            r.volume[i]
+        );
+    }
+    assert!(checked > x.len(), "only {checked} interactions checked");
+}
+
+fn lattice(n: usize, jitter: f64, seed: u64) -> Vec<V3> {
+    let mut lcg = Lcg(seed);
+    let mut x = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            for k in 0..n {
+                let mut r = || jitter * (lcg.uniform() - 0.5);
+                x.push([i as f64 + r(), j as f64 + r(), k as f64 + r()]);
+            }
+        }
+    }
+    x
+}
+
+#[test]
+fn jittered_cubes_of_several_sizes_match_the_brute_force() {
+    let x = lattice(3, 0.4, 7);
+    let mut lcg = Lcg(11);
+    let h: Vec<f64> = x.iter().map(|_| 0.6 + 0.5 * lcg.uniform()).collect();
+    check(&x, &h, 1e-12);
+}
+
+#[test]
+fn a_lattice_with_many_faces_in_one_plane_matches_the_brute_force() {
+    // h = 1.2 Δx: the faces of a lattice's rows lie in common planes facing the same way.
+    let x = lattice(3, 0.0, 1);
+    check(&x, &vec![1.2; x.len()], 1e-12);
+    // h = Δx: also faces meeting face to face (x_j − x_i = h_i + h_j): such cubes
+    // interact, in the limit of smoothed edges, as the brute force reads them.
+    check(&x, &vec![1.0; x.len()], 1e-12);
+    // A fixed wall lattice under a jittered fluid block.
+    let mut x = lattice(3, 0.3, 5);
+    for i in 0..4 {
+        for j in 0..4 {
+            x.push([i as f64 - 0.5, j as f64 - 0.5, -1.0]);
+        }
+    }
+    check(&x, &vec![0.9; x.len()], 1e-12);
+}
+
+#[test]
+fn two_cubes_interact_through_their_cross_section_whatever_their_overlap() {
+    // Half-width 1 m, 0 < d < 2 m apart on x: Γ_01 = 4 m² e_x (the cross-section, as the
+    // one-dimensional top hat's is 1), V_0 = 4 + 2d m³ (its own part and half the shared).
+    for d in [0.3, 1.0, 1.7] {
+        let x = [[0.0, 0.0, 0.0], [d, 0.0, 0.0]];
+        let h = [1.0, 1.0];
+        let nb = Neighbours::find_cubes(&x, &h);
+        let g = geometry(&x, &h, &nb).unwrap();
+        assert!(
+            norm(sub(g.gamma[0], [4.0, 0.0, 0.0])) < 1e-13,
+            "{:?}",
+            g.gamma[0]
+        );
+        assert!(norm(add(g.gamma[0], g.boundary[0])) < 1e-13);
+        assert!(
+            (g.volume[0] - (4.0 + 2.0 * d)).abs() < 1e-13,
+            "{}",
+            g.volume[0]
+        );
+        assert!((g.volume[1] - (4.0 + 2.0 * d)).abs() < 1e-13);
+    }
+}
+
+#[test]
+fn coincident_and_invalid_cubes_are_refused() {
+    let x = [[0.0; 3], [0.5, 0.0, 0.0], [0.0; 3]];
+    let h = [1.0; 3];
+    let nb = Neighbours::find_cubes(&x, &h);
+    assert_eq!(
+        geometry(&x, &h, &nb),
+        Err(GeometryError::Coincident { i: 0, j: 2 })
+    );
+    let h = [1.0, 0.0, 1.0];
+    assert_eq!(
+        geometry(&x, &h, &Neighbours::find_cubes(&x, &h)),
+        Err(GeometryError::Invalid { i: 1 })
+    );
+}
+
+#[test]
+fn cube_neighbours_are_the_overlapping_cubes() {
+    let x = lattice(5, 0.5, 3);
+    let mut lcg = Lcg(9);
+    let h: Vec<f64> = x.iter().map(|_| 0.4 + 0.6 * lcg.uniform()).collect();
+    let nb = Neighbours::find_cubes(&x, &h);
+    for i in 0..x.len() {
+        let want: Vec<u32> = (0..x.len() as u32)
+            .filter(|&j| {
+                let d = sub(x[j as usize], x[i]);
+                let reach = h[i] + h[j as usize];
+                j as usize != i
+                    && d.iter().all(|c| c.abs() <= reach)
+                    && d.iter().filter(|c| c.abs() == reach).count() <= 1
+            })
+            .collect();
+        assert_eq!(nb.row(i), &want[..], "row {i}");
+    }
+}
