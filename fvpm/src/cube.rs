@@ -286,6 +286,15 @@ fn face(s: &mut Scratch, axis: usize, sign: f64, out: &mut Row) {
     }
 }
 
+/// The cubes' low and high faces x − h and x + h per axis, m: the numbers every
+/// comparison of the geometry and of [`Neighbours::find_cubes`] is made on.
+pub fn faces(x: &[V3], h: &[f64]) -> (Vec<V3>, Vec<V3>) {
+    (
+        x.iter().zip(h).map(|(p, r)| p.map(|c| c - r)).collect(),
+        x.iter().zip(h).map(|(p, r)| p.map(|c| c + r)).collect(),
+    )
+}
+
 /// Γ_ij, Γ_i^b and V_i of cube-supported kernels at `x` (m) with half-widths `h` (m)
 /// and neighbours `nb` (from [`Neighbours::find_cubes`] on the same particles). Rows are
 /// computed in parallel; the result does not depend on the thread count.
@@ -295,8 +304,7 @@ pub fn geometry(x: &[V3], h: &[f64], nb: &Neighbours) -> Result<Geometry, Geomet
             return Err(GeometryError::Invalid { i });
         }
     }
-    let lo: Vec<V3> = x.iter().zip(h).map(|(p, r)| p.map(|c| c - r)).collect();
-    let hi: Vec<V3> = x.iter().zip(h).map(|(p, r)| p.map(|c| c + r)).collect();
+    let (lo, hi) = faces(x, h);
     let rows: Vec<Row> = (0..x.len())
         .into_par_iter()
         .map_init(Scratch::default, |s, i| cube_row(i, &lo, &hi, nb.row(i), s))

@@ -19,22 +19,43 @@ pub struct Neighbours {
 impl Neighbours {
     /// The neighbours of particles at `x` (m) with kernel radii `h` (m).
     pub fn find(x: &[V3], h: &[f64]) -> Self {
-        Self::find_by(x, h, |d, reach| dot(d, d) < reach * reach)
-    }
-
-    /// The neighbours of particles at `x` (m) with cube-supported kernels of half-width
-    /// `h` (m): every pair whose cubes overlap, |x_i − x_j|_∞ < h_i + h_j, or meet face to
-    /// face over a positive area (|Δx| = h_i + h_j on one axis, < on the others), which
-    /// interact too ([`crate::cube`]).
-    pub fn find_cubes(x: &[V3], h: &[f64]) -> Self {
-        Self::find_by(x, h, |d, reach| {
-            d.iter().all(|c| c.abs() <= reach) && d.iter().filter(|c| c.abs() == reach).count() <= 1
+        Self::find_by(x, h, 1.0, |i, j| {
+            let (d, reach) = (sub(x[j], x[i]), h[i] + h[j]);
+            dot(d, d) < reach * reach
         })
     }
 
-    /// The pairs whose offset d = x_j − x_i and reach h_i + h_j satisfy `overlap` (which
-    /// must imply |d|_∞ < reach, the cell grid's stencil).
-    fn find_by(x: &[V3], h: &[f64], overlap: impl Fn(V3, f64) -> bool + Sync) -> Self {
+    /// The neighbours of particles at `x` (m) with cube-supported kernels of half-width
+    /// `h` (m): every pair whose cubes overlap, or meet face to face over a positive area,
+    /// which interact too ([`crate::cube`]). Decided on the cubes' faces x ± h, the
+    /// numbers the geometry classifies with: lo_i < hi_j and lo_j < hi_i on every axis but
+    /// at most one, where a face may meet the other's.
+    pub fn find_cubes(x: &[V3], h: &[f64]) -> Self {
+        let (lo, hi) = crate::cube::faces(x, h);
+        // (Cells a little wider than the widest reach: a pair that meets face to face is
+        // exactly a reach apart.)
+        Self::find_by(x, h, 1.0 + 1e-9, |i, j| {
+            let mut meets = 0;
+            for d in 0..3 {
+                if lo[i][d] > hi[j][d] || lo[j][d] > hi[i][d] {
+                    return false;
+                }
+                if lo[i][d] == hi[j][d] || lo[j][d] == hi[i][d] {
+                    meets += 1;
+                }
+            }
+            meets <= 1
+        })
+    }
+
+    /// The pairs (i, j) that `overlap`, which must imply |x_i − x_j|_∞ ≤ h_i + h_j (the
+    /// cell grid's stencil; cells of side 2 max h × `widen`).
+    fn find_by(
+        x: &[V3],
+        h: &[f64],
+        widen: f64,
+        overlap: impl Fn(usize, usize) -> bool + Sync,
+    ) -> Self {
         assert_eq!(x.len(), h.len(), "one radius per particle");
         let n = x.len();
         if n == 0 {
@@ -65,7 +86,11 @@ impl Neighbours {
             hi = [0.0; 3];
         }
         // Cells of side 2 max h, grown where a sparse cloud would need too many.
-        let mut cell = if h_max > 0.0 { 2.0 * h_max } else { 1.0 };
+        let mut cell = if h_max > 0.0 {
+            2.0 * h_max * widen
+        } else {
+            1.0
+        };
         let count = |cell: f64| -> [usize; 3] {
             std::array::from_fn(|d| (((hi[d] - lo[d]) / cell).floor() as usize + 1).max(1))
         };
@@ -119,8 +144,7 @@ impl Neighbours {
                         if j as usize == i {
                             continue;
                         }
-                        let d = sub(x[j as usize], x[i]);
-                        if overlap(d, h[i] + h[j as usize]) {
+                        if overlap(i, j as usize) {
                             out.push(j);
                         }
                     }

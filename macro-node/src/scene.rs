@@ -144,7 +144,7 @@ pub struct FluidSection {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub formulation: Option<String>,
     /// `fvpm`, `formulation = "3d"`: the kernels' support, `cube` (default: exact and
-    /// ~14× cheaper on the jet) or `sphere` (exact).
+    /// ~16× cheaper on the jet) or `sphere` (exact).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kernel: Option<String>,
     /// `fvpm`, `formulation = "3d"`: `whole` (default) or `quarter` (the quarter of the

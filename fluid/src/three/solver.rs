@@ -81,7 +81,7 @@ pub enum Kernel {
     Sphere(Method),
     /// Axis-aligned cubes of half-width h ([`fvpm::cube::geometry`], exact; the
     /// rectangular kernel of Jahanbakhsh et al. 2016): about 20× cheaper than the exact
-    /// spheres at the same volume (`cargo bench -p fvpm --bench geometry`), 14× on the
+    /// spheres at the same volume (`cargo bench -p fvpm --bench geometry`), 16× on the
     /// jet (README).
     Cube,
 }
@@ -380,9 +380,15 @@ impl Cloud {
             }
             m1[i] += dt * k1.dm[i];
         }
-        self.stay_positive(&mut x1, &mut q1);
+        let crossed = self.stay_positive(&mut x1, &mut q1);
         let (images1, nb1, g1) = geometry_at(&x1, &self.h, self.kernel, self.symmetry)?;
-        let k2 = derivative(&x1, &images1, &nb1, &g1, self, &m1, &q1, physics)?;
+        let mut k2 = derivative(&x1, &images1, &nb1, &g1, self, &m1, &q1, physics)?;
+        // A particle the predictor took across a plane had its rates taken reflected:
+        // back in the step's frame.
+        for (i, d) in crossed {
+            k2.dx[i][d] = -k2.dx[i][d];
+            k2.dq[i][d] = -k2.dq[i][d];
+        }
         for i in 0..n {
             for d in 0..3 {
                 self.x[i][d] += 0.5 * dt * (k1.dx[i][d] + k2.dx[i][d]);
@@ -443,16 +449,23 @@ impl Cloud {
     }
 
     /// A particle that crossed a symmetry plane is its image: reflected back, with its
-    /// momentum.
-    fn stay_positive(&self, x: &mut [V3], q: &mut [V3]) {
+    /// momentum (one on the plane, which would be its own image, a millionth of its
+    /// kernel off it). Returns the (particle, axis) reflected.
+    fn stay_positive(&self, x: &mut [V3], q: &mut [V3]) -> Vec<(usize, usize)> {
+        let mut crossed = Vec::new();
         for d in (0..3).filter(|&d| self.symmetry[d]) {
-            for (p, m) in x.iter_mut().zip(q.iter_mut()) {
+            for (i, (p, m)) in x.iter_mut().zip(q.iter_mut()).enumerate() {
                 if p[d] < 0.0 {
                     p[d] = -p[d];
                     m[d] = -m[d];
+                    crossed.push((i, d));
+                }
+                if p[d] == 0.0 {
+                    p[d] = 1e-6 * self.h[i];
                 }
             }
         }
+        crossed
     }
 
     /// The largest stable step (s) at CFL number `cfl` and the particle that sets it:
@@ -508,7 +521,26 @@ pub(crate) fn geometry_at(
         return Ok((images, nb, g));
     }
     let (xe, he) = (images.extend(x, reflect), images.extend(h, |v, _| v));
-    let (nb, g) = plain_geometry(&xe, &he, kernel)?;
+    // An error names the particles, not their images.
+    let named = |k: usize| {
+        if k < x.len() {
+            k
+        } else {
+            images.source[k - x.len()]
+        }
+    };
+    let (nb, g) = plain_geometry(&xe, &he, kernel).map_err(|e| match e {
+        StepError::Geometry(GeometryError::Coincident { i, j }) => {
+            StepError::Geometry(GeometryError::Coincident {
+                i: named(i),
+                j: named(j),
+            })
+        }
+        StepError::Geometry(GeometryError::Invalid { i }) => {
+            StepError::Geometry(GeometryError::Invalid { i: named(i) })
+        }
+        other => other,
+    })?;
     Ok((images, nb, g))
 }
 

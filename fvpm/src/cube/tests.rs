@@ -177,6 +177,13 @@ fn a_lattice_with_many_faces_in_one_plane_matches_the_brute_force() {
         }
     }
     check(&x, &vec![0.9; x.len()], 1e-12);
+    // Cubes that tile space (h = Δx/2) at spacings that are not exact in binary: every
+    // face meets a face, decided on the same x ± h by the search and the geometry.
+    let x: Vec<V3> = lattice(3, 0.0, 1)
+        .iter()
+        .map(|p| p.map(|c| 0.3 + 0.1 * c))
+        .collect();
+    check(&x, &vec![0.05; x.len()], 1e-12);
 }
 
 #[test]
@@ -228,11 +235,15 @@ fn cube_neighbours_are_the_overlapping_cubes() {
     for i in 0..x.len() {
         let want: Vec<u32> = (0..x.len() as u32)
             .filter(|&j| {
-                let d = sub(x[j as usize], x[i]);
-                let reach = h[i] + h[j as usize];
-                j as usize != i
-                    && d.iter().all(|c| c.abs() <= reach)
-                    && d.iter().filter(|c| c.abs() == reach).count() <= 1
+                let j = j as usize;
+                // A cube's (low, high) face on axis d.
+                let ends = |k: usize, d: usize| (x[k][d] - h[k], x[k][d] + h[k]);
+                j != i
+                    && (0..3).all(|d| ends(i, d).0 <= ends(j, d).1 && ends(j, d).0 <= ends(i, d).1)
+                    && (0..3)
+                        .filter(|&d| ends(i, d).0 == ends(j, d).1 || ends(j, d).0 == ends(i, d).1)
+                        .count()
+                        <= 1
             })
             .collect();
         assert_eq!(nb.row(i), &want[..], "row {i}");

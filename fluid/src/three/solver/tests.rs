@@ -414,5 +414,51 @@ fn a_quarter_with_two_symmetry_planes_moves_as_the_whole() {
             total.abs() < 1e-12 * scale_m * n as f64,
             "{kernel:?} Σ dm {total}"
         );
+        // A whole step whose predictor takes a particle across the plane x = 0 (0.05 Δx
+        // from it at −5 m/s, a step of 0.1 ms, sound at 2 m/s): the quarter's is the
+        // whole's, reflected where the whole's went negative.
+        let slow = Physics {
+            eos: Tait::water(2.0),
+            ..physics
+        };
+        let near = (0..n)
+            .find(|&i| kind[i] == Kind::Fluid && x[i][0] < 0.7 * dx)
+            .expect("a particle by the plane");
+        let (mut q, mut w) = (quarter, whole);
+        for c in [&mut q, &mut w] {
+            c.x[near][0] = 0.05 * dx;
+            c.momentum[near] = [-5.0 * c.mass[near], 0.0, 0.0];
+        }
+        for k in 1..4 {
+            // The whole's reflections of it.
+            let flip = [
+                [true, false, false],
+                [false, true, false],
+                [true, true, false],
+            ][k - 1];
+            w.x[k * n + near] = reflect(w.x[near], flip);
+            w.momentum[k * n + near] = reflect(w.momentum[near], flip);
+        }
+        q.rebuild().unwrap();
+        w.rebuild().unwrap();
+        q.step(1e-4, &slow).unwrap();
+        w.step(1e-4, &slow).unwrap();
+        // (Cubes: after the predictor the whole's reflections are mirror images only to
+        // round-off, and faces that lie in one plane in the quarter, a particle's and its
+        // image's, need not in the whole, where Γ jumps: 2 × 10⁻³, measured 3 × 10⁻⁴. Not
+        // reflecting the corrector's rates of the particle that crossed puts it 10 %
+        // off.)
+        let tol = if kernel == Kernel::Cube { 2e-3 } else { 1e-9 };
+        for i in 0..n {
+            let flip: [bool; 3] = std::array::from_fn(|d| d < 2 && w.x[i][d] < 0.0);
+            let (xw, qw) = (reflect(w.x[i], flip), reflect(w.momentum[i], flip));
+            assert!(norm(sub(q.x[i], xw)) < tol * dx, "{kernel:?} x {i}");
+            assert!(
+                norm(sub(q.momentum[i], qw)) < tol * norm(qw).max(q.mass[i] * 1e-3),
+                "{kernel:?} q {i}: {:?} {:?}",
+                q.momentum[i],
+                qw
+            );
+        }
     }
 }
