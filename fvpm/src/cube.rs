@@ -31,8 +31,8 @@
 use rayon::prelude::*;
 
 use crate::neighbours::Neighbours;
-use crate::tophat::{Geometry, GeometryError};
-use crate::vec3::{V3, dot, sub};
+use crate::tophat::{Geometry, GeometryError, Surface, assemble};
+use crate::vec3::V3;
 
 /// How a neighbour's cube meets a face's plane.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -309,44 +309,25 @@ pub fn geometry(x: &[V3], h: &[f64], nb: &Neighbours) -> Result<Geometry, Geomet
         .into_par_iter()
         .map_init(Scratch::default, |s, i| cube_row(i, &lo, &hi, nb.row(i), s))
         .collect::<Result<_, _>>()?;
-    let mirror: Vec<usize> = (0..x.len())
-        .into_par_iter()
-        .flat_map_iter(|i| {
-            nb.row(i).iter().map(move |&j| {
-                nb.position(j as usize, i as u32)
-                    .expect("neighbour rows are symmetric")
-                    - nb.offset[j as usize]
-            })
-        })
-        .collect();
-    let gamma: Vec<V3> = (0..x.len())
-        .into_par_iter()
-        .flat_map_iter(|i| {
-            let rows = &rows;
-            let mirror = &mirror;
-            nb.row(i).iter().enumerate().map(move |(s, &j)| {
-                let back = mirror[nb.offset[i] + s];
-                sub(rows[i].a[s], rows[j as usize].a[back])
-            })
-        })
-        .collect();
-    let volume: Vec<f64> = (0..x.len())
-        .into_par_iter()
-        .map(|i| {
-            let mut v = h[i] * rows[i].own;
-            for (s, &j) in nb.row(i).iter().enumerate() {
-                let j = j as usize;
-                let back = mirror[nb.offset[i] + s];
-                v -= dot(sub(x[j], x[i]), rows[j].a_both[back]) + h[j] * rows[j].w[back];
-            }
-            v / 3.0
-        })
-        .collect();
-    Ok(Geometry {
-        gamma,
-        boundary: rows.iter().map(|r| r.boundary).collect(),
-        volume,
-    })
+    Ok(assemble(x, h, nb, &rows))
+}
+
+impl Surface for Row {
+    fn a(&self, slot: usize) -> V3 {
+        self.a[slot]
+    }
+    fn moment(&self, slot: usize) -> V3 {
+        self.a_both[slot]
+    }
+    fn w(&self, slot: usize) -> f64 {
+        self.w[slot]
+    }
+    fn own(&self) -> f64 {
+        self.own
+    }
+    fn boundary(&self) -> V3 {
+        self.boundary
+    }
 }
 
 #[cfg(test)]

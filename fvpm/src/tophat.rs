@@ -495,6 +495,45 @@ pub fn geometry(
             Method::Surface { points } => surface_row(i, x, h, nb.row(i), points.max(1)),
         })
         .collect::<Result<_, _>>()?;
+    Ok(assemble(x, h, nb, &rows))
+}
+
+/// One kernel's surface integrals against its neighbour slots: what both kernels'
+/// geometries ([`geometry`], [`crate::cube::geometry`]) assemble into Γ_ij, Γ_i^b and V_i.
+pub(crate) trait Surface: Sync {
+    /// A_ij, m².
+    fn a(&self, slot: usize) -> V3;
+    /// The part of A_ij the volume's moment takes, m².
+    fn moment(&self, slot: usize) -> V3;
+    /// The weight's integral w_ij, m².
+    fn w(&self, slot: usize) -> f64;
+    /// ∫ dS/(σ_o + 1) over the kernel's own surface, m².
+    fn own(&self) -> f64;
+    /// Γ_i^b, m².
+    fn boundary(&self) -> V3;
+}
+
+impl Surface for Row {
+    fn a(&self, slot: usize) -> V3 {
+        self.a[slot]
+    }
+    fn moment(&self, slot: usize) -> V3 {
+        self.a[slot]
+    }
+    fn w(&self, slot: usize) -> f64 {
+        self.w[slot]
+    }
+    fn own(&self) -> f64 {
+        self.own
+    }
+    fn boundary(&self) -> V3 {
+        self.boundary
+    }
+}
+
+/// Γ_ij = A_ij − A_ji, Γ_i^b and V_i = ⅓ [h_i own_i − Σ_j (h_j w_ji + (x_j − x_i)·A'_ji)]
+/// from every kernel's `rows`.
+pub(crate) fn assemble<R: Surface>(x: &[V3], h: &[f64], nb: &Neighbours, rows: &[R]) -> Geometry {
     // The slot of i in row j, for every slot (j in row i).
     let mirror: Vec<usize> = (0..x.len())
         .into_par_iter()
@@ -509,31 +548,30 @@ pub fn geometry(
     let gamma: Vec<V3> = (0..x.len())
         .into_par_iter()
         .flat_map_iter(|i| {
-            let rows = &rows;
             let mirror = &mirror;
             nb.row(i).iter().enumerate().map(move |(s, &j)| {
                 let back = mirror[nb.offset[i] + s];
-                sub(rows[i].a[s], rows[j as usize].a[back])
+                sub(rows[i].a(s), rows[j as usize].a(back))
             })
         })
         .collect();
     let volume: Vec<f64> = (0..x.len())
         .into_par_iter()
         .map(|i| {
-            let mut v = h[i] * rows[i].own;
+            let mut v = h[i] * rows[i].own();
             for (s, &j) in nb.row(i).iter().enumerate() {
                 let j = j as usize;
                 let back = mirror[nb.offset[i] + s];
-                v -= dot(sub(x[j], x[i]), rows[j].a[back]) + h[j] * rows[j].w[back];
+                v -= dot(sub(x[j], x[i]), rows[j].moment(back)) + h[j] * rows[j].w(back);
             }
             v / 3.0
         })
         .collect();
-    Ok(Geometry {
+    Geometry {
         gamma,
-        boundary: rows.iter().map(|r| r.boundary).collect(),
+        boundary: rows.iter().map(|r| r.boundary()).collect(),
         volume,
-    })
+    }
 }
 
 #[cfg(test)]

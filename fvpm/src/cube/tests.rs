@@ -3,7 +3,7 @@
 
 use super::*;
 use crate::Lcg;
-use crate::vec3::{add, norm};
+use crate::vec3::{add, norm, sub};
 
 /// The sorted distinct values of `v`, in place.
 fn sort_dedup(v: &mut Vec<f64>) {

@@ -1,18 +1,23 @@
 use super::*;
 
+/// Uniform in [−½, ½) from `seed` (a 64-bit linear congruential generator).
+fn jitter(seed: u64) -> impl FnMut() -> f64 {
+    let mut s = seed;
+    move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    }
+}
+
 /// Both kernels: the exact spheres and the cubes.
 const KERNELS: [Kernel; 2] = [Kernel::Sphere(Method::Exact), Kernel::Cube];
 
 /// A jittered n×n×n lattice of spacing `dx` (deterministic), spheres of radius 1.2
 /// spacings (or cubes of their volume: `of` the kernel).
 fn block(n: usize, dx: f64, jitter: f64, of: Kernel) -> (Vec<V3>, Vec<f64>) {
-    let mut s = 11u64;
-    let mut r = || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
+    let mut r = self::jitter(11);
     let mut x = Vec::new();
     for i in 0..n {
         for j in 0..n {
@@ -323,13 +328,7 @@ fn a_quarter_with_two_symmetry_planes_moves_as_the_whole() {
     // quarter's Σ dm = 0.
     let dx = 1e-3;
     for kernel in KERNELS {
-        let mut s = 5u64;
-        let mut r = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut r = jitter(5);
         let (mut x, mut kind, mut u) = (Vec::new(), Vec::new(), Vec::new());
         for k in 0..5 {
             for i in 0..3 {
