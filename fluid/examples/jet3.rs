@@ -1,10 +1,10 @@
 //! The paper's impinging jet in 3-D beside the axisymmetric one on the same spec — the 3-D
 //! solver's check (`fluid::three::jet`):
 //! `cargo run --release -p fluid --example jet3 -- [--per-diameter N] [--method exact|surface:P|cube]
-//! [--quarter] [--max-time S] [--tolerance T] [--no-axisym]`.
+//! [--quarter] [--cfl C] [--max-time S] [--tolerance T] [--no-axisym]`.
 //! Defaults: 8 per diameter, the exact sphere geometry (`cube`: cube-supported kernels
 //! of the spheres' volume, `fluid::three::Kernel::Cube`), the whole jet (`--quarter`: the
-//! quarter between two symmetry planes, `fluid::three::jet::Domain::Quarter`), 10 ms, 2 % between windows; the paper's
+//! quarter between two symmetry planes, `fluid::three::jet::Domain::Quarter`), 10 ms, 2 % between windows, the acoustic CFL number 0.25 (`JetSpec::cfl`); the paper's
 //! jet otherwise (`JetSpec::default()`, laminar). Prints each 3-D window (plate force,
 //! particles, steps, wall time), then both runs' plate force over ρQC0 as resolved, the
 //! stagnation pressure over ½ρC0², the film against r0²/(2r), and their cost.
@@ -47,10 +47,11 @@ fn main() -> Result<()> {
                     },
                 }
             }
+            "--cfl" => spec.cfl = value("--cfl")?.parse().context("--cfl: a number")?,
             "--no-axisym" => axisym = false,
             "--quarter" => domain = Domain::Quarter,
             other => bail!(
-                "{other:?}: expected --per-diameter, --method, --quarter, --max-time, --tolerance or --no-axisym"
+                "{other:?}: expected --per-diameter, --method, --quarter, --cfl, --max-time, --tolerance or --no-axisym"
             ),
         }
     }

@@ -60,6 +60,12 @@ const NONE: u32 = u32::MAX;
 /// Scratch space for one row, reused over the rows a thread computes.
 #[derive(Debug, Default)]
 struct Scratch {
+    /// Per slot, the neighbour's low and high faces (gathered once per row).
+    lo: Vec<V3>,
+    hi: Vec<V3>,
+    /// Per slot, the axes (bits 0–2) across which the neighbour's cube and B_i overlap
+    /// with a positive length.
+    across: Vec<u8>,
     /// Per axis, the neighbours' cube edges strictly inside B_i's extent, sorted, each
     /// with its slot and end (2 slot + 0 for the low edge, + 1 for the high one).
     edges: [Vec<(f64, u32)>; 3],
@@ -68,15 +74,13 @@ struct Scratch {
     rects: Vec<Rect>,
     us: Vec<f64>,
     vs: Vec<f64>,
-    /// Difference, then running counts, of the kernels inside (σ_in − 1) and outside,
-    /// packed.
+    /// Two-dimensional differences of the kernels inside (σ_in − 1) and outside, packed;
+    /// all zero between faces.
     counts: Vec<i32>,
+    /// The running counts of the cells of the row at hand, per column.
+    column: Vec<i32>,
     /// 1/k for k = 0, 1, … (1/0 unused).
     recip: Vec<f64>,
-    /// 1/k, 0 for k = 0.
-    pair: Vec<f64>,
-    /// 1 for k = 0, else 0.
-    edge: Vec<f64>,
     /// Summed-area table of area/(σ_in σ_out), (nu) × (nv) with a zero first row and column.
     table: Vec<f64>,
 }
@@ -104,30 +108,44 @@ fn cube_row(
     row: &[u32],
     s: &mut Scratch,
 ) -> Result<Row, GeometryError> {
+    let m = row.len();
     let mut out = Row {
-        a: vec![[0.0; 3]; row.len()],
-        a_both: vec![[0.0; 3]; row.len()],
-        w: vec![0.0; row.len()],
+        a: vec![[0.0; 3]; m],
+        a_both: vec![[0.0; 3]; m],
+        w: vec![0.0; m],
         ..Row::default()
     };
+    let (lo_i, hi_i) = (lo[i], hi[i]);
+    s.lo.clear();
+    s.hi.clear();
+    s.across.clear();
     for &j in row {
         let j = j as usize;
-        if lo[j] == lo[i] && hi[j] == hi[i] {
+        let (lo_j, hi_j) = (lo[j], hi[j]);
+        if lo_j == lo_i && hi_j == hi_i {
             return Err(GeometryError::Coincident {
                 i: i.min(j),
                 j: i.max(j),
             });
         }
+        s.lo.push(lo_j);
+        s.hi.push(hi_j);
+        let mut across = 0;
+        for d in 0..3 {
+            if lo_i[d].max(lo_j[d]) < hi_i[d].min(hi_j[d]) {
+                across |= 1 << d;
+            }
+        }
+        s.across.push(across);
     }
     // The neighbours' edges across each axis, sorted once for the four faces that use
     // them.
     for d in 0..3 {
         let e = &mut s.edges[d];
         e.clear();
-        for (slot, &j) in row.iter().enumerate() {
-            let j = j as usize;
-            for (end, x) in [lo[j][d], hi[j][d]].into_iter().enumerate() {
-                if lo[i][d] < x && x < hi[i][d] {
+        for (slot, (l, h)) in s.lo.iter().zip(&s.hi).enumerate() {
+            for (end, x) in [l[d], h[d]].into_iter().enumerate() {
+                if lo_i[d] < x && x < hi_i[d] {
                     e.push((x, 2 * slot as u32 + end as u32));
                 }
             }
@@ -135,26 +153,22 @@ fn cube_row(
         e.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
     }
     s.rect_of.clear();
-    s.rect_of.resize(row.len(), NONE);
+    s.rect_of.resize(m, NONE);
     for axis in 0..3 {
         let (b, c) = ((axis + 1) % 3, (axis + 2) % 3);
+        let lateral = (1 << b) | (1 << c);
         for outward in [false, true] {
-            let plane = if outward { hi[i][axis] } else { lo[i][axis] };
+            let plane = if outward { hi_i[axis] } else { lo_i[axis] };
             let sign = if outward { 1.0 } else { -1.0 };
             s.rects.clear();
-            for (slot, &j) in row.iter().enumerate() {
-                let j = j as usize;
-                if plane < lo[j][axis] || plane > hi[j][axis] {
+            for slot in 0..m {
+                let (l, h) = (s.lo[slot][axis], s.hi[slot][axis]);
+                if s.across[slot] & lateral != lateral || plane < l || plane > h {
                     continue;
                 }
-                if lo[i][b].max(lo[j][b]) >= hi[i][b].min(hi[j][b])
-                    || lo[i][c].max(lo[j][c]) >= hi[i][c].min(hi[j][c])
-                {
-                    continue;
-                }
-                let meets = if lo[j][axis] < plane && plane < hi[j][axis] {
+                let meets = if l < plane && plane < h {
                     Meets::Both
-                } else if (plane == hi[j][axis]) == outward {
+                } else if (plane == h) == outward {
                     Meets::Same
                 } else {
                     Meets::Opposite
@@ -169,7 +183,7 @@ fn cube_row(
             // The face's edges across it: its own and its rectangles', in order.
             for (lateral, out_edges, first) in [(b, &mut s.us, 0), (c, &mut s.vs, 2)] {
                 out_edges.clear();
-                out_edges.push(lo[i][lateral]);
+                out_edges.push(lo_i[lateral]);
                 for &(x, tag) in &s.edges[lateral] {
                     let r = s.rect_of[(tag >> 1) as usize];
                     if r == NONE {
@@ -180,7 +194,7 @@ fn cube_row(
                     }
                     s.rects[r as usize].span[first + (tag & 1) as usize] = out_edges.len() - 1;
                 }
-                out_edges.push(hi[i][lateral]);
+                out_edges.push(hi_i[lateral]);
                 let last = out_edges.len() - 1;
                 for r in &mut s.rects {
                     if r.span[first + 1] == usize::MAX {
@@ -201,11 +215,12 @@ fn cube_row(
 /// against the rectangles in `s.rects`, adding to `out`.
 fn face(s: &mut Scratch, axis: usize, sign: f64, out: &mut Row) {
     let (nu, nv) = (s.us.len(), s.vs.len());
-    // Counts on the (nu − 1) × (nv − 1) cells by two-dimensional differences, the kernels
-    // inside (less i) and outside packed in one integer: inside + OUT · outside.
+    // The kernels inside (less i) and outside packed in one integer: inside + OUT ·
+    // outside, as two-dimensional differences on the grid's nodes.
     const OUT: i32 = 1 << 16;
-    s.counts.clear();
-    s.counts.resize(nu * nv, 0);
+    if s.counts.len() < nu * nv {
+        s.counts.resize(nu * nv, 0);
+    }
     for r in &s.rects {
         let add = match r.meets {
             Meets::Both => 1 + OUT,
@@ -218,55 +233,63 @@ fn face(s: &mut Scratch, axis: usize, sign: f64, out: &mut Row) {
         s.counts[u1 * nv + v0] -= add;
         s.counts[u1 * nv + v1] += add;
     }
-    for iu in 0..nu {
-        let row = &mut s.counts[iu * nv..(iu + 1) * nv];
-        for iv in 1..nv {
-            row[iv] += row[iv - 1];
-        }
-    }
-    for iu in 1..nu {
-        let (done, row) = s.counts.split_at_mut(iu * nv);
-        let above = &done[(iu - 1) * nv..];
-        for iv in 0..nv {
-            row[iv] += above[iv];
-        }
-    }
-    // The summed-area table of the pair weight; the boundary and own integrals.
     let need = s.rects.len() + 2;
     if s.recip.len() < need {
-        let k = need.max(64);
-        s.recip = (0..k).map(|k| 1.0 / k as f64).collect();
-        // By the count outside: the pair weight's 1/σ_out (none on the boundary), and the
-        // boundary's indicator.
-        s.pair = (0..k)
-            .map(|k| if k == 0 { 0.0 } else { 1.0 / k as f64 })
-            .collect();
-        s.edge = (0..k).map(|k| if k == 0 { 1.0 } else { 0.0 }).collect();
+        s.recip = (0..need.max(64)).map(|k| 1.0 / k as f64).collect();
     }
-    s.table.clear();
-    s.table.resize(nu * nv, 0.0);
+    // One pass over the (nu − 1) × (nv − 1) cells: their counts summed from the
+    // differences (which are zeroed as they are read, for the next face), and the
+    // summed-area table of the pair weight with the boundary and own integrals.
+    if s.table.len() < nu * nv {
+        s.table.resize(nu * nv, 0.0);
+    }
+    s.column.clear();
+    s.column.resize(nv - 1, 0);
+    let Scratch {
+        counts,
+        column,
+        recip,
+        table,
+        us,
+        vs,
+        ..
+    } = s;
+    let recip = &recip[..];
+    table[..nv].fill(0.0);
     let (mut boundary, mut own) = (0.0, 0.0);
     for iu in 0..nu - 1 {
-        let du = s.us[iu + 1] - s.us[iu];
-        let counts = &s.counts[iu * nv..iu * nv + nv - 1];
-        let (done, rest) = s.table.split_at_mut((iu + 1) * nv);
+        let du = us[iu + 1] - us[iu];
+        let diff = &mut counts[iu * nv..(iu + 1) * nv];
+        let (done, rest) = table.split_at_mut((iu + 1) * nv);
         let above = &done[iu * nv + 1..];
+        rest[0] = 0.0;
         let row = &mut rest[1..nv];
-        let mut running = 0.0;
-        for (((&packed, dv), up), cell) in counts
-            .iter()
-            .zip(s.vs.windows(2))
+        let (mut along, mut running) = (0, 0.0);
+        for ((((d, column), dv), up), cell) in diff
+            .iter_mut()
+            .zip(column.iter_mut())
+            .zip(vs.windows(2))
             .zip(above)
             .zip(row.iter_mut())
         {
-            let by_inside = du * (dv[1] - dv[0]) * s.recip[1 + (packed & (OUT - 1)) as usize];
+            along += *d;
+            *d = 0;
+            *column += along;
+            let packed = *column;
+            let by_inside = du * (dv[1] - dv[0]) * recip[1 + (packed & (OUT - 1)) as usize];
             let outside = (packed >> 16) as usize;
             own += by_inside;
-            boundary += by_inside * s.edge[outside];
-            running += by_inside * s.pair[outside];
+            // The pair weight's 1/σ_out; none on the cloud's boundary (σ_out = 0).
+            if outside == 0 {
+                boundary += by_inside;
+            } else {
+                running += by_inside * recip[outside];
+            }
             *cell = up + running;
         }
+        diff[nv - 1] = 0;
     }
+    counts[(nu - 1) * nv..nu * nv].fill(0);
     out.own += own;
     out.boundary[axis] += sign * boundary;
     for r in &s.rects {

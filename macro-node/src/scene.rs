@@ -10,7 +10,8 @@
 //! # particle_shift = 0.1 (× C0, 0–1), velocity_diffusion = 0.75 (AUSM+-up's K_u, 0–1),
 //! # velocity_jump = "reconstructed" (or "consistent", "raw": what K_u acts on),
 //! # formulation = "axisymmetric" (or "3d": laminar, uniform inlet; then
-//! # kernel = "cube" (or "sphere") and domain = "whole" (or "quarter"))
+//! # kernel = "cube" (or "sphere") and domain = "whole" (or "quarter")),
+//! # cfl = 0.25 (the acoustic CFL number, 0.05–0.5: the step's size, README's trade)
 //! # imported: file = "internal.vtu" (relative to the scene), axisymmetric = true,
 //! # axis = [0, 1, 0], origin = [0, 0, 0], velocity = "U",
 //! # volume_fraction = "alpha.water", gas = "air", pressure = "p" (see FluidSection)
@@ -151,6 +152,11 @@ pub struct FluidSection {
     /// jet between two symmetry planes: a quarter of the particles, README).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub domain: Option<String>,
+    /// `fvpm`: the acoustic CFL number, the time step over h/(a + |u|) (0.05–0.5,
+    /// default 0.25): twice it halves the fluid's steps (README: the jet's force and film
+    /// moved by less than a window's noise at 0.5; above 0.5 not measured).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cfl: Option<f64>,
 }
 
 fn water() -> String {
@@ -480,6 +486,14 @@ impl Scene {
                         format!("{v}: the range is 0–1 (times the jet speed)"),
                     );
                 }
+                if let Some(v) = self.fluid.cfl
+                    && !(0.05..=0.5).contains(&v)
+                {
+                    return bad(
+                        "fluid.cfl",
+                        format!("{v}: the range is 0.05–0.5 (the acoustic CFL number)"),
+                    );
+                }
                 if let Some(v) = self.fluid.velocity_diffusion
                     && !(0.0..=1.0).contains(&v)
                 {
@@ -578,6 +592,7 @@ impl Scene {
                     "; the analytic jet's is fluid.intensity",
                 ),
                 ("fluid.particle_shift", f.particle_shift.is_some(), ""),
+                ("fluid.cfl", f.cfl.is_some(), ""),
                 (
                     "fluid.velocity_diffusion",
                     f.velocity_diffusion.is_some(),
@@ -855,6 +870,11 @@ mod tests {
                 "particle_shift = 0.1",
                 "particle_shift = -0.1",
                 "fluid.particle_shift: -0.1: the range is 0–1",
+            ),
+            (
+                "particle_shift = 0.1",
+                "particle_shift = 0.1\ncfl = 0.7",
+                "fluid.cfl: 0.7: the range is 0.05–0.5",
             ),
             (
                 "velocity_diffusion = 0.75",

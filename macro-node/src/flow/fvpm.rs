@@ -65,6 +65,9 @@ pub struct FluidReport {
     pub particle_shift: f64,
     /// AUSM+-up's velocity-diffusion coefficient K_u.
     pub velocity_diffusion: f64,
+    /// The acoustic CFL number (null in a report written before it was a key: 0.25).
+    #[serde(default)]
+    pub cfl: Option<f64>,
     /// What it acts on: `reconstructed` or `raw`.
     pub velocity_jump: String,
     /// Gauge pressure on the plate at its centre, Pa: the fluid's load on the wall's
@@ -168,6 +171,7 @@ pub fn spec_of(scene: &Scene) -> JetSpec {
         velocity_diffusion: f
             .velocity_diffusion
             .unwrap_or(JetSpec::default().velocity_diffusion),
+        cfl: f.cfl.unwrap_or(JetSpec::default().cfl),
         velocity_jump: match f.velocity_jump.as_deref() {
             Some("raw") => VelocityJump::Raw,
             Some("consistent") => VelocityJump::Consistent,
@@ -326,6 +330,7 @@ pub fn field_in(
                 * (r.resolved_radius_m * spec.speed).powi(2)),
         particle_shift: spec.shift_over_speed,
         velocity_diffusion: spec.velocity_diffusion,
+        cfl: Some(spec.cfl),
         velocity_jump: match spec.velocity_jump {
             VelocityJump::Raw => "raw".into(),
             VelocityJump::Reconstructed => "reconstructed".into(),
