@@ -10,13 +10,13 @@
 //! [--window W] [--plate-radius M] [--pressure-floor PA] [--wall-flux particle|mirror]
 //! [--wall-stop on|off] [--k-epsilon] [--inlet-width nominal|particles] [--pipe N] [--developed]
 //! [--velocity-diffusion K] [--velocity-jump reconstructed|consistent|raw] [--interface mean|exact]
-//! [--viscous stress|laplacian]
+//! [--viscous stress|laplacian] [--cfl C]
 //! [--snapshots DIR] [--field FILE.vtk]`
 //!
 //! `--unscaled`: AUSM+-up without its low-Mach scaling; `--shift X`: the particle-velocity
 //! correction at X × C0 (default 0.1); `--pressure-floor PA`: the lowest gauge pressure
 //! (default 0; `-inf` for none); `--window W`: the steady-state windows in transit times
-//! (default 0.25); `--snapshots DIR`: the particles as CSV at every window (with each one's
+//! (default 0.25); `--cfl C`: the acoustic CFL number (default 0.25); `--snapshots DIR`: the particles as CSV at every window (with each one's
 //! neighbours); `--field
 //! FILE.vtk`: the flow averaged over the last window, as VTK (the macro-node's imported
 //! axisymmetric field, `U`, `p`, `alpha.water`) and as CSV beside it; `--k-epsilon`: the
@@ -59,6 +59,7 @@ fn main() -> Result<()> {
             }
             "--shift" => spec.shift_over_speed = number("--shift")?,
             "--window" => spec.window_over_transit = number("--window")?,
+            "--cfl" => spec.cfl = number("--cfl")?,
             "--plate-radius" => spec.plate_radius = number("--plate-radius")?,
             "--pressure-floor" => spec.pressure_floor = number("--pressure-floor")?,
             "--wall-flux" => {
@@ -125,7 +126,7 @@ fn main() -> Result<()> {
             "--snapshots" => snapshots = Some(std::path::PathBuf::from(value("--snapshots")?)),
             "--field" => field = Some(std::path::PathBuf::from(value("--field")?)),
             other => bail!(
-                "{other:?}: expected --per-diameter, --shift, --surface-shift, --window, --plate-radius, --pressure-floor, --wall-flux, --wall-stop, --snapshots, --field, --k-epsilon, --max-time, --tolerance or --unscaled"
+                "{other:?}: expected --per-diameter, --shift, --surface-shift, --window, --cfl, --plate-radius, --pressure-floor, --wall-flux, --wall-stop, --snapshots, --field, --k-epsilon, --max-time, --tolerance or --unscaled"
             ),
         }
     }

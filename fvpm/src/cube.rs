@@ -335,6 +335,116 @@ pub fn geometry(x: &[V3], h: &[f64], nb: &Neighbours) -> Result<Geometry, Geomet
     Ok(assemble(x, h, nb, &rows))
 }
 
+/// Mirror images among the cubes: cube `real + k` is cube `source[k]` (a particle,
+/// `source[k] < real`) reflected through the planes x_d = 0 of the axes `flip[k]`.
+#[derive(Debug, Clone, Copy)]
+pub struct Mirrors<'a> {
+    /// Number of particles (the cubes before the images).
+    pub real: usize,
+    /// The particle each image reflects.
+    pub source: &'a [usize],
+    /// The axes each image is reflected on.
+    pub flip: &'a [[bool; 3]],
+}
+
+/// [`geometry`] of particles `0..mirrors.real` and their images, at the particles' cost:
+/// the particles' rows computed, an image j' of j (on the axes f) given j's row reflected,
+/// A_{j'i} = R_f A_{ji'} with i' the mirror of i on f, when every neighbour of j' has its
+/// mirror among j's (else its row is computed). A_{j'i} depends only on the kernels
+/// covering B_i ∩ ∂B_{j'}; for the reflection to be exact, every kernel of the whole
+/// symmetric cloud that reaches a particle's cube must be there: the particles on the
+/// planes' positive sides and every one within 2 max h of a plane imaged (as the 3-D
+/// solver's images are; an image farther out never reaches a particle's cube). Then Γ
+/// between a particle and an image, and the particles' rows, are those [`geometry`]
+/// gives to round-off. An image's entries against other images and its volume are those
+/// of the whole symmetric cloud, not of the truncated one: read the particles' rows only.
+pub fn geometry_mirrored(
+    x: &[V3],
+    h: &[f64],
+    nb: &Neighbours,
+    mirrors: Mirrors,
+) -> Result<Geometry, GeometryError> {
+    let Mirrors { real, source, flip } = mirrors;
+    assert!(
+        real <= x.len() && source.len() == x.len() - real && flip.len() == source.len(),
+        "one source and one flip per image"
+    );
+    for i in 0..x.len() {
+        if !(x[i].iter().all(|v| v.is_finite()) && h[i].is_finite() && h[i] > 0.0) {
+            return Err(GeometryError::Invalid { i });
+        }
+    }
+    let (lo, hi) = faces(x, h);
+    let mut rows: Vec<Row> = (0..real)
+        .into_par_iter()
+        .map_init(Scratch::default, |s, i| cube_row(i, &lo, &hi, nb.row(i), s))
+        .collect::<Result<_, _>>()?;
+    // A particle's images by the axes they are reflected on (mask Σ 2^d).
+    let mask = |f: [bool; 3]| (0..3).filter(|&d| f[d]).map(|d| 1u8 << d).sum::<u8>();
+    let mut first = vec![0usize; real + 1];
+    for &q in source {
+        first[q + 1] += 1;
+    }
+    for q in 0..real {
+        first[q + 1] += first[q];
+    }
+    let mut by_source = vec![0usize; source.len()];
+    let mut fill = first.clone();
+    for (k, &q) in source.iter().enumerate() {
+        by_source[fill[q]] = k;
+        fill[q] += 1;
+    }
+    let image_of = |q: usize, m: u8| {
+        by_source[first[q]..first[q + 1]]
+            .iter()
+            .find(|&&k| mask(flip[k]) == m)
+            .map(|&k| real + k)
+    };
+    let reflected = |k: usize| -> Option<Row> {
+        let (j, f) = (source[k], flip[k]);
+        let m = mask(f);
+        let from = &rows[j];
+        let row = nb.row(real + k);
+        let mut out = Row {
+            a: vec![[0.0; 3]; row.len()],
+            a_both: vec![[0.0; 3]; row.len()],
+            w: vec![0.0; row.len()],
+            boundary: reflect(from.boundary, f),
+            own: from.own,
+        };
+        for (slot, &i) in row.iter().enumerate() {
+            let i = i as usize;
+            // i's mirror on the axes f: a particle's image, or an image's source or
+            // another of its images.
+            let partner = if i < real {
+                image_of(i, m)?
+            } else {
+                let (q, g) = (source[i - real], mask(flip[i - real]));
+                if g == m { q } else { image_of(q, g ^ m)? }
+            };
+            let at = nb.position(j, partner as u32)? - nb.offset[j];
+            out.a[slot] = reflect(from.a[at], f);
+            out.a_both[slot] = reflect(from.a_both[at], f);
+            out.w[slot] = from.w[at];
+        }
+        Some(out)
+    };
+    let images: Vec<Row> = (0..source.len())
+        .into_par_iter()
+        .map_init(Scratch::default, |s, k| match reflected(k) {
+            Some(r) => Ok(r),
+            None => cube_row(real + k, &lo, &hi, nb.row(real + k), s),
+        })
+        .collect::<Result<_, _>>()?;
+    rows.extend(images);
+    Ok(assemble(x, h, nb, &rows))
+}
+
+/// `v` reflected on the axes `flip`.
+fn reflect(v: V3, flip: [bool; 3]) -> V3 {
+    std::array::from_fn(|d| if flip[d] { -v[d] } else { v[d] })
+}
+
 impl Surface for Row {
     fn a(&self, slot: usize) -> V3 {
         self.a[slot]

@@ -529,7 +529,22 @@ pub(crate) fn geometry_at(
             images.source[k - x.len()]
         }
     };
-    let (nb, g) = plain_geometry(&xe, &he, kernel).map_err(|e| match e {
+    let found = match kernel {
+        // The images' rows are their sources' reflected, at no geometry cost of their own.
+        Kernel::Cube => {
+            let nb = Neighbours::find_cubes(&xe, &he);
+            let mirrors = cube::Mirrors {
+                real: x.len(),
+                source: &images.source,
+                flip: &images.flip,
+            };
+            cube::geometry_mirrored(&xe, &he, &nb, mirrors)
+                .map(|g| (nb, g))
+                .map_err(StepError::from)
+        }
+        Kernel::Sphere(_) => plain_geometry(&xe, &he, kernel),
+    };
+    let (nb, g) = found.map_err(|e| match e {
         StepError::Geometry(GeometryError::Coincident { i, j }) => {
             StepError::Geometry(GeometryError::Coincident {
                 i: named(i),

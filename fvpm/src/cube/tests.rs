@@ -249,3 +249,90 @@ fn cube_neighbours_are_the_overlapping_cubes() {
         assert_eq!(nb.row(i), &want[..], "row {i}");
     }
 }
+
+/// Positions, half-widths, the number of particles, and the images' sources and axes.
+type MirroredBlock = (Vec<V3>, Vec<f64>, usize, Vec<usize>, Vec<[bool; 3]>);
+
+/// A jittered block against the planes x = 0 and y = 0 and its images across both (every
+/// particle within two kernel sizes of a plane, the corner's across both), as the 3-D
+/// solver makes them, less the images `drop`.
+fn mirrored_block(drop: &[usize]) -> MirroredBlock {
+    let mut lcg = Lcg(11);
+    let (mut x, mut h) = (Vec::new(), Vec::new());
+    for i in 0..4 {
+        for j in 0..4 {
+            for k in 0..3 {
+                let mut r = || 0.3 * (lcg.uniform() - 0.5);
+                x.push([0.5 + i as f64 + r(), 0.5 + j as f64 + r(), k as f64 + r()]);
+                h.push(0.6 + 0.2 * lcg.uniform());
+            }
+        }
+    }
+    let real = x.len();
+    let reach = 2.0 * h.iter().fold(0.0_f64, |m, &v| m.max(v));
+    let (mut source, mut flip) = (Vec::new(), Vec::new());
+    for q in 0..real {
+        for m in 1..4u8 {
+            let f = [m & 1 == 1, m & 2 == 2, false];
+            if (0..2).all(|d| !f[d] || x[q][d] < reach) {
+                source.push(q);
+                flip.push(f);
+            }
+        }
+    }
+    let kept: Vec<usize> = (0..source.len()).filter(|k| !drop.contains(k)).collect();
+    let (source, flip): (Vec<usize>, Vec<[bool; 3]>) =
+        kept.iter().map(|&k| (source[k], flip[k])).unzip();
+    for (&q, f) in source.iter().zip(&flip) {
+        x.push(std::array::from_fn(
+            |d| if f[d] { -x[q][d] } else { x[q][d] },
+        ));
+        h.push(h[q]);
+    }
+    (x, h, real, source, flip)
+}
+
+#[test]
+fn images_take_their_sources_rows_reflected() {
+    // Whole, and with images missing: the rows that meet them are computed, the rest
+    // still reflected (exact here because no dropped image reaches a cube whose entries
+    // are compared, which the function's precondition asks for in general).
+    for drop in [&[][..], &[0, 7, 19][..]] {
+        let (x, h, real, source, flip) = mirrored_block(drop);
+        assert!(source.len() > 40, "{} images", source.len());
+        let nb = Neighbours::find_cubes(&x, &h);
+        let direct = geometry(&x, &h, &nb).unwrap();
+        let mirrors = Mirrors {
+            real,
+            source: &source,
+            flip: &flip,
+        };
+        let by_reflection = geometry_mirrored(&x, &h, &nb, mirrors).unwrap();
+        let tol = 1e-12;
+        let (mut compared, mut whole_cloud) = (0, 0);
+        for i in 0..x.len() {
+            for (s, &j) in nb.row(i).iter().enumerate() {
+                let k = nb.offset[i] + s;
+                let e = norm(sub(direct.gamma[k], by_reflection.gamma[k]));
+                if i < real || (j as usize) < real {
+                    assert!(e < tol, "Γ_{i},{j} {e:e} (drop {drop:?})");
+                    compared += 1;
+                } else if e > 1e-6 {
+                    // Between images at the truncated cloud's edge: the whole cloud's.
+                    whole_cloud += 1;
+                }
+            }
+        }
+        assert!(compared > 900, "{compared}");
+        assert!(
+            whole_cloud > 0,
+            "the images' rows were computed, not reflected"
+        );
+        for i in 0..real {
+            let e = (direct.volume[i] - by_reflection.volume[i]).abs();
+            assert!(e < tol, "V_{i} {e:e}");
+            let e = norm(sub(direct.boundary[i], by_reflection.boundary[i]));
+            assert!(e < tol, "Γ_{i}^b {e:e}");
+        }
+    }
+}
