@@ -153,8 +153,9 @@ pub struct FluidSection {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub domain: Option<String>,
     /// `fvpm`: the acoustic CFL number, the time step over h/(a + |u|) (0.05–0.5,
-    /// default 0.25): twice it halves the fluid's steps (README: the jet's force and film
-    /// moved by less than a window's noise at 0.5; above 0.5 not measured).
+    /// default 0.25): twice it halves the fluid's steps (README: at 0.5 the jet's force,
+    /// film and ∂u_r/∂r moved by 1.5 % or less, its stagnation pressure by up to 2.5 %;
+    /// above 0.5 not measured).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cfl: Option<f64>,
 }
