@@ -32,7 +32,7 @@ use rayon::prelude::*;
 
 use crate::neighbours::Neighbours;
 use crate::tophat::{Geometry, GeometryError, Surface, assemble};
-use crate::vec3::V3;
+use crate::vec3::{V3, reflect};
 
 /// How a neighbour's cube meets a face's plane.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -322,17 +322,12 @@ pub fn faces(x: &[V3], h: &[f64]) -> (Vec<V3>, Vec<V3>) {
 /// and neighbours `nb` (from [`Neighbours::find_cubes`] on the same particles). Rows are
 /// computed in parallel; the result does not depend on the thread count.
 pub fn geometry(x: &[V3], h: &[f64], nb: &Neighbours) -> Result<Geometry, GeometryError> {
-    for i in 0..x.len() {
-        if !(x[i].iter().all(|v| v.is_finite()) && h[i].is_finite() && h[i] > 0.0) {
-            return Err(GeometryError::Invalid { i });
-        }
-    }
-    let (lo, hi) = faces(x, h);
-    let rows: Vec<Row> = (0..x.len())
-        .into_par_iter()
-        .map_init(Scratch::default, |s, i| cube_row(i, &lo, &hi, nb.row(i), s))
-        .collect::<Result<_, _>>()?;
-    Ok(assemble(x, h, nb, &rows))
+    let none = Mirrors {
+        real: x.len(),
+        source: &[],
+        flip: &[],
+    };
+    geometry_mirrored(x, h, nb, none)
 }
 
 /// Mirror images among the cubes: cube `real + k` is cube `source[k]` (a particle,
@@ -438,11 +433,6 @@ pub fn geometry_mirrored(
         .collect::<Result<_, _>>()?;
     rows.extend(images);
     Ok(assemble(x, h, nb, &rows))
-}
-
-/// `v` reflected on the axes `flip`.
-fn reflect(v: V3, flip: [bool; 3]) -> V3 {
-    std::array::from_fn(|d| if flip[d] { -v[d] } else { v[d] })
 }
 
 impl Surface for Row {

@@ -15,6 +15,12 @@ pub fn sub(a: V3, b: V3) -> V3 {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
+/// `v` reflected through the planes x_d = 0 of the axes `flip`.
+#[inline]
+pub fn reflect(v: V3, flip: [bool; 3]) -> V3 {
+    std::array::from_fn(|d| if flip[d] { -v[d] } else { v[d] })
+}
+
 /// s a.
 #[inline]
 pub fn scale(a: V3, s: f64) -> V3 {

@@ -27,7 +27,7 @@
 // Component loops over (x, y, z) read as the formulas do.
 #![allow(clippy::needless_range_loop)]
 
-use fvpm::vec3::{V3, dot, norm, sub};
+use fvpm::vec3::{V3, dot, norm, reflect, sub};
 use fvpm::{Geometry, GeometryError, Method, Neighbours, cube, geometry};
 use rayon::prelude::*;
 
@@ -112,11 +112,6 @@ pub struct Images {
     pub source: Vec<usize>,
     /// The axes each image is reflected on.
     pub flip: Vec<[bool; 3]>,
-}
-
-/// `v` reflected on the axes `flip`.
-fn reflect(v: V3, flip: [bool; 3]) -> V3 {
-    std::array::from_fn(|d| if flip[d] { -v[d] } else { v[d] })
 }
 
 impl Images {
