@@ -1,15 +1,19 @@
 //! The paper's impinging jet in 3-D beside the axisymmetric one on the same spec — the 3-D
 //! solver's check (`fluid::three::jet`):
 //! `cargo run --release -p fluid --example jet3 -- [--per-diameter N] [--method exact|surface:P|cube]
-//! [--quarter] [--cfl C] [--max-time S] [--tolerance T] [--no-axisym]`.
+//! [--quarter] [--cfl C] [--k-epsilon] [--max-time S] [--tolerance T] [--no-axisym]`.
 //! Defaults: 8 per diameter, the exact sphere geometry (`cube`: cube-supported kernels
 //! of the spheres' volume, `fluid::three::Kernel::Cube`), the whole jet (`--quarter`: the
 //! quarter between two symmetry planes, `fluid::three::jet::Domain::Quarter`), 10 ms, 2 % between windows, the acoustic CFL number 0.25 (`JetSpec::cfl`); the paper's
-//! jet otherwise (`JetSpec::default()`, laminar). Prints each 3-D window (plate force,
-//! particles, steps, wall time), then both runs' plate force over ρQC0 as resolved, the
-//! stagnation pressure over ½ρC0², the film against r0²/(2r), and their cost.
+//! jet otherwise (`JetSpec::default()`, laminar; `--k-epsilon`: the standard k–ε with
+//! wall functions in both). Prints each 3-D window (plate force, particles, steps, wall
+//! time), then both runs' plate force over ρQC0 as resolved, the stagnation pressure over
+//! ½ρC0², the film against r0²/(2r), and their cost; with k–ε, the averaged fields' k
+//! over C0² in the film (its nodes in the water, z ≤ r0) at r0, 2r0 and 3r0 and by the
+//! stagnation point (r < r0/2, z ≤ r0/2).
 
 use anyhow::{Context, Result, bail};
+use fluid::axisym::field::AxisymField;
 use fluid::axisym::jet::{JetSpec, run as run_axisym};
 use fluid::three::Kernel;
 use fluid::three::jet::{Domain, Setup, run};
@@ -50,8 +54,9 @@ fn main() -> Result<()> {
             "--cfl" => spec.cfl = value("--cfl")?.parse().context("--cfl: a number")?,
             "--no-axisym" => axisym = false,
             "--quarter" => domain = Domain::Quarter,
+            "--k-epsilon" => spec.turbulence = Some(fluid::axisym::turbulence::KEpsilon::default()),
             other => bail!(
-                "{other:?}: expected --per-diameter, --method, --quarter, --cfl, --max-time, --tolerance or --no-axisym"
+                "{other:?}: expected --per-diameter, --method, --quarter, --cfl, --k-epsilon, --max-time, --tolerance or --no-axisym"
             ),
         }
     }
@@ -136,5 +141,46 @@ fn main() -> Result<()> {
             f[1] / film(f[0], spec.radius)
         );
     }
+    if spec.turbulence.is_some() {
+        let c2 = spec.speed * spec.speed;
+        let show = |f: Option<&AxisymField>, at: f64| {
+            f.and_then(|f| film_k(f, at, spec.radius))
+                .map_or(String::from("—"), |k| format!("{:.2e}", k / c2))
+        };
+        let a = reference.as_ref().map(|a| &a.field);
+        println!("k over C0² (3-D, axisymmetric): where");
+        for (name, at) in [("r0", 1.0), ("2r0", 2.0), ("3r0", 3.0), ("stagnation", 0.0)] {
+            println!(
+                "  {name}: {} {}",
+                show(Some(&r.field), at * spec.radius),
+                show(a, at * spec.radius)
+            );
+        }
+    }
     Ok(())
+}
+
+/// The mean k (m²/s²) of the field's nodes in the water (liquid fraction over ½): at the
+/// radius nearest `at` (m) with z ≤ r0 (`r0` m); at `at` = 0 those with r < r0/2 and
+/// z ≤ r0/2.
+fn film_k(f: &AxisymField, at: f64, r0: f64) -> Option<f64> {
+    let t = f.turbulence.as_ref()?;
+    let nearest =
+        (0..f.r.len()).min_by(|&a, &b| (f.r[a] - at).abs().total_cmp(&(f.r[b] - at).abs()))?;
+    let (mut sum, mut n) = (0.0, 0u32);
+    for (j, &z) in f.z.iter().enumerate() {
+        for (i, &r) in f.r.iter().enumerate() {
+            let take = if at == 0.0 {
+                r < 0.5 * r0 && z <= 0.5 * r0
+            } else {
+                i == nearest && z <= r0
+            };
+            let k = f.index(i, j);
+            if take && f.liquid_fraction[k] > 0.5 {
+                sum += t[k][0];
+                n += 1;
+            }
+        }
+    }
+    (n > 0).then(|| sum / n as f64)
 }

@@ -9,7 +9,7 @@
 //! # turbulence = "k-epsilon" (or "laminar"), inlet_profile = "uniform" (or "pipe", "developed"),
 //! # particle_shift = 0.1 (× C0, 0–1), velocity_diffusion = 0.75 (AUSM+-up's K_u, 0–1),
 //! # velocity_jump = "reconstructed" (or "consistent", "raw": what K_u acts on),
-//! # formulation = "axisymmetric" (or "3d": laminar, uniform inlet; then
+//! # formulation = "axisymmetric" (or "3d": laminar or k–ε, uniform inlet; then
 //! # kernel = "cube" (or "sphere") and domain = "whole" (or "quarter")),
 //! # cfl = 0.25 (the acoustic CFL number, 0.05–0.5: the step's size, README's trade)
 //! # imported: file = "internal.vtu" (relative to the scene), axisymmetric = true,
@@ -140,8 +140,8 @@ pub struct FluidSection {
     pub velocity_jump: Option<String>,
     /// `fvpm`: `axisymmetric` (the r–z solver, default) or `3d` (the 3-D solver with
     /// exact interaction vectors, its field averaged over the azimuth for the transport;
-    /// laminar with a uniform inlet only, and some 30 (cubes) to 500 (spheres) times the
-    /// axisymmetric run's cost at 8 per diameter, README).
+    /// laminar or k–ε, with a uniform inlet only, and some 30 (cubes) to 500 (spheres)
+    /// times the axisymmetric run's cost at 8 per diameter, README).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub formulation: Option<String>,
     /// `fvpm`, `formulation = "3d"`: the kernels' support, `cube` (default: exact and
@@ -523,14 +523,6 @@ impl Scene {
                     None | Some("axisymmetric") => {}
                     Some("3d") => {
                         let f = &self.fluid;
-                        if f.turbulence.as_deref() != Some("laminar") {
-                            return bad(
-                                "fluid.turbulence",
-                                "formulation = \"3d\" is laminar only (k–ε is built in the \
-                                 axisymmetric solver): set turbulence = \"laminar\""
-                                    .into(),
-                            );
-                        }
                         if f.inlet_profile.as_deref().is_some_and(|p| p != "uniform") {
                             return bad(
                                 "fluid.inlet_profile",
@@ -898,9 +890,9 @@ mod tests {
                 "fluid.formulation: \"2d\": expected axisymmetric or 3d",
             ),
             (
-                "standoff = 5e-3",
-                "standoff = 5e-3\nformulation = \"3d\"",
-                "fluid.turbulence: formulation = \"3d\" is laminar only",
+                "inlet_profile = \"uniform\"",
+                "inlet_profile = \"pipe\"\nformulation = \"3d\"",
+                "fluid.inlet_profile: formulation = \"3d\" has a uniform inlet only",
             ),
         ] {
             assert!(FVPM.contains(from), "{from}");
@@ -908,7 +900,14 @@ mod tests {
             let e = Scene::parse(&text, "x.toml").unwrap_err().to_string();
             assert!(e.contains(needle) && e.contains("x.toml"), "{to}: {e}");
         }
-        // 3-D: laminar, a uniform inlet, no consistent reconstruction.
+        // 3-D: k–ε or laminar, a uniform inlet, no consistent reconstruction.
+        let turbulent = FVPM.replacen(
+            "standoff = 5e-3",
+            "standoff = 5e-3\nformulation = \"3d\"",
+            1,
+        );
+        let s = Scene::parse(&turbulent, "x.toml").unwrap();
+        assert_eq!(s.fluid.turbulence.as_deref(), Some("k-epsilon"));
         let laminar = FVPM
             .replacen("turbulence = \"k-epsilon\"", "turbulence = \"laminar\"", 1)
             .replacen(

@@ -318,7 +318,8 @@ impl Averager {
         self.add_samples(&water, &cloud.plate_pressure(), cloud.turbulence.is_some());
     }
 
-    /// Adds one step of a 3-D cloud ([`crate::three`], laminar) azimuthally averaged:
+    /// Adds one step of a 3-D cloud ([`crate::three`]) azimuthally averaged (k and ε too
+    /// when it is turbulent):
     /// each fluid or inlet particle at its (r, z) with its velocity's radial and axial
     /// parts, covering the nodes within its kernel radius in the meridional plane (its
     /// kernel's section there), weighted by 1/r (a ring holds 2πr/Δx particles: unweighted,
@@ -351,13 +352,13 @@ impl Averager {
                     h: cloud.h[i],
                     u: [radial, u[2]],
                     p: f.p[i],
-                    turbulence: [0.0; 2],
+                    turbulence: [cloud.k[i], cloud.epsilon[i]],
                     weight: 1.0 / r.max(1e-3 * cloud.h[i]),
                 }
             })
             .collect();
         let plate = crate::three::jet::plate_pressure(cloud, spacing);
-        self.add_samples(&water, &plate, false);
+        self.add_samples(&water, &plate, cloud.turbulence.is_some());
     }
 
     /// Adds one step of water samples, the plate's pressure `plate` ((r, p) rising in r)

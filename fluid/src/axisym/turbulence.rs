@@ -101,24 +101,15 @@ fn wall_law(
     n: P2,
     physics: &Physics,
 ) -> (f64, f64, f64, f64) {
-    let nu = physics.viscosity / rho;
-    let u_tau = m.c_mu.powf(0.25) * k.max(0.0).sqrt();
     let along = u[0] * n[0] + u[1] * n[1];
     let tangential = [u[0] - along * n[0], u[1] - along * n[1]];
-    let up = tangential[0].hypot(tangential[1]);
-    let y_star = u_tau * y / nu.max(1e-300);
-    let eps = (m.c_mu.powf(0.75) * k.max(0.0).powf(1.5) / (m.kappa * y)).max(E_MIN);
-    if y_star > Y_PLUS_LAM {
-        let tau = rho * u_tau * m.kappa * up / (m.e * y_star).ln();
-        let mu_t = if up > 0.0 {
-            (tau * y / up - physics.viscosity).max(0.0)
-        } else {
-            0.0
-        };
-        (tau, mu_t, tau * u_tau / (m.kappa * y), eps)
-    } else {
-        (physics.viscosity * up / y, 0.0, 0.0, eps)
-    }
+    m.wall_law(
+        k,
+        rho,
+        tangential[0].hypot(tangential[1]),
+        y,
+        physics.viscosity,
+    )
 }
 
 impl KEpsilon {
@@ -202,7 +193,64 @@ impl KEpsilon {
         (mu, at_wall)
     }
 
-    fn bulk(&self, rho: f64, k: f64, eps: f64) -> f64 {
+    /// The standard wall function (module docs) at a fluid particle with k (m²/s²),
+    /// density `rho` (kg/m³), speed along the wall `up` (m/s), `y` (m) from the wall's
+    /// surface, in a fluid of dynamic viscosity `mu` (Pa s): (τ_w in Pa, the wall's eddy
+    /// viscosity μ_w that carries it in a two-point traction (μ + μ_w) U_P/y_P in Pa s,
+    /// the production in W/m³, ε in m²/s³). Below y⁺_lam = 11.53 the sublayer is laminar:
+    /// τ_w = μ U_P/y, no production. The axisymmetric and the 3-D solvers' one law.
+    pub(crate) fn wall_law(
+        &self,
+        k: f64,
+        rho: f64,
+        up: f64,
+        y: f64,
+        mu: f64,
+    ) -> (f64, f64, f64, f64) {
+        let nu = mu / rho;
+        let u_tau = self.c_mu.powf(0.25) * k.max(0.0).sqrt();
+        let y_star = u_tau * y / nu.max(1e-300);
+        let eps = (self.c_mu.powf(0.75) * k.max(0.0).powf(1.5) / (self.kappa * y)).max(E_MIN);
+        if y_star > Y_PLUS_LAM {
+            let tau = rho * u_tau * self.kappa * up / (self.e * y_star).ln();
+            let mu_w = if up > 0.0 {
+                (tau * y / up - mu).max(0.0)
+            } else {
+                0.0
+            };
+            (tau, mu_w, tau * u_tau / (self.kappa * y), eps)
+        } else {
+            (mu * up / y, 0.0, 0.0, eps)
+        }
+    }
+
+    /// k and ε a step of `dt` (s) takes a particle from (k, ε) with the production
+    /// `production` (W/m³), density `rho` (kg/m³) and diffusion rates `dk`, `de` (m²/s³,
+    /// m²/s⁴), the sinks implicit; ε is `eps_wall` next to a wall (module docs). The
+    /// axisymmetric and the 3-D solvers' one update.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn update(
+        &self,
+        k: f64,
+        e: f64,
+        production: f64,
+        rho: f64,
+        (dk, de): (f64, f64),
+        eps_wall: Option<f64>,
+        dt: f64,
+    ) -> (f64, f64) {
+        let k_safe = k.max(K_MIN);
+        let k_new = ((k + dt * (production / rho + dk)) / (1.0 + dt * e / k_safe)).max(K_MIN);
+        let e_new = match eps_wall {
+            Some(eps) => eps,
+            None => ((e + dt * (self.c1 * e * production / (rho * k_safe) + de))
+                / (1.0 + dt * self.c2 * e / k_safe))
+                .max(E_MIN),
+        };
+        (k_new, e_new)
+    }
+
+    pub(crate) fn bulk(&self, rho: f64, k: f64, eps: f64) -> f64 {
         if eps > 0.0 {
             rho * self.c_mu * k * k / eps
         } else {
@@ -260,16 +308,8 @@ impl KEpsilon {
                     de += (physics.viscosity + mt / self.sigma_e) * w * (cloud.epsilon[j] - e);
                 }
                 let m = cloud.mass[i];
-                let (dk, de) = (dk / m, de / m);
-                let k_safe = k.max(K_MIN);
-                let k_new =
-                    ((k + dt * (production / rho + dk)) / (1.0 + dt * e / k_safe)).max(K_MIN);
-                let e_new = match eps_wall {
-                    Some(eps) => eps,
-                    None => ((e + dt * (self.c1 * e * production / (rho * k_safe) + de))
-                        / (1.0 + dt * self.c2 * e / k_safe))
-                        .max(E_MIN),
-                };
+                let (k_new, e_new) =
+                    self.update(k, e, production, rho, (dk / m, de / m), eps_wall, dt);
                 (k_new, e_new)
             })
             .collect();

@@ -21,8 +21,12 @@
 //! Measured: the force on the plate's particles out to the plate radius; the stagnation
 //! pressure as the fluid's load on the plate's central columns (r < Δx) over their area;
 //! the film as the water's depth (mass over ρ0 and the annulus' area) in annuli one
-//! spacing wide from r0 out. Built laminar with a uniform inlet; the other options of the
+//! spacing wide from r0 out. Laminar or with the spec's k–ε (the inlet's and the first
+//! water's k and ε those of fully developed pipe flow, [`KEpsilon::pipe_inlet`], as the
+//! axisymmetric jet's uniform inlet), with a uniform inlet; the other options of the
 //! spec are typed [`JetError::NotSupported`] errors.
+//!
+//! [`KEpsilon::pipe_inlet`]: crate::axisym::turbulence::KEpsilon::pipe_inlet
 
 use std::f64::consts::PI;
 use std::time::Instant;
@@ -154,11 +158,6 @@ pub fn physics(spec: &JetSpec) -> Physics {
 
 fn supported(spec: &JetSpec) -> Result<(), JetError> {
     spec.check()?;
-    if spec.turbulence.is_some() {
-        return Err(JetError::NotSupported(
-            "turbulence (k–ε) in 3-D; laminar only",
-        ));
-    }
     if spec.inlet_profile != InletProfile::Uniform {
         return Err(JetError::NotSupported(
             "an inlet profile other than uniform",
@@ -426,10 +425,15 @@ pub fn run(
     cloud.wall_flux = spec.wall_flux;
     cloud.wall_stop = spec.wall_stop;
     cloud.wall_spacing = dx;
+    cloud.turbulence = spec.turbulence;
+    let inlet_turbulence = spec.turbulence.map_or([0.0; 2], |m| {
+        m.pipe_inlet(spec.speed, 2.0 * spec.radius, spec.viscosity / rho0)
+    });
     for i in first..cloud.x.len() {
         let m = column_mass[(i - first) % columns.len()];
         cloud.mass[i] = m;
         cloud.momentum[i] = [0.0, 0.0, -m * spec.speed];
+        [cloud.k[i], cloud.epsilon[i]] = inlet_turbulence;
     }
     let mass_flux = mass_sum * spec.speed / dx;
     let momentum_flux = mass_flux * spec.speed;
@@ -490,6 +494,7 @@ pub fn run(
                     Kind::Inlet,
                     m,
                     [0.0, 0.0, -spec.speed],
+                    inlet_turbulence,
                 );
             }
         }
@@ -514,6 +519,7 @@ pub fn run(
         let g0 = Instant::now();
         cloud.rebuild().map_err(err)?;
         geometry_s += g0.elapsed().as_secs_f64();
+        cloud.advance_turbulence(dt, &physics).map_err(err)?;
         let on_plate: f64 = (0..cloud.x.len())
             .filter(|&i| {
                 cloud.kind[i] == Kind::Wall

@@ -20,9 +20,11 @@
 //! ([`Viscous`]). Symmetry planes x_d = 0 ([`Cloud::symmetry`]): the particles within two
 //! kernel sizes of a plane are mirrored across it at every stage ([`Images`]), their
 //! images' states the particles' reflected, so a quarter of a symmetric flow moves as
-//! the whole (test). Not built in 3-D, each a typed [`StepError::NotSupported`]: the
-//! consistent reconstruction, the exact interface velocity, turbulence, periodic cells,
-//! fixed particles.
+//! the whole (test). Turbulence: the standard k–ε with wall functions
+//! ([`Cloud::turbulence`], [`super::turbulence`]), μ + μ_t in the stress and the wall's
+//! μ + μ_w in a mirror wall's traction. Not built in 3-D, each a typed
+//! [`StepError::NotSupported`]: the consistent reconstruction, the exact interface
+//! velocity, periodic cells, fixed particles.
 
 // Component loops over (x, y, z) read as the formulas do.
 #![allow(clippy::needless_range_loop)]
@@ -31,6 +33,7 @@ use fvpm::vec3::{V3, dot, norm, reflect, sub};
 use fvpm::{Geometry, GeometryError, Method, Neighbours, cube, geometry};
 use rayon::prelude::*;
 
+use super::turbulence::{self, Eddies, KEpsilon};
 use crate::ausm_plus::{Flux, State, flux_up_jump, flux_up_with};
 pub use crate::axisym::solver::{Kind, VelocityJump, Viscous, WallFlux};
 use crate::tait::Tait;
@@ -148,7 +151,7 @@ impl Images {
 
     /// `v` (one entry per particle) followed by its images' entries, `mirror` mapping a
     /// source's entry to its image's.
-    fn extend<T: Copy>(&self, v: &[T], mirror: impl Fn(T, [bool; 3]) -> T) -> Vec<T> {
+    pub(crate) fn extend<T: Copy>(&self, v: &[T], mirror: impl Fn(T, [bool; 3]) -> T) -> Vec<T> {
         let mut out = Vec::with_capacity(v.len() + self.len());
         out.extend_from_slice(v);
         out.extend(
@@ -225,6 +228,12 @@ pub struct Cloud {
     pub wall_spacing: f64,
     /// The fluid's force on each wall particle over the last step, N (0 for the others).
     pub wall_load: Vec<V3>,
+    /// The turbulence model (none: laminar, and nothing is paid for it).
+    pub turbulence: Option<KEpsilon>,
+    /// Turbulent kinetic energy per particle, m²/s² (0 when laminar).
+    pub k: Vec<f64>,
+    /// Its dissipation rate per particle, m²/s³ (0 when laminar).
+    pub epsilon: Vec<f64>,
 }
 
 /// Densities, pressures, velocities and sound speeds, per particle.
@@ -325,6 +334,9 @@ impl Cloud {
             wall_stop: false,
             wall_spacing: 0.0,
             wall_load: vec![[0.0; 3]; n],
+            turbulence: None,
+            k: vec![0.0; n],
+            epsilon: vec![0.0; n],
         })
     }
 
@@ -340,16 +352,39 @@ impl Cloud {
         )
     }
 
-    /// One Heun step of `dt` (s): the geometry at the predictor's positions and at the
-    /// step's end.
-    pub fn step(&mut self, dt: f64, physics: &Physics) -> Result<(), StepError> {
-        self.step_deferring_geometry(dt, physics)?;
-        self.rebuild()
+    /// The particles then their images at the cloud's state: positions, kinds, kernels,
+    /// fields and wall sides ([`extended`]).
+    pub(crate) fn state(&self, physics: &Physics) -> Result<Extended, StepError> {
+        let own = self.fields(physics)?;
+        Ok(extended(
+            &self.images,
+            (&self.x, &self.kind, &self.h),
+            &own,
+            (&self.neighbours, &self.geometry),
+            self.turbulence.is_some(),
+        ))
     }
 
-    /// [`Cloud::step`] without the geometry at the step's end: [`Cloud::rebuild`] must
-    /// follow before the cloud is used (after the caller has added or removed particles,
-    /// so that one geometry serves).
+    /// One Heun step of `dt` (s): the geometry at the predictor's positions and at the
+    /// step's end, then k and ε at the step's end ([`Cloud::advance_turbulence`]).
+    pub fn step(&mut self, dt: f64, physics: &Physics) -> Result<(), StepError> {
+        self.step_deferring_geometry(dt, physics)?;
+        self.rebuild()?;
+        self.advance_turbulence(dt, physics)
+    }
+
+    /// k and ε of the fluid particles advanced over the step `dt` (s) just taken, at the
+    /// cloud's state ([`super::turbulence`]); nothing when laminar.
+    pub fn advance_turbulence(&mut self, dt: f64, physics: &Physics) -> Result<(), StepError> {
+        match self.turbulence {
+            Some(model) => turbulence::advance(&model, self, dt, physics),
+            None => Ok(()),
+        }
+    }
+
+    /// [`Cloud::step`] without the geometry at the step's end: [`Cloud::rebuild`] and
+    /// then [`Cloud::advance_turbulence`] must follow before the cloud is used (after the
+    /// caller has added or removed particles, so that one geometry serves).
     pub(crate) fn step_deferring_geometry(
         &mut self,
         dt: f64,
@@ -408,15 +443,18 @@ impl Cloud {
         Ok(())
     }
 
-    /// Adds a particle at `x` with kernel size `h`, mass `mass` (kg) and velocity `u`
-    /// (m/s); the geometry is rebuilt by [`Cloud::rebuild`].
-    pub fn push(&mut self, x: V3, h: f64, kind: Kind, mass: f64, u: V3) {
+    /// Adds a particle at `x` with kernel size `h`, mass `mass` (kg), velocity `u`
+    /// (m/s) and turbulence (k, ε) (m²/s², m²/s³; zeros when laminar); the geometry is
+    /// rebuilt by [`Cloud::rebuild`].
+    pub fn push(&mut self, x: V3, h: f64, kind: Kind, mass: f64, u: V3, turbulence: [f64; 2]) {
         self.x.push(x);
         self.h.push(h);
         self.kind.push(kind);
         self.mass.push(mass);
         self.momentum.push(u.map(|c| mass * c));
         self.wall_load.push([0.0; 3]);
+        self.k.push(turbulence[0]);
+        self.epsilon.push(turbulence[1]);
     }
 
     /// Keeps the particles whose `keep` entry is true (the geometry is rebuilt by
@@ -433,6 +471,8 @@ impl Cloud {
         by(&mut self.mass, keep);
         by(&mut self.momentum, keep);
         by(&mut self.wall_load, keep);
+        by(&mut self.k, keep);
+        by(&mut self.epsilon, keep);
     }
 
     /// Recomputes the images, the neighbours and the geometry at the particles'
@@ -464,13 +504,14 @@ impl Cloud {
     }
 
     /// The largest stable step (s) at CFL number `cfl` and the particle that sets it:
-    /// acoustic h/(a + |u|) and viscous ρh²/(2μ) limits (mirror walls left out).
+    /// acoustic h/(a + |u|) and viscous ρh²/(2(μ + μ_t)) limits (mirror walls left out).
     pub fn limiting_step(
         &self,
         physics: &Physics,
         cfl: f64,
     ) -> Result<(f64, Option<Limiter>), StepError> {
         let f = self.fields(physics)?;
+        let mu_t = turbulence::viscosity_now(self, physics)?;
         let mut dt = f64::INFINITY;
         let mut by: Option<(usize, bool)> = None;
         for i in 0..self.x.len() {
@@ -481,8 +522,9 @@ impl Cloud {
             if acoustic < dt {
                 (dt, by) = (acoustic, Some((i, false)));
             }
-            if physics.viscosity > 0.0 {
-                let viscous = cfl * 0.5 * f.rho[i] * self.h[i] * self.h[i] / physics.viscosity;
+            let mu = physics.viscosity + mu_t[i];
+            if mu > 0.0 {
+                let viscous = cfl * 0.5 * f.rho[i] * self.h[i] * self.h[i] / mu;
                 if viscous < dt {
                     (dt, by) = (viscous, Some((i, true)));
                 }
@@ -631,17 +673,32 @@ struct MirrorWall {
     distance: f64,
 }
 
-/// What particle `i` sees of the wall particles among its neighbours: the wall's unit
-/// normal (into the wall, Σ Γ_ij over them), the distance to the nearest, and to the
-/// nearest within 0.4 (h_i + h_j) (∞ if none is that near); none without a wall
-/// neighbour.
+/// What a particle sees of the wall particles among its neighbours ([`wall_side`]): the
+/// wall's unit normal (into the wall), the distance to the nearest wall particle, and to
+/// the nearest within 0.4 (h_i + h_j) (∞ if none is that near), m.
+pub(crate) type Side = (V3, f64, f64);
+
+/// The distance from a particle to the wall's surface (m), the nearest wall particle
+/// `nearest` (m) away: half the wall particles' `spacing` less (half the distance without
+/// a spacing), at least a twentieth of it.
+pub(crate) fn wall_distance(nearest: f64, spacing: f64) -> f64 {
+    let distance = if spacing > 0.0 {
+        nearest - 0.5 * spacing
+    } else {
+        0.5 * nearest
+    };
+    distance.max(0.05 * nearest)
+}
+
+/// What particle `i` sees of the wall particles among its neighbours ([`Side`]); none
+/// without a wall neighbour.
 fn wall_side(
     i: usize,
     (kind, h): (&[Kind], &[f64]),
     x: &[V3],
     nb: &Neighbours,
     g: &Geometry,
-) -> Option<(V3, f64, f64)> {
+) -> Option<Side> {
     let (mut nearest, mut close, mut normal) = (f64::INFINITY, f64::INFINITY, [0.0; 3]);
     let gam = &g.gamma[nb.offset[i]..nb.offset[i + 1]];
     for (&j, gij) in nb.row(i).iter().zip(gam) {
@@ -662,8 +719,73 @@ fn wall_side(
     (nearest.is_finite() && len > 0.0).then(|| (normal.map(|v| v / len), nearest, close))
 }
 
+/// The particles then their images at one state.
+pub(crate) struct Extended {
+    /// Positions, m (the images' reflected).
+    pub x: Vec<V3>,
+    /// Kinds.
+    pub kind: Vec<Kind>,
+    /// Kernel sizes, m.
+    pub h: Vec<f64>,
+    /// Fields, the images' their sources' mirrored.
+    pub f: Fields,
+    /// Wall sides of the particles that are not walls (the images' reflected), when
+    /// asked for; empty otherwise.
+    pub sides: Vec<Option<Side>>,
+}
+
+/// The particles at `x` (kinds, kernels), their fields `own`, then their `images`'; with
+/// `sides`, what each non-wall particle sees of the walls at neighbours and geometry
+/// `(nb, g)` (an image's own geometry row is partial and not read: its side is its
+/// source's reflected).
+pub(crate) fn extended(
+    images: &Images,
+    (x, kind, h): (&[V3], &[Kind], &[f64]),
+    own: &Fields,
+    (nb, g): (&Neighbours, &Geometry),
+    sides: bool,
+) -> Extended {
+    let n = x.len();
+    let f = Fields {
+        rho: images.extend(&own.rho, |v, _| v),
+        p: images.extend(&own.p, |v, _| v),
+        u: images.extend(&own.u, reflect),
+        a: images.extend(&own.a, |v, _| v),
+    };
+    let x = images.extend(x, reflect);
+    let kind = images.extend(kind, |v, _| v);
+    let h = images.extend(h, |v, _| v);
+    let sides = if sides {
+        let own: Vec<Option<Side>> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                (kind[i] != Kind::Wall)
+                    .then(|| wall_side(i, (&kind, &h), &x, nb, g))
+                    .flatten()
+            })
+            .collect();
+        images.extend(&own, |side, flip| {
+            side.map(|(normal, nearest, close)| (reflect(normal, flip), nearest, close))
+        })
+    } else {
+        Vec::new()
+    };
+    Extended {
+        x,
+        kind,
+        h,
+        f,
+        sides,
+    }
+}
+
 /// The velocity gradient of particle `i`, grad[c][d] = ∂u_c/∂x_d.
-fn velocity_gradient(i: usize, nb: &Neighbours, g: &Geometry, u: &[V3]) -> [[f64; 3]; 3] {
+pub(crate) fn velocity_gradient(
+    i: usize,
+    nb: &Neighbours,
+    g: &Geometry,
+    u: &[V3],
+) -> [[f64; 3]; 3] {
     let mut grad = [[0.0; 3]; 3];
     let gam = &g.gamma[nb.offset[i]..nb.offset[i + 1]];
     let ui = u[i];
@@ -711,53 +833,52 @@ fn derivative(
     // The particles then their images: positions and kernels reflected, fields the
     // sources' mirrored (an image's own geometry row is partial and not read).
     let own = fields_at(x, g, &c.kind, mass, momentum, physics)?;
-    let f = Fields {
-        rho: images.extend(&own.rho, |v, _| v),
-        p: images.extend(&own.p, |v, _| v),
-        u: images.extend(&own.u, reflect),
-        a: images.extend(&own.a, |v, _| v),
-    };
-    let x = &images.extend(x, reflect)[..];
-    let kind = &images.extend(&c.kind, |v, _| v)[..];
-    let h = &images.extend(&c.h, |v, _| v)[..];
     let mirror = c.wall_flux == WallFlux::Mirror;
-    let sides: Vec<Option<(V3, f64, f64)>> = if mirror || c.wall_stop {
-        let own: Vec<Option<(V3, f64, f64)>> = (0..n)
-            .into_par_iter()
-            .map(|i| {
-                (kind[i] != Kind::Wall)
-                    .then(|| wall_side(i, (kind, h), x, nb, g))
-                    .flatten()
-            })
-            .collect();
-        images.extend(&own, |side, flip| {
-            side.map(|(normal, nearest, close)| (reflect(normal, flip), nearest, close))
-        })
-    } else {
-        Vec::new()
-    };
+    let Extended {
+        x,
+        kind,
+        h,
+        f,
+        sides,
+    } = extended(
+        images,
+        (x, &c.kind, &c.h),
+        &own,
+        (nb, g),
+        mirror || c.wall_stop || c.turbulence.is_some(),
+    );
+    let (x, kind, h) = (&x[..], &kind[..], &h[..]);
     let walls: Vec<Option<MirrorWall>> = if mirror {
         sides
             .iter()
             .map(|side| {
-                side.map(|(normal, nearest, _)| {
-                    let distance = if c.wall_spacing > 0.0 {
-                        nearest - 0.5 * c.wall_spacing
-                    } else {
-                        0.5 * nearest
-                    };
-                    MirrorWall {
-                        normal,
-                        distance: distance.max(0.05 * nearest),
-                    }
+                side.map(|(normal, nearest, _)| MirrorWall {
+                    normal,
+                    distance: wall_distance(nearest, c.wall_spacing),
                 })
             })
             .collect()
     } else {
         Vec::new()
     };
-    let mu = physics.viscosity;
-    let viscous = mu > 0.0;
+    // k–ε's eddy viscosities: μ + μ_t in the stress, μ + μ_w in a mirror wall's traction.
+    let eddies: Option<Eddies> = c.turbulence.as_ref().map(|model| {
+        turbulence::eddies(
+            model,
+            images,
+            kind,
+            nb,
+            &f,
+            (&c.k, &c.epsilon),
+            &sides,
+            c.wall_spacing,
+            physics,
+        )
+    });
+    let mu0 = physics.viscosity;
+    let mu = |i: usize| mu0 + eddies.as_ref().map_or(0.0, |e| e.mu_t[i]);
+    let mu_wall = |i: usize| eddies.as_ref().map_or(mu0, |e| e.at_wall(i, mu0));
+    let viscous = mu0 > 0.0 || eddies.is_some();
     let reconstruct =
         physics.velocity_jump != VelocityJump::Raw && physics.velocity_diffusion > 0.0;
     let grads: Option<Vec<[[f64; 3]; 3]>> = (viscous || reconstruct).then(|| {
@@ -772,16 +893,18 @@ fn derivative(
         })
     });
     let laplacian = physics.viscous == Viscous::Laplacian;
-    // Deviatoric stress μ(∇u + ∇uᵀ − ⅔ ∇·u I).
+    // Deviatoric stress (μ + μ_t)(∇u + ∇uᵀ − ⅔ ∇·u I).
     let s: Option<Vec<[[f64; 3]; 3]>> =
         grads.as_ref().filter(|_| viscous && !laplacian).map(|gr| {
             gr.par_iter()
-                .map(|g| {
+                .enumerate()
+                .map(|(i, g)| {
                     let div = g[0][0] + g[1][1] + g[2][2];
+                    let m = mu(i);
                     std::array::from_fn(|a| {
                         std::array::from_fn(|b| {
                             let iso = if a == b { 2.0 * div / 3.0 } else { 0.0 };
-                            mu * (g[a][b] + g[b][a] - iso)
+                            m * (g[a][b] + g[b][a] - iso)
                         })
                     })
                 })
@@ -925,13 +1048,13 @@ fn derivative(
                         let u = f.u[fl_i];
                         let along = dot(u, w.normal);
                         let share = sign * dot(*gij, w.normal);
-                        let k = mu / w.distance * share;
+                        let k = mu_wall(fl_i) / w.distance * share;
                         for d in 0..3 {
                             dq[d] -= sign * k * (u[d] - along * w.normal[d]);
                         }
                     }
                 } else if viscous && laplacian {
-                    let k = mu * len / norm(sub(x[j], x[i]));
+                    let k = 0.5 * (mu(i) + mu(j)) * len / norm(sub(x[j], x[i]));
                     for d in 0..3 {
                         dq[d] += k * (f.u[j][d] - f.u[i][d]);
                     }

@@ -2,7 +2,7 @@
 //! (one-way coupling, as the paper). The scene's jet — speed, radius, standoff, and the
 //! square plate's half diagonal as the plate radius (outside the field the water is at
 //! rest, and a grain leaves the plate at its corners) — runs in the `fluid` crate's axisymmetric solver
-//! (or, `formulation = "3d"`, its 3-D one, laminar, the field averaged over the azimuth)
+//! (or, `formulation = "3d"`, its 3-D one, the field averaged over the azimuth)
 //! until its plate force is steady; the flow averaged over one more window is written to
 //! the run's folder as a VTK wedge (`fluid-field.vtk`, for ParaView and for the transport)
 //! with its CSV beside it and the jet's report (`flow.json`), and the transport reads the

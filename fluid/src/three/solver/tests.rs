@@ -324,12 +324,15 @@ fn a_quarter_with_two_symmetry_planes_moves_as_the_whole() {
     // A jittered 3 × 3 × 5 quarter block (walls under it) with symmetry planes x = 0 and
     // y = 0, against the whole it stands for (the quarter and its three reflections):
     // every rate of the quarter's particles is the whole's, for both kernels, with mirror
-    // walls, viscosity, the correction, the wall stop and the reconstructed jump; the
-    // quarter's Σ dm = 0.
+    // walls, viscosity, the correction, the wall stop and the reconstructed jump, laminar
+    // and with k–ε (its eddy viscosity in the stress, its wall function in the mirror
+    // wall's traction); the quarter's Σ dm = 0. After a step, k and ε too.
     let dx = 1e-3;
-    for kernel in KERNELS {
+    let models = [None, Some(KEpsilon::default())];
+    for (kernel, model) in KERNELS.into_iter().flat_map(|k| models.map(|m| (k, m))) {
         let mut r = jitter(5);
         let (mut x, mut kind, mut u) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut turb, mut rt) = (Vec::new(), jitter(9));
         for k in 0..5 {
             for i in 0..3 {
                 for j in 0..3 {
@@ -346,6 +349,10 @@ fn a_quarter_with_two_symmetry_planes_moves_as_the_whole() {
                     } else {
                         [r(), r(), r() - 0.5]
                     });
+                    // k and ε varying from particle to particle (diffusion and
+                    // production across the planes), the wall function's log layer
+                    // next to the wall (y⁺ ≈ 30).
+                    turb.push([0.02 * (1.0 + rt()), 5.0 * (1.0 + rt())]);
                 }
             }
         }
@@ -360,7 +367,9 @@ fn a_quarter_with_two_symmetry_planes_moves_as_the_whole() {
                 Cloud::at_rest_symmetric(x, vec![size; m], kind, rho, kernel, symmetry).unwrap();
             for i in 0..m {
                 c.momentum[i] = u[i].map(|v| v * c.mass[i]);
+                [c.k[i], c.epsilon[i]] = turb[i % n];
             }
+            c.turbulence = model;
             c.shift = 1.0;
             c.wall_flux = WallFlux::Mirror;
             c.wall_stop = true;
@@ -402,7 +411,7 @@ fn a_quarter_with_two_symmetry_planes_moves_as_the_whole() {
             );
             assert!(
                 norm(sub(dq.dq[i], dw.dq[i])) < 1e-9 * scale_q,
-                "{kernel:?} dq {i}: {:?} {:?}",
+                "{kernel:?} {model:?} dq {i}: {:?} {:?}",
                 dq.dq[i],
                 dw.dq[i]
             );
@@ -448,16 +457,177 @@ fn a_quarter_with_two_symmetry_planes_moves_as_the_whole() {
         // reflecting the corrector's rates of the particle that crossed puts it 10 %
         // off.)
         let tol = if kernel == Kernel::Cube { 2e-3 } else { 1e-9 };
+        if model.is_some() {
+            // The step moved k (the check above is not of numbers left as they were).
+            let moved = (0..n)
+                .filter(|&i| kind[i] == Kind::Fluid)
+                .map(|i| (q.k[i] / turb[i][0] - 1.0).abs())
+                .fold(0.0, f64::max);
+            assert!(moved > 1e-3, "{kernel:?}: k moved by {moved}");
+        }
         for i in 0..n {
             let flip: [bool; 3] = std::array::from_fn(|d| d < 2 && w.x[i][d] < 0.0);
             let (xw, qw) = (reflect(w.x[i], flip), reflect(w.momentum[i], flip));
             assert!(norm(sub(q.x[i], xw)) < tol * dx, "{kernel:?} x {i}");
             assert!(
                 norm(sub(q.momentum[i], qw)) < tol * norm(qw).max(q.mass[i] * 1e-3),
-                "{kernel:?} q {i}: {:?} {:?}",
+                "{kernel:?} {model:?} q {i}: {:?} {:?}",
                 q.momentum[i],
                 qw
             );
+            assert!(
+                (q.k[i] / w.k[i] - 1.0).abs() < tol
+                    && (q.epsilon[i] / w.epsilon[i] - 1.0).abs() < tol,
+                "{kernel:?} {model:?} k, ε {i}: {} {} against {} {}",
+                q.k[i],
+                q.epsilon[i],
+                w.k[i],
+                w.epsilon[i]
+            );
         }
+    }
+}
+
+#[test]
+fn k_and_epsilon_of_water_at_rest_decay_as_homogeneous_turbulence() {
+    // Water at rest with uniform k0, ε0: no production, no diffusion, and the model's
+    // dk/dt = −ε, dε/dt = −C₂ε ε²/k give k = k0 (1 + (C₂ε − 1) ε0 t/k0)^(−1/(C₂ε − 1)).
+    // Over 2 k0/ε0 in 400 steps (the sinks implicit: first order), within 1 %, on both
+    // kernels; ε by the same law, ε = ε0 (k/k0)^C₂ε.
+    let dx = 1e-3;
+    let physics = Physics {
+        gravity: [0.0; 3],
+        ..Physics::default()
+    };
+    let model = KEpsilon::default();
+    let (k0, e0) = (1e-2, 1e2);
+    for kernel in KERNELS {
+        let (x, h) = block(4, dx, 0.0, kernel);
+        let n = x.len();
+        let mut c = Cloud::at_rest(x, h, vec![Kind::Fluid; n], &vec![998.2; n], kernel).unwrap();
+        c.turbulence = Some(model);
+        c.k = vec![k0; n];
+        c.epsilon = vec![e0; n];
+        let t_end = 2.0 * k0 / e0;
+        let steps = 400;
+        for _ in 0..steps {
+            c.step(t_end / steps as f64, &physics).unwrap();
+        }
+        let c2 = model.c2;
+        let k = k0 * (1.0 + (c2 - 1.0) * e0 * t_end / k0).powf(-1.0 / (c2 - 1.0));
+        let e = e0 * (k / k0).powf(c2);
+        for i in 0..n {
+            assert!(
+                (c.k[i] / k - 1.0).abs() < 0.01,
+                "{kernel:?} k {} against {k}",
+                c.k[i]
+            );
+            assert!(
+                (c.epsilon[i] / e - 1.0).abs() < 0.02,
+                "{kernel:?} ε {} against {e}",
+                c.epsilon[i]
+            );
+            let speed = norm(c.momentum[i]) / c.mass[i];
+            assert!(
+                speed < 1e-9,
+                "{kernel:?}: water at rest moved at {speed} m/s"
+            );
+        }
+    }
+}
+
+#[test]
+fn water_sliding_over_a_mirror_wall_feels_the_log_laws_stress() {
+    // Water sliding at U = 1 m/s along x over a mirror wall (two layers of wall particles
+    // under z = 0, spacing Δx = 1 mm, 8 × 8 columns), k = 0.01 m²/s² everywhere, ε so
+    // large that the water's own μ_t vanishes: what k–ε adds to the force on a fluid
+    // particle next to the wall (away from the block's sides, whose wall normal tilts)
+    // is the wall's traction less the laminar one, (τ_w − μU/y) over the particle's wall
+    // faces' share Σ Γ_ij · n, τ_w the standard wall function's ρ u_τ κ U/ln(E y*),
+    // u_τ = C_μ^¼ k^½, y* = u_τ y/ν, y the distance to the nearest wall particle less
+    // Δx/2 (to 10⁻⁸; y⁺ = 27 and 82, the log layer, where τ_w is 2 and 5 times μU/y).
+    let dx = 1e-3;
+    let physics = Physics {
+        gravity: [0.0; 3],
+        ..Physics::default()
+    };
+    let model = KEpsilon::default();
+    let (u, k) = (1.0, 1e-2);
+    for kernel in KERNELS {
+        let (mut x, mut kind) = (Vec::new(), Vec::new());
+        for l in 0..6 {
+            for i in 0..8 {
+                for j in 0..8 {
+                    x.push([i as f64 * dx, j as f64 * dx, (l as f64 - 1.5) * dx]);
+                    kind.push(if l < 2 { Kind::Wall } else { Kind::Fluid });
+                }
+            }
+        }
+        let n = x.len();
+        let h = vec![kernel.of_sphere(1.2 * dx); n];
+        let mut c = Cloud::at_rest(x, h, kind.clone(), &vec![998.2; n], kernel).unwrap();
+        c.wall_flux = WallFlux::Mirror;
+        c.wall_spacing = dx;
+        c.turbulence = Some(model);
+        for i in 0..n {
+            if kind[i] == Kind::Fluid {
+                c.momentum[i] = [u * c.mass[i], 0.0, 0.0];
+            }
+            c.k[i] = k;
+            c.epsilon[i] = 1e300;
+        }
+        // The columns 3 and 4 in x and y: every kernel that reaches them is in the block.
+        let inside = |p: V3| (0..2).all(|d| (2.5 * dx..4.5 * dx).contains(&p[d]));
+        let d = rates(&c, &physics);
+        let mut lam = c.clone();
+        lam.turbulence = None;
+        let dl = rates(&lam, &physics);
+        let (nb, g) = (&c.neighbours, &c.geometry);
+        let mut checked = 0;
+        for i in (0..n).filter(|&i| kind[i] == Kind::Fluid && inside(c.x[i])) {
+            let mut share = 0.0;
+            let mut nearest = f64::INFINITY;
+            for (&j, gij) in nb
+                .row(i)
+                .iter()
+                .zip(&g.gamma[nb.offset[i]..nb.offset[i + 1]])
+            {
+                if kind[j as usize] == Kind::Wall {
+                    share += -gij[2];
+                    nearest = nearest.min(norm(sub(c.x[j as usize], c.x[i])));
+                }
+            }
+            if share == 0.0 {
+                continue;
+            }
+            let y = nearest - 0.5 * dx;
+            let u_tau = model.c_mu.powf(0.25) * k.sqrt();
+            let y_star = u_tau * y / (physics.viscosity / 998.2);
+            assert!(
+                y_star > 11.53,
+                "{kernel:?}: y* {y_star} not in the log layer"
+            );
+            let tau = 998.2 * u_tau * model.kappa * u / (model.e * y_star).ln();
+            let laminar = physics.viscosity * u / y;
+            assert!(
+                tau > 1.5 * laminar,
+                "{kernel:?}: τ_w {tau} Pa, μU/y {laminar} Pa"
+            );
+            let expected = -(tau - laminar) * share;
+            let added = d.dq[i][0] - dl.dq[i][0];
+            assert!(
+                (added / expected - 1.0).abs() < 1e-8,
+                "{kernel:?} particle {i} at {:?}: k–ε adds {added} N against τ_w's {expected} N",
+                c.x[i]
+            );
+            checked += 1;
+        }
+        // Four columns: one row of cubes (reach 1.93 Δx), two of spheres (2.4 Δx).
+        let rows = if kernel == Kernel::Cube { 1 } else { 2 };
+        assert_eq!(
+            checked,
+            4 * rows,
+            "{kernel:?}: {checked} particles next to the wall"
+        );
     }
 }
