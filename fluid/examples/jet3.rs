@@ -1,12 +1,14 @@
 //! The paper's impinging jet in 3-D beside the axisymmetric one on the same spec — the 3-D
 //! solver's check (`fluid::three::jet`):
 //! `cargo run --release -p fluid --example jet3 -- [--per-diameter N] [--method exact|surface:P|cube]
-//! [--quarter] [--cfl C] [--k-epsilon] [--max-time S] [--tolerance T] [--no-axisym]`.
+//! [--quarter] [--cfl C] [--k-epsilon] [--pipe N | --developed] [--max-time S] [--tolerance T]
+//! [--no-axisym]`.
 //! Defaults: 8 per diameter, the exact sphere geometry (`cube`: cube-supported kernels
 //! of the spheres' volume, `fluid::three::Kernel::Cube`), the whole jet (`--quarter`: the
 //! quarter between two symmetry planes, `fluid::three::jet::Domain::Quarter`), 10 ms, 2 % between windows, the acoustic CFL number 0.25 (`JetSpec::cfl`); the paper's
-//! jet otherwise (`JetSpec::default()`, laminar; `--k-epsilon`: the standard k–ε with
-//! wall functions in both). Prints each 3-D window (plate force, particles, steps, wall
+//! jet otherwise (`JetSpec::default()`, laminar, a uniform inlet; `--k-epsilon`: the
+//! standard k–ε with wall functions in both; `--pipe N`: the inlet at the pipe's
+//! (1 − r/r0)^(1/N), `--developed`: at the periodic pipe's flow, `InletProfile`). Prints each 3-D window (plate force, particles, steps, wall
 //! time), then both runs' plate force over ρQC0 as resolved, the stagnation pressure over
 //! ½ρC0², the film against r0²/(2r), and their cost; with k–ε, the averaged fields' k
 //! over C0² in the film (its nodes in the water, z ≤ r0) at r0, 2r0 and 3r0 and by the
@@ -14,7 +16,7 @@
 
 use anyhow::{Context, Result, bail};
 use fluid::axisym::field::AxisymField;
-use fluid::axisym::jet::{JetSpec, run as run_axisym};
+use fluid::axisym::jet::{InletProfile, JetSpec, run as run_axisym};
 use fluid::three::Kernel;
 use fluid::three::jet::{Domain, Setup, run};
 use fvpm::Method;
@@ -55,8 +57,15 @@ fn main() -> Result<()> {
             "--no-axisym" => axisym = false,
             "--quarter" => domain = Domain::Quarter,
             "--k-epsilon" => spec.turbulence = Some(fluid::axisym::turbulence::KEpsilon::default()),
+            "--pipe" => {
+                let n = value("--pipe")?
+                    .parse()
+                    .context("--pipe: the power law's n")?;
+                spec.inlet_profile = InletProfile::Pipe { exponent: n };
+            }
+            "--developed" => spec.inlet_profile = InletProfile::Developed,
             other => bail!(
-                "{other:?}: expected --per-diameter, --method, --quarter, --cfl, --k-epsilon, --max-time, --tolerance or --no-axisym"
+                "{other:?}: expected --per-diameter, --method, --quarter, --cfl, --k-epsilon, --pipe, --developed, --max-time, --tolerance or --no-axisym"
             ),
         }
     }

@@ -9,7 +9,7 @@
 //! # turbulence = "k-epsilon" (or "laminar"), inlet_profile = "uniform" (or "pipe", "developed"),
 //! # particle_shift = 0.1 (× C0, 0–1), velocity_diffusion = 0.75 (AUSM+-up's K_u, 0–1),
 //! # velocity_jump = "reconstructed" (or "consistent", "raw": what K_u acts on),
-//! # formulation = "axisymmetric" (or "3d": laminar or k–ε, uniform inlet; then
+//! # formulation = "axisymmetric" (or "3d": the same turbulence and inlets; then
 //! # kernel = "cube" (or "sphere") and domain = "whole" (or "quarter")),
 //! # cfl = 0.25 (the acoustic CFL number, 0.05–0.5: the step's size, README's trade)
 //! # imported: file = "internal.vtu" (relative to the scene), axisymmetric = true,
@@ -140,8 +140,8 @@ pub struct FluidSection {
     pub velocity_jump: Option<String>,
     /// `fvpm`: `axisymmetric` (the r–z solver, default) or `3d` (the 3-D solver with
     /// exact interaction vectors, its field averaged over the azimuth for the transport;
-    /// laminar or k–ε, with a uniform inlet only, and some 30 (cubes) to 500 (spheres)
-    /// times the axisymmetric run's cost at 8 per diameter, README).
+    /// laminar or k–ε, every inlet profile, and some 30 (cubes) to 500 (spheres) times
+    /// the axisymmetric run's cost at 8 per diameter, README).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub formulation: Option<String>,
     /// `fvpm`, `formulation = "3d"`: the kernels' support, `cube` (default: exact and
@@ -523,12 +523,6 @@ impl Scene {
                     None | Some("axisymmetric") => {}
                     Some("3d") => {
                         let f = &self.fluid;
-                        if f.inlet_profile.as_deref().is_some_and(|p| p != "uniform") {
-                            return bad(
-                                "fluid.inlet_profile",
-                                "formulation = \"3d\" has a uniform inlet only".into(),
-                            );
-                        }
                         if f.velocity_jump.as_deref() == Some("consistent") {
                             return bad(
                                 "fluid.velocity_jump",
@@ -889,18 +883,13 @@ mod tests {
                 "standoff = 5e-3\nformulation = \"2d\"",
                 "fluid.formulation: \"2d\": expected axisymmetric or 3d",
             ),
-            (
-                "inlet_profile = \"uniform\"",
-                "inlet_profile = \"pipe\"\nformulation = \"3d\"",
-                "fluid.inlet_profile: formulation = \"3d\" has a uniform inlet only",
-            ),
         ] {
             assert!(FVPM.contains(from), "{from}");
             let text = FVPM.replacen(from, to, 1);
             let e = Scene::parse(&text, "x.toml").unwrap_err().to_string();
             assert!(e.contains(needle) && e.contains("x.toml"), "{to}: {e}");
         }
-        // 3-D: k–ε or laminar, a uniform inlet, no consistent reconstruction.
+        // 3-D: k–ε or laminar, any inlet profile, no consistent reconstruction.
         let turbulent = FVPM.replacen(
             "standoff = 5e-3",
             "standoff = 5e-3\nformulation = \"3d\"",
@@ -908,6 +897,10 @@ mod tests {
         );
         let s = Scene::parse(&turbulent, "x.toml").unwrap();
         assert_eq!(s.fluid.turbulence.as_deref(), Some("k-epsilon"));
+        let piped =
+            turbulent.replacen("inlet_profile = \"uniform\"", "inlet_profile = \"pipe\"", 1);
+        let s = Scene::parse(&piped, "x.toml").unwrap();
+        assert_eq!(s.fluid.inlet_profile.as_deref(), Some("pipe"));
         let laminar = FVPM
             .replacen("turbulence = \"k-epsilon\"", "turbulence = \"laminar\"", 1)
             .replacen(
@@ -959,18 +952,11 @@ mod tests {
             e.contains("fluid.domain: only for formulation = \"3d\""),
             "{e}"
         );
-        for (from, to, needle) in [
-            (
-                "inlet_profile = \"uniform\"",
-                "inlet_profile = \"pipe\"",
-                "fluid.inlet_profile: formulation = \"3d\" has a uniform inlet only",
-            ),
-            (
-                "velocity_jump = \"reconstructed\"",
-                "velocity_jump = \"consistent\"",
-                "the consistent reconstruction is not built in 3-D",
-            ),
-        ] {
+        for (from, to, needle) in [(
+            "velocity_jump = \"reconstructed\"",
+            "velocity_jump = \"consistent\"",
+            "the consistent reconstruction is not built in 3-D",
+        )] {
             let e = Scene::parse(&laminar.replacen(from, to, 1), "x.toml")
                 .unwrap_err()
                 .to_string();

@@ -928,7 +928,7 @@ fn inlet_columns(spec: &JetSpec, dx: f64, h: f64) -> Result<Vec<f64>, JetError> 
 
 /// The inlet columns' speeds ([`InletProfile`]): bulk (mass-weighted) mean C0, so the
 /// mass flux is a uniform jet's at C0.
-fn inlet_speeds(
+pub(crate) fn inlet_speeds(
     spec: &JetSpec,
     columns: &[f64],
     mass: &[f64],
@@ -956,7 +956,10 @@ fn inlet_speeds(
 /// speed (m/s, rescaled to the bulk C0 by [`inlet_speeds`]), k (m²/s²) and ε (m²/s³),
 /// linear in r between the periodic pipe's rows (the axis row's value inside it, the
 /// wall row's outside it).
-fn developed_inlet(spec: &JetSpec, columns: &[f64]) -> Result<Vec<(f64, f64, f64)>, JetError> {
+pub(crate) fn developed_inlet(
+    spec: &JetSpec,
+    columns: &[f64],
+) -> Result<Vec<(f64, f64, f64)>, JetError> {
     if spec.turbulence.is_none() {
         // Laminar: Hagen–Poiseuille's parabola (the periodic pipe would take R²/ν, some
         // 10⁴ R/U at the nozzle's Re, to develop it).

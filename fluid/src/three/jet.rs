@@ -21,10 +21,12 @@
 //! Measured: the force on the plate's particles out to the plate radius; the stagnation
 //! pressure as the fluid's load on the plate's central columns (r < Δx) over their area;
 //! the film as the water's depth (mass over ρ0 and the annulus' area) in annuli one
-//! spacing wide from r0 out. Laminar or with the spec's k–ε (the inlet's and the first
-//! water's k and ε those of fully developed pipe flow, [`KEpsilon::pipe_inlet`], as the
-//! axisymmetric jet's uniform inlet), with a uniform inlet; the other options of the
-//! spec are typed [`JetError::NotSupported`] errors.
+//! spacing wide from r0 out. Laminar or with the spec's k–ε; the inlet's profile
+//! ([`InletProfile`]) as the axisymmetric jet's, by each column's radius: its speed
+//! (bulk, mass-weighted, C0) and, with k–ε, its k and ε (fully developed pipe flow's,
+//! [`KEpsilon::pipe_inlet`], or the periodic pipe's across the nozzle for `Developed`),
+//! each column's rows entering at its own speed. The other options of the spec are
+//! typed [`JetError::NotSupported`] errors.
 //!
 //! [`KEpsilon::pipe_inlet`]: crate::axisym::turbulence::KEpsilon::pipe_inlet
 
@@ -36,7 +38,9 @@ use fvpm::vec3::V3;
 
 use super::solver::{Cloud, Kernel, Kind, Limiter, Physics, StepError};
 use crate::axisym::field::{Averager, AxisymField};
-use crate::axisym::jet::{InletProfile, InletWidth, JetSpec, SteadyTest, left_alone};
+use crate::axisym::jet::{
+    InletProfile, InletWidth, JetSpec, SteadyTest, developed_inlet, inlet_speeds, left_alone,
+};
 use crate::axisym::solver::{InterfaceVelocity, SurfaceShift};
 
 /// What the 3-D jet measured (the axisymmetric [`crate::axisym::jet::JetReport`]'s
@@ -158,11 +162,6 @@ pub fn physics(spec: &JetSpec) -> Physics {
 
 fn supported(spec: &JetSpec) -> Result<(), JetError> {
     spec.check()?;
-    if spec.inlet_profile != InletProfile::Uniform {
-        return Err(JetError::NotSupported(
-            "an inlet profile other than uniform",
-        ));
-    }
     if spec.surface_shift != SurfaceShift::Full {
         return Err(JetError::NotSupported(
             "the tangential correction at the free surface",
@@ -286,6 +285,31 @@ fn inlet(
     )))
 }
 
+/// Each inlet column's speed (m/s, downward) and turbulence (k, ε; m²/s², m²/s³) by its
+/// radius ([`InletProfile`]: the bulk, mass-weighted, speed C0, so the mass flux is the
+/// uniform jet's), for columns at `columns` with masses `mass` (kg).
+fn inlet_state(
+    spec: &JetSpec,
+    columns: &[[f64; 2]],
+    mass: &[f64],
+    rho0: f64,
+) -> Result<(Vec<f64>, Vec<[f64; 2]>), JetError> {
+    let radii: Vec<f64> = columns.iter().map(|c| c[0].hypot(c[1])).collect();
+    let developed = match spec.inlet_profile {
+        InletProfile::Developed => Some(developed_inlet(spec, &radii)?),
+        _ => None,
+    };
+    let speed = inlet_speeds(spec, &radii, mass, developed.as_deref());
+    let turbulence = match (&spec.turbulence, &developed) {
+        (Some(_), Some(d)) => d.iter().map(|c| [c.1, c.2]).collect(),
+        (Some(m), None) => {
+            vec![m.pipe_inlet(spec.speed, 2.0 * spec.radius, spec.viscosity / rho0); radii.len()]
+        }
+        (None, _) => vec![[0.0; 2]; radii.len()],
+    };
+    Ok((speed, turbulence))
+}
+
 /// The plate's pressure averaged over rings `spacing` wide from the axis: per ring, the
 /// fluid's force toward the plate (−z) on its columns of wall particles (their layers
 /// together) over the columns' area (their count times the wall spacing squared, or
@@ -384,17 +408,35 @@ pub fn run(
     let axisym = spec.physics();
     let rho0 = physics.eos.rho0;
     let (mut columns, mut column_mass) = inlet(spec, dx, h, rho0, kernel)?;
-    // The whole inlet's flux; in a quarter, its columns and the plate's there.
+    let (mut column_speed, mut column_turbulence) =
+        inlet_state(spec, &columns, &column_mass, rho0)?;
+    // The whole inlet's fluxes; in a quarter, its columns and the plate's there.
     let cols = columns.len();
-    let mass_sum: f64 = column_mass.iter().sum();
+    let mass_flux: f64 = column_mass
+        .iter()
+        .zip(&column_speed)
+        .map(|(m, u)| m * u)
+        .sum::<f64>()
+        / dx;
+    let momentum_flux: f64 = column_mass
+        .iter()
+        .zip(&column_speed)
+        .map(|(m, u)| m * u * u)
+        .sum::<f64>()
+        / dx;
     let mut plate = disc(spec.plate_radius + 5.0 * h, dx);
     let (copies, symmetry) = match domain {
         Domain::Whole => (1.0, [false; 3]),
         Domain::Quarter => {
             let inside = |c: &[f64; 2]| c[0] > 0.0 && c[1] > 0.0;
             let keep: Vec<bool> = columns.iter().map(inside).collect();
-            let mut k = keep.iter();
-            column_mass.retain(|_| *k.next().expect("one per column"));
+            fn by<T>(v: &mut Vec<T>, keep: &[bool]) {
+                let mut k = keep.iter();
+                v.retain(|_| *k.next().expect("one per column"));
+            }
+            by(&mut column_mass, &keep);
+            by(&mut column_speed, &keep);
+            by(&mut column_turbulence, &keep);
             columns.retain(inside);
             plate.retain(inside);
             (4.0, [true, true, false])
@@ -426,22 +468,19 @@ pub fn run(
     cloud.wall_stop = spec.wall_stop;
     cloud.wall_spacing = dx;
     cloud.turbulence = spec.turbulence;
-    let inlet_turbulence = spec.turbulence.map_or([0.0; 2], |m| {
-        m.pipe_inlet(spec.speed, 2.0 * spec.radius, spec.viscosity / rho0)
-    });
     for i in first..cloud.x.len() {
-        let m = column_mass[(i - first) % columns.len()];
+        let k = (i - first) % columns.len();
+        let m = column_mass[k];
         cloud.mass[i] = m;
-        cloud.momentum[i] = [0.0, 0.0, -m * spec.speed];
-        [cloud.k[i], cloud.epsilon[i]] = inlet_turbulence;
+        cloud.momentum[i] = [0.0, 0.0, -m * column_speed[k]];
+        [cloud.k[i], cloud.epsilon[i]] = column_turbulence[k];
     }
-    let mass_flux = mass_sum * spec.speed / dx;
-    let momentum_flux = mass_flux * spec.speed;
     let resolved_radius = (mass_flux / (rho0 * PI * spec.speed)).sqrt();
     // The plate's central columns, and their area.
     let central = |p: &V3| p[0].hypot(p[1]) < dx;
     let central_area = plate.iter().filter(|p| p[0].hypot(p[1]) < dx).count() as f64 * dx * dx;
-    let mut top = spec.standoff + (inlet_rows as f64 - 0.5) * dx;
+    // Each column's top row, moving with it.
+    let mut top = vec![spec.standoff + (inlet_rows as f64 - 0.5) * dx; columns.len()];
     let transit = (spec.standoff + spec.plate_radius) / spec.speed;
     let window = spec.window_over_transit * transit;
     // Calm windows that make the flow steady: two, and at least two transit times of them.
@@ -479,26 +518,30 @@ pub fn run(
         steps += 1;
         particle_steps += cloud.x.len() as u64;
         particles_max = particles_max.max(cloud.x.len());
-        top -= spec.speed * dt;
+        for (t, u) in top.iter_mut().zip(&column_speed) {
+            *t -= u * dt;
+        }
         for (k, x) in cloud.kind.iter_mut().zip(&cloud.x) {
             if *k == Kind::Inlet && x[2] < spec.standoff {
                 *k = Kind::Fluid;
             }
         }
-        while top + dx < spec.standoff + inlet_rows as f64 * dx {
-            top += dx;
-            for (c, &m) in columns.iter().zip(&column_mass) {
+        for k in 0..columns.len() {
+            while top[k] + dx < spec.standoff + inlet_rows as f64 * dx {
+                top[k] += dx;
+                let c = columns[k];
                 cloud.push(
-                    [c[0], c[1], top],
+                    [c[0], c[1], top[k]],
                     h,
                     Kind::Inlet,
-                    m,
-                    [0.0, 0.0, -spec.speed],
-                    inlet_turbulence,
+                    column_mass[k],
+                    [0.0, 0.0, -column_speed[k]],
+                    column_turbulence[k],
                 );
             }
         }
-        let (floor, ceiling) = (-3.0 * dx, top + 2.0 * dx);
+        let highest = top.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b));
+        let (floor, ceiling) = (-3.0 * dx, highest + 2.0 * dx);
         let keep: Vec<bool> = (0..cloud.x.len())
             .map(|i| {
                 let p = cloud.x[i];

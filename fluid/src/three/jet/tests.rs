@@ -5,7 +5,7 @@ use fvpm::Method;
 fn the_3d_jet_refuses_what_it_does_not_build() {
     let k = JetSpec {
         per_diameter: 8,
-        inlet_profile: InletProfile::Pipe { exponent: 7.0 },
+        interface_velocity: crate::axisym::solver::InterfaceVelocity::Exact,
         ..JetSpec::default()
     };
     let e = run(&k, Method::Exact, 1e-3, 0.02, |_, _| {});
@@ -137,4 +137,59 @@ fn the_plate_pressure_and_the_azimuthal_average_read_a_known_field() {
         "u_r = a r over 3–6 spacings from the axis: {mean:.4} on the mean, each within {worst:.3e}"
     );
     assert!((mean - 1.0).abs() < 0.005 && worst < 0.03, "{mean} {worst}");
+}
+
+#[test]
+fn the_pipe_profile_holds_in_3d() {
+    // The axisymmetric jet's profiles by each column's radius. At 16 per diameter, the
+    // 1/7 law: bulk (mass-weighted) mean C0 exactly, so the mass flux is the uniform
+    // jet's; the centre faster than C0, the edge slower; the momentum flux above ρQC0 by
+    // about the continuous profile's 2 % (β = 1.020 for n = 7); columns at one radius at
+    // one speed. With k–ε, pipe flow's k and ε on every column. (`Developed` takes the
+    // periodic pipe's rows by the same radii, as the axisymmetric jet's test checks: a
+    // pipe run of its own here would add a minute to the suite.)
+    let rho0 = 998.2;
+    let model = crate::axisym::turbulence::KEpsilon::default();
+    let spec = JetSpec {
+        per_diameter: 16,
+        inlet_profile: InletProfile::Pipe { exponent: 7.0 },
+        turbulence: Some(model),
+        ..JetSpec::default()
+    };
+    let dx = 2.0 * spec.radius / 16.0;
+    let h = Kernel::Cube.of_sphere(spec.kernel_ratio * dx);
+    let (c, m) = inlet(&spec, dx, h, rho0, Kernel::Cube).unwrap();
+    let (u, t) = inlet_state(&spec, &c, &m, rho0).unwrap();
+    let (mu, mm): (f64, f64) = (m.iter().zip(&u).map(|(m, u)| m * u).sum(), m.iter().sum());
+    assert!((mu / mm / spec.speed - 1.0).abs() < 1e-12);
+    let r: Vec<f64> = c.iter().map(|p| p[0].hypot(p[1])).collect();
+    let (inner, outer) = (
+        (0..c.len()).min_by(|&a, &b| r[a].total_cmp(&r[b])).unwrap(),
+        (0..c.len()).max_by(|&a, &b| r[a].total_cmp(&r[b])).unwrap(),
+    );
+    assert!(
+        u[inner] > 1.1 * spec.speed && u[outer] < 0.85 * spec.speed,
+        "{} {}",
+        u[inner],
+        u[outer]
+    );
+    let beta = m.iter().zip(&u).map(|(m, u)| m * u * u).sum::<f64>() / (mu * spec.speed);
+    assert!(beta > 1.005 && beta < 1.035, "{beta}");
+    for a in 0..c.len() {
+        for b in 0..c.len() {
+            if (r[a] - r[b]).abs() < 1e-12 * spec.radius {
+                assert!((u[a] - u[b]).abs() < 1e-12 * spec.speed);
+            }
+        }
+    }
+    let pipe = model.pipe_inlet(spec.speed, 2.0 * spec.radius, spec.viscosity / rho0);
+    assert!(t.iter().all(|&k| k == pipe), "{:?}", t[0]);
+    // Uniform and laminar: C0 and no turbulence on every column.
+    let flat = JetSpec {
+        inlet_profile: InletProfile::Uniform,
+        turbulence: None,
+        ..spec
+    };
+    let (u, t) = inlet_state(&flat, &c, &m, rho0).unwrap();
+    assert!(u.iter().all(|&v| v == spec.speed) && t.iter().all(|&k| k == [0.0; 2]));
 }
