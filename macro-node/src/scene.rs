@@ -952,16 +952,16 @@ mod tests {
             e.contains("fluid.domain: only for formulation = \"3d\""),
             "{e}"
         );
-        for (from, to, needle) in [(
+        let consistent = laminar.replacen(
             "velocity_jump = \"reconstructed\"",
             "velocity_jump = \"consistent\"",
-            "the consistent reconstruction is not built in 3-D",
-        )] {
-            let e = Scene::parse(&laminar.replacen(from, to, 1), "x.toml")
-                .unwrap_err()
-                .to_string();
-            assert!(e.contains(needle), "{to}: {e}");
-        }
+            1,
+        );
+        let e = Scene::parse(&consistent, "x.toml").unwrap_err().to_string();
+        assert!(
+            e.contains("the consistent reconstruction is not built in 3-D"),
+            "{e}"
+        );
         let e = Scene::parse(
             &GOOD.replacen(
                 "standoff = 5e-3",
