@@ -78,8 +78,20 @@ fn conserves(kernel: Kernel) {
     let rho: Vec<f64> = (0..n)
         .map(|i| 998.2 * (1.0 + 0.01 * ((i * 7) % 5) as f64))
         .collect();
-    for wall_flux in [WallFlux::Particle, WallFlux::Mirror] {
+    let models = [None, Some(KEpsilon::default())];
+    for (wall_flux, model) in [WallFlux::Particle, WallFlux::Mirror]
+        .into_iter()
+        .flat_map(|w| models.map(|m| (w, m)))
+    {
         let mut c = Cloud::at_rest(x.clone(), h.clone(), kind.clone(), &rho, kernel).unwrap();
+        // With k–ε, k and ε varying from particle to particle, water's viscosity: the
+        // particles next to the wall in the log layer (y⁺ 20–60), so the wall's μ_w is
+        // not 0, and a particle wall carries it in its stress.
+        c.turbulence = model;
+        for i in 0..n {
+            c.k[i] = 0.01 * (1.0 + (i % 4) as f64);
+            c.epsilon[i] = 2.0 + (i % 3) as f64;
+        }
         for i in 0..n {
             if kind[i] == Kind::Fluid {
                 let u = [(i % 3) as f64 - 1.0, ((i * 5) % 7) as f64 * 0.3, -0.5];
@@ -92,15 +104,33 @@ fn conserves(kernel: Kernel) {
         c.wall_spacing = dx;
         let physics = Physics {
             mach_ref: 0.1,
-            viscosity: 0.05,
+            viscosity: if model.is_some() { 1e-3 } else { 0.05 },
             ..Physics::default()
         };
+        if let Some(m) = &model {
+            let st = c.state(&physics).unwrap();
+            let e = turbulence::eddies(
+                m,
+                &c.images,
+                &st.kind,
+                &c.neighbours,
+                &st.f,
+                (&c.k, &c.epsilon),
+                &st.sides,
+                c.wall_spacing,
+                &physics,
+            );
+            assert!(
+                (0..n).any(|i| kind[i] == Kind::Wall && e.mu_t[i] > 0.0),
+                "{kernel:?}: no wall particle carries μ_w"
+            );
+        }
         let d = rates(&c, &physics);
         let scale: f64 = d.dm.iter().map(|v| v.abs()).sum();
         assert!(scale > 0.0);
         assert!(
             d.dm.iter().sum::<f64>().abs() < 1e-12 * scale,
-            "{kernel:?} {wall_flux:?}: {scale}"
+            "{kernel:?} {wall_flux:?} {model:?}: {scale}"
         );
         if wall_flux == WallFlux::Mirror {
             for i in (0..n).filter(|&i| kind[i] == Kind::Wall) {
@@ -119,7 +149,7 @@ fn conserves(kernel: Kernel) {
             let expect = if k == 2 { weight } else { 0.0 };
             assert!(
                 (total - expect).abs() < 1e-11 * qscale,
-                "{kernel:?} {wall_flux:?} {k}: {total} {expect}"
+                "{kernel:?} {wall_flux:?} {model:?} {k}: {total} {expect}"
             );
         }
     }
@@ -350,8 +380,7 @@ fn a_quarter_with_two_symmetry_planes_moves_as_the_whole() {
                         [r(), r(), r() - 0.5]
                     });
                     // k and ε varying from particle to particle (diffusion and
-                    // production across the planes), the wall function's log layer
-                    // next to the wall (y⁺ ≈ 30).
+                    // production across the planes).
                     turb.push([0.02 * (1.0 + rt()), 5.0 * (1.0 + rt())]);
                 }
             }
@@ -390,11 +419,31 @@ fn a_quarter_with_two_symmetry_planes_moves_as_the_whole() {
         }
         let whole = setup(xw, kw, &rw, &uw, [false; 3]);
         assert!(quarter.images.len() > n, "{}", quarter.images.len());
+        // (With k–ε, water's viscosity: the particles next to the wall in the log layer,
+        // y⁺ 20–180, so the wall function's μ_w and production cross the planes.)
         let physics = Physics {
             mach_ref: 0.1,
-            viscosity: 0.05,
+            viscosity: if model.is_some() { 1e-3 } else { 0.05 },
             ..Physics::default()
         };
+        if let Some(m) = &model {
+            let st = quarter.state(&physics).unwrap();
+            let e = turbulence::eddies(
+                m,
+                &quarter.images,
+                &st.kind,
+                &quarter.neighbours,
+                &st.f,
+                (&quarter.k, &quarter.epsilon),
+                &st.sides,
+                quarter.wall_spacing,
+                &physics,
+            );
+            let logged = (n..e.wall.len())
+                .filter(|&i| e.wall[i].is_some_and(|w| w.mu_w > 0.0))
+                .count();
+            assert!(logged > 0, "{kernel:?}: no image in the log layer");
+        }
         let (dq, dw) = (rates(&quarter, &physics), rates(&whole, &physics));
         let scale_m: f64 = dw.dm.iter().map(|v| v.abs()).fold(0.0, f64::max);
         let scale_q: f64 = dw.dq.iter().map(|v| norm(*v)).fold(0.0, f64::max);
@@ -457,6 +506,10 @@ fn a_quarter_with_two_symmetry_planes_moves_as_the_whole() {
         // reflecting the corrector's rates of the particle that crossed puts it 10 %
         // off.)
         let tol = if kernel == Kernel::Cube { 2e-3 } else { 1e-9 };
+        // k and ε on cubes: 5 × 10⁻³ (measured 3 × 10⁻³: the production reads the
+        // velocity gradient, whose Γ jumps where the whole's faces are not coplanar, and
+        // the log law's production goes as u_τ U_P/y).
+        let tol_k = if kernel == Kernel::Cube { 5e-3 } else { 1e-9 };
         if model.is_some() {
             // The step moved k (the check above is not of numbers left as they were).
             let moved = (0..n)
@@ -476,8 +529,8 @@ fn a_quarter_with_two_symmetry_planes_moves_as_the_whole() {
                 qw
             );
             assert!(
-                (q.k[i] / w.k[i] - 1.0).abs() < tol
-                    && (q.epsilon[i] / w.epsilon[i] - 1.0).abs() < tol,
+                (q.k[i] / w.k[i] - 1.0).abs() < tol_k
+                    && (q.epsilon[i] / w.epsilon[i] - 1.0).abs() < tol_k,
                 "{kernel:?} {model:?} k, ε {i}: {} {} against {} {}",
                 q.k[i],
                 q.epsilon[i],
@@ -506,6 +559,18 @@ fn k_and_epsilon_of_water_at_rest_decay_as_homogeneous_turbulence() {
         let n = x.len();
         let mut c = Cloud::at_rest(x, h, vec![Kind::Fluid; n], &vec![998.2; n], kernel).unwrap();
         c.turbulence = Some(model);
+        // The eddy viscosity sets the stable step when it is large: k = 1, ε = 10⁻³ make
+        // μ_t = ρ C_μ k²/ε ≈ 9 × 10⁴ Pa s, the step CFL ρh²/(2(μ + μ_t)).
+        c.k = vec![1.0; n];
+        c.epsilon = vec![1e-3; n];
+        let (dt, by) = c.limiting_step(&physics, 0.25).unwrap();
+        let mu = physics.viscosity + 998.2 * model.c_mu / 1e-3;
+        let expect = 0.25 * 0.5 * 998.2 * c.h[0] * c.h[0] / mu;
+        assert!(by.is_some_and(|b| b.viscous), "{kernel:?}: {by:?}");
+        assert!(
+            (dt / expect - 1.0).abs() < 1e-9,
+            "{kernel:?}: {dt} against {expect}"
+        );
         c.k = vec![k0; n];
         c.epsilon = vec![e0; n];
         let t_end = 2.0 * k0 / e0;
