@@ -544,13 +544,7 @@ pub fn run(
         InletProfile::Developed => Some(developed_inlet(spec, &columns)?),
         _ => None,
     };
-    let inlet_turbulence: Vec<[f64; 2]> = match (&spec.turbulence, &developed) {
-        (Some(_), Some(d)) => d.iter().map(|c| [c.1, c.2]).collect(),
-        (Some(m), None) => {
-            vec![m.pipe_inlet(spec.speed, 2.0 * spec.radius, spec.viscosity / rho0); cols]
-        }
-        (None, _) => vec![[0.0; 2]; cols],
-    };
+    let inlet_turbulence = inlet_turbulence(spec, developed.as_deref(), cols, rho0);
     for i in first..cloud.x.len() {
         let [k, e] = inlet_turbulence[(i - first) % cols];
         cloud.k[i] = k;
@@ -924,6 +918,24 @@ fn inlet_columns(spec: &JetSpec, dx: f64, h: f64) -> Result<Vec<f64>, JetError> 
         )));
     }
     Ok(at(n, s))
+}
+
+/// The `cols` inlet columns' turbulence (k, ε; m²/s², m²/s³): the developed pipe's per
+/// column (`developed`, [`developed_inlet`]) or fully developed pipe flow's
+/// ([`KEpsilon::pipe_inlet`]) with k–ε, zeros when laminar.
+pub(crate) fn inlet_turbulence(
+    spec: &JetSpec,
+    developed: Option<&[(f64, f64, f64)]>,
+    cols: usize,
+    rho0: f64,
+) -> Vec<[f64; 2]> {
+    match (&spec.turbulence, developed) {
+        (Some(_), Some(d)) => d.iter().map(|c| [c.1, c.2]).collect(),
+        (Some(m), None) => {
+            vec![m.pipe_inlet(spec.speed, 2.0 * spec.radius, spec.viscosity / rho0); cols]
+        }
+        (None, _) => vec![[0.0; 2]; cols],
+    }
 }
 
 /// The inlet columns' speeds ([`InletProfile`]): bulk (mass-weighted) mean C0, so the

@@ -39,7 +39,8 @@ use fvpm::vec3::V3;
 use super::solver::{Cloud, Kernel, Kind, Limiter, Physics, StepError};
 use crate::axisym::field::{Averager, AxisymField};
 use crate::axisym::jet::{
-    InletProfile, InletWidth, JetSpec, SteadyTest, developed_inlet, inlet_speeds, left_alone,
+    InletProfile, InletWidth, JetSpec, SteadyTest, developed_inlet, inlet_speeds, inlet_turbulence,
+    left_alone,
 };
 use crate::axisym::solver::{InterfaceVelocity, SurfaceShift};
 
@@ -300,13 +301,7 @@ fn inlet_state(
         _ => None,
     };
     let speed = inlet_speeds(spec, &radii, mass, developed.as_deref());
-    let turbulence = match (&spec.turbulence, &developed) {
-        (Some(_), Some(d)) => d.iter().map(|c| [c.1, c.2]).collect(),
-        (Some(m), None) => {
-            vec![m.pipe_inlet(spec.speed, 2.0 * spec.radius, spec.viscosity / rho0); radii.len()]
-        }
-        (None, _) => vec![[0.0; 2]; radii.len()],
-    };
+    let turbulence = inlet_turbulence(spec, developed.as_deref(), radii.len(), rho0);
     Ok((speed, turbulence))
 }
 
