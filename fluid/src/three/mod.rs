@@ -7,6 +7,7 @@
 //! mirrored and no hoop terms, and the same k–ε with wall functions ([`turbulence`]):
 //! its check is the jet, run in both ([`jet`]).
 
+pub mod channel;
 pub mod jet;
 /// How the 3-D geometry is computed (the accuracy knob), re-exported from `fvpm`.
 pub use fvpm::Method;

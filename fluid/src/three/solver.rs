@@ -20,11 +20,15 @@
 //! ([`Viscous`]). Symmetry planes x_d = 0 ([`Cloud::symmetry`]): the particles within two
 //! kernel sizes of a plane are mirrored across it at every stage ([`Images`]), their
 //! images' states the particles' reflected, so a quarter of a symmetric flow moves as
-//! the whole (test). Turbulence: the standard k–ε with wall functions
+//! the whole (test). Periodic cells [0, L_d) ([`Cloud::period`]): the particles within
+//! two kernel sizes of one end are moved by a cell to the other as images, so the
+//! cell's geometry is the middle of tiled copies' (test), and particles may move along
+//! one axis only ([`Motion::Along`]; the fully developed channel,
+//! [`super::channel`]). Turbulence: the standard k–ε with wall functions
 //! ([`Cloud::turbulence`], [`super::turbulence`]), μ + μ_t in the stress and the wall's
 //! μ + μ_w in a mirror wall's traction. Not built in 3-D, each a typed
 //! [`StepError::NotSupported`]: the consistent reconstruction, the exact interface
-//! velocity, periodic cells, fixed particles.
+//! velocity, fixed particles.
 
 // Component loops over (x, y, z) read as the formulas do.
 #![allow(clippy::needless_range_loop)]
@@ -35,7 +39,7 @@ use rayon::prelude::*;
 
 use super::turbulence::{self, Eddies, KEpsilon};
 use crate::ausm_plus::{Flux, State, flux_up_jump, flux_up_with};
-pub use crate::axisym::solver::{Kind, VelocityJump, Viscous, WallFlux};
+pub use crate::axisym::solver::{Kind, Motion, VelocityJump, Viscous, WallFlux};
 use crate::tait::Tait;
 
 /// The fluid's physics in 3-D.
@@ -106,37 +110,87 @@ impl Kernel {
     }
 }
 
-/// Mirror images of the particles near the cloud's symmetry planes ([`Cloud::symmetry`]),
-/// numbered after the particles in the neighbours and the geometry: image k is particle
-/// `source[k]` reflected on the axes `flip[k]`, its state the source's mirrored.
+/// Images of the particles near the cloud's symmetry planes ([`Cloud::symmetry`]) and
+/// its periodic cell's ends ([`Cloud::period`]), numbered after the particles in the
+/// neighbours and the geometry: image k is particle `source[k]` reflected on the axes
+/// `flip[k]` and then moved by `shift[k]`, its state the source's mirrored (a move
+/// changes no vector).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Images {
     /// The particle each image mirrors.
     pub source: Vec<usize>,
     /// The axes each image is reflected on.
     pub flip: Vec<[bool; 3]>,
+    /// Each image's move after its reflection (whole periodic cells), m.
+    pub shift: Vec<V3>,
 }
 
 impl Images {
     /// The images of the particles at `x` (kernel sizes `h`) across the planes x_d = 0 of
-    /// the axes in `symmetry`: every particle within 2 max h of a plane, and of two
-    /// planes for the image across both (all the kernels that can reach a particle's).
-    fn of(x: &[V3], h: &[f64], symmetry: [bool; 3]) -> Self {
+    /// the axes in `symmetry` and across the ends of the periodic cells [0, L_d) of the
+    /// axes with a `period` L_d: every particle within 2 max h of a plane or an end, and
+    /// of two or three of them for the image across all (all the kernels that can reach
+    /// a particle's). Only symmetry planes: the images in the order of their reflections'
+    /// masks Σ 2^d, as before periodic cells were built.
+    fn of(x: &[V3], h: &[f64], symmetry: [bool; 3], period: [Option<f64>; 3]) -> Self {
         let mut out = Self::default();
-        if !symmetry.contains(&true) {
+        if !symmetry.contains(&true) && period.iter().all(Option::is_none) {
             return out;
         }
         let reach = 2.0 * h.iter().fold(0.0_f64, |m, &v| m.max(v));
+        // Per axis: 0 as it is; 1 reflected (a symmetry plane) or moved up a cell; 2
+        // moved down a cell. The codes Σ c_d 3^d in ascending order.
+        let option = |p: &V3, d: usize, c: u32| -> Option<(bool, f64)> {
+            match (c, period[d]) {
+                (0, _) => Some((false, 0.0)),
+                (1, None) => (symmetry[d] && p[d] < reach).then_some((true, 0.0)),
+                (1, Some(l)) => (p[d] < reach).then_some((false, l)),
+                (2, Some(l)) => (p[d] >= l - reach).then_some((false, -l)),
+                _ => None,
+            }
+        };
         for (i, p) in x.iter().enumerate() {
-            for mask in 1..8u8 {
-                let flip: [bool; 3] = std::array::from_fn(|d| mask >> d & 1 == 1);
-                if (0..3).all(|d| !flip[d] || (symmetry[d] && p[d] < reach)) {
+            for code in 1..27u32 {
+                let c = [code % 3, code / 3 % 3, code / 9];
+                let mut flip = [false; 3];
+                let mut shift = [0.0; 3];
+                let all = (0..3).all(|d| match option(p, d, c[d]) {
+                    Some((f, s)) => {
+                        (flip[d], shift[d]) = (f, s);
+                        true
+                    }
+                    None => false,
+                });
+                if all {
                     out.source.push(i);
                     out.flip.push(flip);
+                    out.shift.push(shift);
                 }
             }
         }
         out
+    }
+
+    /// The positions `x` (m, one per particle) followed by their images'.
+    pub(crate) fn place(&self, x: &[V3]) -> Vec<V3> {
+        let mut out = Vec::with_capacity(x.len() + self.len());
+        out.extend_from_slice(x);
+        out.extend(
+            self.source
+                .iter()
+                .zip(&self.flip)
+                .zip(&self.shift)
+                .map(|((&s, &f), t)| {
+                    let r = reflect(x[s], f);
+                    std::array::from_fn(|d| r[d] + t[d])
+                }),
+        );
+        out
+    }
+
+    /// Whether an image is moved (a periodic cell's), not only reflected.
+    fn moved(&self) -> bool {
+        self.shift.iter().any(|t| t.iter().any(|&v| v != 0.0))
     }
 
     /// Number of images.
@@ -170,6 +224,9 @@ pub enum StepError {
     /// The geometry failed (coincident kernels, or a value not finite).
     #[error(transparent)]
     Geometry(#[from] GeometryError),
+    /// Symmetry planes and periodic cells that do not make a cell.
+    #[error("the cell: {0}")]
+    Cell(String),
     /// A combination the 3-D solver does not build.
     #[error("not supported in 3-D: {0}")]
     NotSupported(&'static str),
@@ -200,7 +257,17 @@ pub struct Cloud {
     /// particles near them are mirrored across them ([`Images`]). Set by
     /// [`Cloud::at_rest_symmetric`].
     pub symmetry: [bool; 3],
-    /// The mirror images at `x`, numbered after the particles in `neighbours` and
+    /// Periodic cells [0, L_d) (per axis, the length L_d in m; none: not periodic): what
+    /// leaves one end comes back at the other, and the particles near one end are the
+    /// neighbours of those near the other ([`Images`]), a flow uniform along the axis (a
+    /// fully developed channel). Set by [`Cloud::at_rest_in`].
+    pub period: [Option<f64>; 3],
+    /// How the fluid particles move: with the fluid ([`Motion::Fluid`]) or with its
+    /// velocity along one axis only ([`Motion::Along`], 0 x, 1 y, 2 z: a fully developed
+    /// flow along a periodic axis keeps its rows of particles at their distances from the
+    /// wall); [`Motion::Fixed`] is not built in 3-D.
+    pub motion: Motion,
+    /// The images at `x`, numbered after the particles in `neighbours` and
     /// `geometry` (their rows and volumes are partial; only the particles' are used).
     pub images: Images,
     /// The neighbours at `x`, images included.
@@ -301,7 +368,40 @@ impl Cloud {
         kernel: impl Into<Kernel>,
         symmetry: [bool; 3],
     ) -> Result<Self, StepError> {
+        Self::at_rest_in(x, h, kind, rho, kernel, symmetry, [None; 3])
+    }
+
+    /// [`Cloud::at_rest_symmetric`] with periodic cells [0, L_d) along the axes with a
+    /// `period` L_d (m; at least four of the largest kernel sizes, so that a kernel meets
+    /// one copy of each particle; not along an axis with a symmetry plane), the particles
+    /// inside them.
+    pub fn at_rest_in(
+        x: Vec<V3>,
+        h: Vec<f64>,
+        kind: Vec<Kind>,
+        rho: &[f64],
+        kernel: impl Into<Kernel>,
+        symmetry: [bool; 3],
+        period: [Option<f64>; 3],
+    ) -> Result<Self, StepError> {
         let kernel = kernel.into();
+        let largest = h.iter().fold(0.0_f64, |m, &v| m.max(v));
+        for d in 0..3 {
+            if let Some(l) = period[d] {
+                if symmetry[d] {
+                    return Err(StepError::Cell(format!(
+                        "axis {d} is both periodic and a symmetry plane"
+                    )));
+                }
+                if !(l.is_finite() && l >= 4.0 * largest) {
+                    return Err(StepError::Cell(format!(
+                        "the period {l:e} m along axis {d} is not at least four kernel sizes \
+                         ({:e} m)",
+                        4.0 * largest
+                    )));
+                }
+            }
+        }
         if let Some(i) = (0..x.len()).find(|&i| {
             (0..3).any(|d| {
                 symmetry[d] && x[i][d].partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
@@ -313,7 +413,16 @@ impl Cloud {
                 what: "not on the positive side of a symmetry plane",
             });
         }
-        let (images, neighbours, g) = geometry_at(&x, &h, kernel, symmetry)?;
+        if let Some(i) = (0..x.len())
+            .find(|&i| (0..3).any(|d| period[d].is_some_and(|l| !(0.0..l).contains(&x[i][d]))))
+        {
+            return Err(StepError::Broken {
+                i,
+                x: x[i],
+                what: "outside its periodic cell",
+            });
+        }
+        let (images, neighbours, g) = geometry_at(&x, &h, kernel, symmetry, period)?;
         let mass = g.volume.iter().zip(rho).map(|(v, r)| v * r).collect();
         let n = x.len();
         Ok(Self {
@@ -322,6 +431,8 @@ impl Cloud {
             kind,
             kernel,
             symmetry,
+            period,
+            motion: Motion::Fluid,
             images,
             neighbours,
             geometry: g,
@@ -391,6 +502,12 @@ impl Cloud {
         physics: &Physics,
     ) -> Result<(), StepError> {
         physics.check()?;
+        match self.motion {
+            Motion::Fluid => {}
+            Motion::Along(a) if a < 3 => {}
+            Motion::Along(_) => return Err(StepError::NotSupported("motion along an axis past z")),
+            Motion::Fixed => return Err(StepError::NotSupported("fixed particles")),
+        }
         let k1 = derivative(
             &self.x,
             &self.images,
@@ -411,7 +528,8 @@ impl Cloud {
             m1[i] += dt * k1.dm[i];
         }
         let crossed = self.stay_positive(&mut x1, &mut q1);
-        let (images1, nb1, g1) = geometry_at(&x1, &self.h, self.kernel, self.symmetry)?;
+        let (images1, nb1, g1) =
+            geometry_at(&x1, &self.h, self.kernel, self.symmetry, self.period)?;
         let mut k2 = derivative(&x1, &images1, &nb1, &g1, self, &m1, &q1, physics)?;
         // A particle the predictor took across a plane had its rates taken reflected:
         // back in the step's frame.
@@ -479,14 +597,25 @@ impl Cloud {
     /// positions.
     pub fn rebuild(&mut self) -> Result<(), StepError> {
         (self.images, self.neighbours, self.geometry) =
-            geometry_at(&self.x, &self.h, self.kernel, self.symmetry)?;
+            geometry_at(&self.x, &self.h, self.kernel, self.symmetry, self.period)?;
         Ok(())
     }
 
     /// A particle that crossed a symmetry plane is its image: reflected back, with its
     /// momentum (one on the plane, which would be its own image, a millionth of its
-    /// kernel off it). Returns the (particle, axis) reflected.
+    /// kernel off it). One that left its periodic cell comes back at the other end (by
+    /// whole cells). Returns the (particle, axis) reflected.
     fn stay_positive(&self, x: &mut [V3], q: &mut [V3]) -> Vec<(usize, usize)> {
+        for d in 0..3 {
+            if let Some(l) = self.period[d] {
+                for p in x.iter_mut() {
+                    if !(0.0..l).contains(&p[d]) {
+                        let s = p[d].rem_euclid(l);
+                        p[d] = if s >= l { 0.0 } else { s };
+                    }
+                }
+            }
+        }
         let mut crossed = Vec::new();
         for d in (0..3).filter(|&d| self.symmetry[d]) {
             for (i, (p, m)) in x.iter_mut().zip(q.iter_mut()).enumerate() {
@@ -544,20 +673,22 @@ impl Cloud {
     }
 }
 
-/// The images across the planes of `symmetry`, and the neighbours and geometry of the
-/// particles at `x` with kernel sizes `h` and their images.
+/// The images across the planes of `symmetry` and the ends of the cells of `period`, and
+/// the neighbours and geometry of the particles at `x` with kernel sizes `h` and their
+/// images.
 pub(crate) fn geometry_at(
     x: &[V3],
     h: &[f64],
     kernel: Kernel,
     symmetry: [bool; 3],
+    period: [Option<f64>; 3],
 ) -> Result<(Images, Neighbours, Geometry), StepError> {
-    let images = Images::of(x, h, symmetry);
+    let images = Images::of(x, h, symmetry, period);
     if images.is_empty() {
         let (nb, g) = plain_geometry(x, h, kernel)?;
         return Ok((images, nb, g));
     }
-    let (xe, he) = (images.extend(x, reflect), images.extend(h, |v, _| v));
+    let (xe, he) = (images.place(x), images.extend(h, |v, _| v));
     // An error names the particles, not their images.
     let named = |k: usize| {
         if k < x.len() {
@@ -567,8 +698,9 @@ pub(crate) fn geometry_at(
         }
     };
     let found = match kernel {
-        // The images' rows are their sources' reflected, at no geometry cost of their own.
-        Kernel::Cube => {
+        // The images' rows are their sources' reflected, at no geometry cost of their own
+        // (a moved image's row is computed as a particle's: partial, and not read).
+        Kernel::Cube if !images.moved() => {
             let nb = Neighbours::find_cubes(&xe, &he);
             let mirrors = cube::Mirrors {
                 real: x.len(),
@@ -579,7 +711,7 @@ pub(crate) fn geometry_at(
                 .map(|g| (nb, g))
                 .map_err(StepError::from)
         }
-        Kernel::Sphere(_) => plain_geometry(&xe, &he, kernel),
+        _ => plain_geometry(&xe, &he, kernel),
     };
     let (nb, g) = found.map_err(|e| match e {
         StepError::Geometry(GeometryError::Coincident { i, j }) => {
@@ -752,7 +884,7 @@ pub(crate) fn extended(
         u: images.extend(&own.u, reflect),
         a: images.extend(&own.a, |v, _| v),
     };
-    let x = images.extend(x, reflect);
+    let x = images.place(x);
     let kind = images.extend(kind, |v, _| v);
     let h = images.extend(h, |v, _| v);
     let sides = if sides {
@@ -915,6 +1047,11 @@ fn derivative(
         .map(|i| match kind[i] {
             Kind::Wall => [0.0; 3],
             Kind::Inlet => f.u[i],
+            Kind::Fluid if let Motion::Along(a) = c.motion => {
+                let mut v = [0.0; 3];
+                v[a] = f.u[i][a];
+                v
+            }
             Kind::Fluid => {
                 let mut v = f.u[i];
                 if c.shift > 0.0 {

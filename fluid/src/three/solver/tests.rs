@@ -542,6 +542,238 @@ fn a_quarter_with_two_symmetry_planes_moves_as_the_whole() {
 }
 
 #[test]
+fn a_periodic_cell_moves_as_the_middle_of_tiled_copies() {
+    // A jittered 5 × 5 × 4 block in a cell periodic along x and y (5 Δx), the plane z = 0
+    // a symmetry plane, two layers of mirror-wall particles on top (the channel's cell),
+    // against the whole it stands for: 3 × 3 tiles of the block along x and y and their
+    // reflections across z = 0 (the middle tile a tile from the whole's edges, where the
+    // whole is not the periodic flow: a stage's rates reach 4h, the viscous stress's).
+    // Every rate of the cell's particles is the middle tile's (10⁻⁹), for both kernels,
+    // laminar and with k–ε; after a step that takes a particle out of the cell (it comes
+    // back at the other end), the cell's state is a doubled cell's copies' (10⁻⁹).
+    let dx = 1e-3;
+    let (w, layers) = (5usize, 6usize);
+    let side = w as f64 * dx;
+    let models = [None, Some(KEpsilon::default())];
+    for (kernel, model) in KERNELS.into_iter().flat_map(|k| models.map(|m| (k, m))) {
+        let mut r = jitter(7);
+        let (mut x, mut kind, mut u, mut turb) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for k in 0..layers {
+            for i in 0..w {
+                for j in 0..w {
+                    let wall = k >= layers - 2;
+                    let jitter = if wall { 0.0 } else { 0.3 };
+                    x.push([
+                        (i as f64 + 0.5 + jitter * r()) * dx,
+                        (j as f64 + 0.5 + jitter * r()) * dx,
+                        (k as f64 + 0.5 + jitter * r()) * dx,
+                    ]);
+                    kind.push(if wall { Kind::Wall } else { Kind::Fluid });
+                    u.push(if wall { [0.0; 3] } else { [r(), r(), r()] });
+                    turb.push([0.02 * (1.0 + r()), 5.0 * (1.0 + r())]);
+                }
+            }
+        }
+        let n = x.len();
+        let size = kernel.of_sphere(1.2 * dx);
+        let rho: Vec<f64> = (0..n)
+            .map(|i| 998.2 * (1.0 + 0.002 * (i % 7) as f64))
+            .collect();
+        let setup = |x: Vec<V3>, kind: Vec<Kind>, u: &[V3], symmetry, period| {
+            let m = x.len();
+            let rho: Vec<f64> = (0..m).map(|i| rho[i % n]).collect();
+            let mut c =
+                Cloud::at_rest_in(x, vec![size; m], kind, &rho, kernel, symmetry, period).unwrap();
+            for i in 0..m {
+                c.momentum[i] = u[i].map(|v| v * c.mass[i]);
+                [c.k[i], c.epsilon[i]] = turb[i % n];
+            }
+            c.turbulence = model;
+            c.wall_flux = WallFlux::Mirror;
+            c.wall_spacing = dx;
+            c
+        };
+        let cell = setup(
+            x.clone(),
+            kind.clone(),
+            &u,
+            [false, false, true],
+            [Some(side), Some(side), None],
+        );
+        // The whole: the middle tile first (the cell's numbering), then the others.
+        let tiles: Vec<(f64, f64)> = std::iter::once((0.0, 0.0))
+            .chain(
+                (0..9)
+                    .map(|t| ((t % 3) as f64 - 1.0, (t / 3) as f64 - 1.0))
+                    .filter(|&t| t != (0.0, 0.0)),
+            )
+            .collect();
+        let (mut xw, mut kw, mut uw) = (Vec::new(), Vec::new(), Vec::new());
+        for flip in [false, true] {
+            for &(a, b) in &tiles {
+                let f = [false, false, flip];
+                xw.extend(x.iter().map(|p| {
+                    let q = reflect(*p, f);
+                    [q[0] + a * side, q[1] + b * side, q[2]]
+                }));
+                kw.extend_from_slice(&kind);
+                uw.extend(u.iter().map(|v| reflect(*v, f)));
+            }
+        }
+        assert_eq!(xw.len(), 18 * n);
+        let whole = setup(xw, kw, &uw, [false; 3], [None; 3]);
+        assert!(cell.images.len() > n, "{}", cell.images.len());
+        let physics = Physics {
+            mach_ref: 0.1,
+            viscosity: if model.is_some() { 1e-3 } else { 0.05 },
+            ..Physics::default()
+        };
+        let (dc, dw) = (rates(&cell, &physics), rates(&whole, &physics));
+        let scale_m: f64 = dw.dm.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        let scale_q: f64 = dw.dq.iter().map(|v| norm(*v)).fold(0.0, f64::max);
+        for i in 0..n {
+            assert!(
+                (cell.mass[i] / whole.mass[i] - 1.0).abs() < 1e-12,
+                "{kernel:?} m {i}"
+            );
+            assert!(
+                (dc.dm[i] - dw.dm[i]).abs() < 1e-9 * scale_m,
+                "{kernel:?} {model:?} dm {i}: {} {}",
+                dc.dm[i],
+                dw.dm[i]
+            );
+            assert!(
+                norm(sub(dc.dq[i], dw.dq[i])) < 1e-9 * scale_q,
+                "{kernel:?} {model:?} dq {i}: {:?} {:?}",
+                dc.dq[i],
+                dw.dq[i]
+            );
+        }
+        // The wall force is the tile's (the whole's wall particles of the middle tile).
+        let tile: V3 = (0..n).fold([0.0; 3], |s, i| {
+            std::array::from_fn(|d| s[d] + dw.wall_load[i][d])
+        });
+        assert!(
+            norm(sub(dc.wall_force, tile)) < 1e-9 * scale_q * n as f64,
+            "{kernel:?} {model:?} wall force {:?} against {tile:?}",
+            dc.wall_force
+        );
+        // A step that takes a fluid particle by the end x = L out of the cell (0.02 Δx
+        // from it at +2 m/s for 0.1 ms, sound at 2 m/s; it comes back at x = 0), against
+        // a cell twice as long and wide holding 2 × 2 copies (periodic too: the tiles'
+        // whole is not the periodic flow over a step's two stages, whose reach is 8h).
+        let slow = Physics {
+            eos: Tait::water(2.0),
+            ..physics
+        };
+        let near = (0..n)
+            .find(|&i| kind[i] == Kind::Fluid && x[i][0] > side - 0.8 * dx)
+            .expect("a particle by the end");
+        let mut xm = x.clone();
+        xm[near][0] = side - 0.02 * dx;
+        let mut um = u.clone();
+        um[near] = [2.0, 0.0, 0.0];
+        let copies = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)];
+        let (mut xd, mut kd, mut ud) = (Vec::new(), Vec::new(), Vec::new());
+        for (a, b) in copies {
+            xd.extend(xm.iter().map(|p| [p[0] + a * side, p[1] + b * side, p[2]]));
+            kd.extend_from_slice(&kind);
+            ud.extend_from_slice(&um);
+        }
+        let period = |l: f64| [Some(l), Some(l), None];
+        let mut c = setup(xm, kind.clone(), &um, [false, false, true], period(side));
+        let mut d = setup(xd, kd, &ud, [false, false, true], period(2.0 * side));
+        c.step(1e-4, &slow).unwrap();
+        d.step(1e-4, &slow).unwrap();
+        assert!(
+            c.x[near][0] < 0.5 * dx,
+            "{kernel:?}: {:?} did not wrap",
+            c.x[near]
+        );
+        assert!(
+            d.x[near][0] > side && d.x[3 * n + near][0] < 0.5 * dx,
+            "{kernel:?}: the copies crossed as they should not"
+        );
+        for copy in 0..4 {
+            for i in 0..n {
+                let k = copy * n + i;
+                let p: V3 = std::array::from_fn(|e| {
+                    if e < 2 {
+                        d.x[k][e].rem_euclid(side)
+                    } else {
+                        d.x[k][e]
+                    }
+                });
+                let near_end = |v: f64| v.min(side - v) < 1e-9 * dx;
+                let off = norm(sub(c.x[i], p));
+                assert!(
+                    off < 1e-12 * dx || (near_end(c.x[i][0]) && near_end(p[0])),
+                    "{kernel:?} x {i} copy {copy}: {:?} {:?}",
+                    c.x[i],
+                    p
+                );
+                let q = d.momentum[k];
+                assert!(
+                    norm(sub(c.momentum[i], q)) < 1e-9 * norm(q).max(c.mass[i] * 1e-3),
+                    "{kernel:?} {model:?} q {i} copy {copy}: {:?} {:?}",
+                    c.momentum[i],
+                    q
+                );
+                assert!(
+                    (c.k[i] - d.k[k]).abs() <= 1e-9 * c.k[i]
+                        && (c.epsilon[i] - d.epsilon[k]).abs() <= 1e-9 * c.epsilon[i],
+                    "{kernel:?} {model:?} k, ε {i} copy {copy}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_cell_that_is_not_one_is_refused_by_name() {
+    let dx = 1e-3;
+    let (x, h) = block(4, dx, 0.0, Kernel::Cube);
+    let x: Vec<V3> = x.iter().map(|p| p.map(|v| v + 0.5 * dx)).collect();
+    let n = x.len();
+    let make = |x: Vec<V3>, symmetry, period| {
+        Cloud::at_rest_in(
+            x,
+            h.clone(),
+            vec![Kind::Fluid; n],
+            &vec![998.2; n],
+            Kernel::Cube,
+            symmetry,
+            period,
+        )
+    };
+    let side = 4.0 * dx;
+    assert!(make(x.clone(), [false; 3], [Some(side), None, None]).is_ok());
+    let both = make(x.clone(), [true, false, false], [Some(side), None, None]);
+    assert!(
+        matches!(&both, Err(StepError::Cell(m)) if m.contains("both periodic and a symmetry")),
+        "{both:?}"
+    );
+    let short = make(x.clone(), [false; 3], [None, Some(3.0 * dx), None]);
+    assert!(
+        matches!(&short, Err(StepError::Cell(m)) if m.contains("four kernel sizes")),
+        "{short:?}"
+    );
+    let mut out = x.clone();
+    out[5][0] = side;
+    let outside = make(out, [false; 3], [Some(side), None, None]);
+    assert!(
+        matches!(outside, Err(StepError::Broken { i: 5, what, .. }) if what.contains("periodic")),
+    );
+    // Particles fixed in 3-D are not built.
+    let mut c = make(x, [false; 3], [Some(side), None, None]).unwrap();
+    c.motion = Motion::Fixed;
+    assert!(matches!(
+        c.step(1e-7, &Physics::default()),
+        Err(StepError::NotSupported(_))
+    ));
+}
+
+#[test]
 fn k_and_epsilon_of_water_at_rest_decay_as_homogeneous_turbulence() {
     // Water at rest with uniform k0, ε0: no production, no diffusion, and the model's
     // dk/dt = −ε, dε/dt = −C₂ε ε²/k give k = k0 (1 + (C₂ε − 1) ε0 t/k0)^(−1/(C₂ε − 1)).

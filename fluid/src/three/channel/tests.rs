@@ -1,0 +1,97 @@
+use super::*;
+
+/// The laminar channel of the tests: H = 1 mm, U_b = 0.1 m/s and a liquid a thousand
+/// times as viscous as water (Re = 0.4 on 4H), so that the viscous limit sets the step
+/// and the flow settles within a few thousand steps.
+fn laminar(per_height: usize) -> ChannelSpec {
+    ChannelSpec {
+        half_height: 1e-3,
+        bulk_speed: 0.1,
+        nu: 1e-3,
+        per_height,
+        turbulence: None,
+        window: 0.05,
+        tolerance: 1e-3,
+        end: 5.0,
+        ..ChannelSpec::default()
+    }
+}
+
+#[test]
+fn the_laminar_channel_in_3d_is_plane_poiseuille_flow() {
+    // 8 rows across the half height on cubes in a 4 × 4 periodic cell: Darcy's f within
+    // 3 % of 96/Re (measured −2.5 %; −5.8 % at 4 rows: the mirror wall's traction is
+    // first order), every row's speed within 4 % of (3/2) U_b (1 − z²/H²) (measured
+    // +3.5 % in the row by the wall, under 1.6 % in the others), and the drive's
+    // momentum the wall's force (the cell passes no momentum elsewhere).
+    let spec = laminar(8);
+    let r = run(&spec, |_, _, _| {}).unwrap();
+    assert!(r.steady_at.is_some(), "not steady: {:?}", r.windows);
+    assert!((r.laminar * r.reynolds - 96.0).abs() < 1e-9);
+    let error = r.friction_factor / r.laminar - 1.0;
+    assert!(
+        error.abs() < 0.03,
+        "f {} against 96/Re {}",
+        r.friction_factor,
+        r.laminar
+    );
+    assert!(
+        (r.drive_shear / r.wall_shear - 1.0).abs() < 1e-9,
+        "drive {} Pa, wall {} Pa",
+        r.drive_shear,
+        r.wall_shear
+    );
+    assert_eq!(r.rows.len(), 8);
+    for (l, row) in r.rows.iter().enumerate() {
+        let off = row.u / row.poiseuille - 1.0;
+        let tol = if l == 0 { 0.04 } else { 0.02 };
+        assert!(
+            off.abs() < tol,
+            "row {l} at y = {:e} m: {} m/s against {} m/s",
+            row.y,
+            row.u,
+            row.poiseuille
+        );
+    }
+}
+
+#[test]
+fn a_channel_out_of_range_is_refused_by_name() {
+    let cases = [
+        (
+            ChannelSpec {
+                width: 3,
+                ..laminar(8)
+            },
+            "four kernel sizes",
+        ),
+        (
+            ChannelSpec {
+                per_height: 2,
+                ..laminar(8)
+            },
+            "at least 3",
+        ),
+        (
+            ChannelSpec {
+                nu: -1.0,
+                ..laminar(8)
+            },
+            "viscosity",
+        ),
+        (
+            ChannelSpec {
+                cfl: 1.5,
+                ..laminar(8)
+            },
+            "CFL",
+        ),
+    ];
+    for (spec, what) in cases {
+        let e = run(&spec, |_, _, _| {}).unwrap_err();
+        assert!(
+            matches!(&e, ChannelError::Spec(m) if m.contains(what)),
+            "{e} does not name {what}"
+        );
+    }
+}
