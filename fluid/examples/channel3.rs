@@ -4,12 +4,14 @@
 //! `cargo run --release -p fluid --example channel3 -- --per-height N [--laminar]
 //! [--speed U] [--half-height H] [--nu NU] [--width W] [--kernel cube|sphere] [--sound S]
 //! [--window W] [--end E] [--tolerance T] [--velocity-jump reconstructed|raw] [--viscous
-//! laplacian|stress] [--motion along|fluid] [--velocity-diffusion K] [--cfl C] [--csv F]`.
+//! laplacian|stress] [--motion along|fluid] [--interface exact|mean] [--shift S]
+//! [--velocity-diffusion K] [--cfl C] [--csv F]` (`--shift`: the particle-velocity
+//! correction's speed over U_b).
 
 use anyhow::{Context, Result, bail};
 use fluid::three::Method;
 use fluid::three::channel::{ChannelSpec, run};
-use fluid::three::solver::{Kernel, Motion, VelocityJump, Viscous};
+use fluid::three::solver::{InterfaceVelocity, Kernel, Motion, VelocityJump, Viscous};
 
 fn main() -> Result<()> {
     let mut spec = ChannelSpec::default();
@@ -34,6 +36,7 @@ fn main() -> Result<()> {
             "--velocity-diffusion" => spec.velocity_diffusion = number(value()?)?,
             "--sound" => spec.sound_over_speed = number(value()?)?,
             "--cfl" => spec.cfl = number(value()?)?,
+            "--shift" => spec.shift_over_speed = number(value()?)?,
             "--window" => spec.window = number(value()?)?,
             "--end" => spec.end = number(value()?)?,
             "--tolerance" => spec.tolerance = number(value()?)?,
@@ -66,12 +69,28 @@ fn main() -> Result<()> {
                     other => bail!("--motion {other}: fluid or along"),
                 }
             }
+            "--interface" => {
+                spec.interface_velocity = match value()?.as_str() {
+                    "exact" => InterfaceVelocity::Exact,
+                    "mean" => InterfaceVelocity::Mean,
+                    other => bail!("--interface {other}: exact or mean"),
+                }
+            }
             "--csv" => csv = Some(value()?),
             other => bail!("unknown flag {other}"),
         }
     }
-    let r = run(&spec, |t, wall, drive| {
-        eprintln!("t = {t:7.1} H/U_b: wall shear {wall:.4} Pa (drive {drive:.4} Pa)");
+    let r = run(&spec, |w| {
+        eprintln!(
+            "t = {:7.1} H/U_b: wall shear {:.4} Pa (drive {:.4} Pa), density {:.5}–{:.5} ρ0, \
+             the wall row's {:.5}",
+            w.end,
+            w.wall_shear,
+            w.drive_shear,
+            w.density_range[0],
+            w.density_range[1],
+            w.wall_row_density
+        );
     })?;
     println!(
         "Re {:.0} (4H), Re_tau {:.0}; wall shear {:.4} Pa (drive {:.4}); f {:.5}: laminar \

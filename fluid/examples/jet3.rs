@@ -1,8 +1,8 @@
 //! The paper's impinging jet in 3-D beside the axisymmetric one on the same spec — the 3-D
 //! solver's check (`fluid::three::jet`):
 //! `cargo run --release -p fluid --example jet3 -- [--per-diameter N] [--method exact|surface:P|cube]
-//! [--quarter] [--cfl C] [--k-epsilon] [--pipe N | --developed] [--max-time S] [--tolerance T]
-//! [--no-axisym]`.
+//! [--quarter] [--cfl C] [--k-epsilon] [--pipe N | --developed] [--interface exact|mean]
+//! [--max-time S] [--tolerance T] [--no-axisym]`.
 //! Defaults: 8 per diameter, the exact sphere geometry (`cube`: cube-supported kernels
 //! of the spheres' volume, `fluid::three::Kernel::Cube`), the whole jet (`--quarter`: the
 //! quarter between two symmetry planes, `fluid::three::jet::Domain::Quarter`), 10 ms, 2 % between windows, the acoustic CFL number 0.25 (`JetSpec::cfl`); the paper's
@@ -64,8 +64,15 @@ fn main() -> Result<()> {
                 spec.inlet_profile = InletProfile::Pipe { exponent: n };
             }
             "--developed" => spec.inlet_profile = InletProfile::Developed,
+            "--interface" => {
+                spec.interface_velocity = match value("--interface")?.as_str() {
+                    "exact" => fluid::axisym::solver::InterfaceVelocity::Exact,
+                    "mean" => fluid::axisym::solver::InterfaceVelocity::Mean,
+                    v => bail!("--interface {v:?}: expected exact or mean"),
+                }
+            }
             other => bail!(
-                "{other:?}: expected --per-diameter, --method, --quarter, --cfl, --k-epsilon, --pipe, --developed, --max-time, --tolerance or --no-axisym"
+                "{other:?}: expected --per-diameter, --method, --quarter, --cfl, --k-epsilon, --pipe, --developed, --interface, --max-time, --tolerance or --no-axisym"
             ),
         }
     }

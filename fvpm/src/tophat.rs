@@ -70,6 +70,11 @@ pub struct Geometry {
     pub boundary: Vec<V3>,
     /// V_i, m³.
     pub volume: Vec<f64>,
+    /// The two parts of Γ_ij = A_ij − A_ji in the layout of `gamma`: [A_ij, A_ji], A_ij the
+    /// part i's kernel surface carries (∫ over ∂B_i ∩ B_j), m². Between moving kernels
+    /// they give the volumes' exact rate, dV_i/dt = ẋ_i·Γ_i^b + Σ_j (A_ij·ẋ_i − A_ji·ẋ_j)
+    /// (test).
+    pub parts: Vec<[V3; 2]>,
 }
 
 /// The patch integrals on one sphere S_i.
@@ -545,16 +550,17 @@ pub(crate) fn assemble<R: Surface>(x: &[V3], h: &[f64], nb: &Neighbours, rows: &
             })
         })
         .collect();
-    let gamma: Vec<V3> = (0..x.len())
+    let parts: Vec<[V3; 2]> = (0..x.len())
         .into_par_iter()
         .flat_map_iter(|i| {
             let mirror = &mirror;
             nb.row(i).iter().enumerate().map(move |(s, &j)| {
                 let back = mirror[nb.offset[i] + s];
-                sub(rows[i].a(s), rows[j as usize].a(back))
+                [rows[i].a(s), rows[j as usize].a(back)]
             })
         })
         .collect();
+    let gamma: Vec<V3> = parts.iter().map(|[a, b]| sub(*a, *b)).collect();
     let volume: Vec<f64> = (0..x.len())
         .into_par_iter()
         .map(|i| {
@@ -571,6 +577,7 @@ pub(crate) fn assemble<R: Surface>(x: &[V3], h: &[f64], nb: &Neighbours, rows: &
         gamma,
         boundary: rows.iter().map(|r| r.boundary()).collect(),
         volume,
+        parts,
     }
 }
 
@@ -691,6 +698,71 @@ mod tests {
         // Interior particles have no boundary vector.
         let centre = 2 * 25 + 2 * 5 + 2;
         assert!(norm(g.boundary[centre]) < 1e-12, "{:?}", g.boundary[centre]);
+    }
+
+    #[test]
+    fn the_parts_give_the_volumes_exact_rate_between_moving_kernels() {
+        // A jittered lattice of unequal spheres (and of cubes) moving with random
+        // velocities ẋ: dV_i/dt = ẋ_i·Γ_i^b + Σ_j (A_ij·ẋ_i − A_ji·ẋ_j) against the central
+        // difference of the volumes over ±δ ẋ (10⁻⁶ of the largest rate), and
+        // A_ij − A_ji = Γ_ij exactly. The cubes' volumes are smooth only between the
+        // positions where two faces cross: δ = 10⁻⁶ keeps every crossing outside ±δ here
+        // (at 10⁻⁴ one particle's difference straddled one and read 10⁻³ off).
+        let (x, h) = cloud(4, 0.4);
+        let mut lcg = crate::Lcg(3);
+        let v: Vec<V3> = (0..x.len())
+            .map(|_| {
+                [
+                    lcg.uniform() - 0.5,
+                    lcg.uniform() - 0.5,
+                    lcg.uniform() - 0.5,
+                ]
+            })
+            .collect();
+        type Build = fn(&[V3], &[f64]) -> (Neighbours, Geometry);
+        let spheres: Build = |x, h| {
+            let nb = Neighbours::find(x, h);
+            let g = geometry(x, h, &nb, Method::Exact).unwrap();
+            (nb, g)
+        };
+        let cubes: Build = |x, h| {
+            let nb = Neighbours::find_cubes(x, h);
+            let g = crate::cube::geometry(x, h, &nb).unwrap();
+            (nb, g)
+        };
+        for (what, build) in [("spheres", spheres), ("cubes", cubes)] {
+            let (nb, g) = build(&x, &h);
+            let delta = 1e-6;
+            let moved = |s: f64| -> Vec<f64> {
+                let y: Vec<V3> = x
+                    .iter()
+                    .zip(&v)
+                    .map(|(p, u)| add(*p, scale(*u, s * delta)))
+                    .collect();
+                build(&y, &h).1.volume
+            };
+            let (up, down) = (moved(1.0), moved(-1.0));
+            let rate: Vec<f64> = (0..x.len())
+                .map(|i| {
+                    let mut r = dot(v[i], g.boundary[i]);
+                    for (s, &j) in nb.row(i).iter().enumerate() {
+                        let [a, b] = g.parts[nb.offset[i] + s];
+                        assert_eq!(sub(a, b), g.gamma[nb.offset[i] + s], "{what}");
+                        r += dot(a, v[i]) - dot(b, v[j as usize]);
+                    }
+                    r
+                })
+                .collect();
+            let largest = rate.iter().fold(0.0_f64, |m, r| m.max(r.abs()));
+            for i in 0..x.len() {
+                let difference = (up[i] - down[i]) / (2.0 * delta);
+                assert!(
+                    (rate[i] - difference).abs() < 1e-6 * largest,
+                    "{what} particle {i}: {} against the difference {difference}",
+                    rate[i]
+                );
+            }
+        }
     }
 
     #[test]

@@ -24,7 +24,10 @@
 //! two-point viscous operator ([`Viscous::Laplacian`]), the water's viscosity, the
 //! standard k–ε constants, sound at 10 × the start's centreline speed and the low-Mach
 //! scaling at its inverse, CFL 0.25, the particles moving with the water's x velocity
-//! only ([`Motion::Along`]). The water starts on the 1/7 power law (turbulent) or the
+//! only ([`Motion::Along`]) with the particle-velocity correction along x at 0.1 U_b, and
+//! the interfaces at the volumes' exact rate ([`InterfaceVelocity::Exact`]): without
+//! either the k–ε channel's rows bunched along x and its row by the wall lost its mass
+//! (README). The water starts on the 1/7 power law (turbulent) or the
 //! parabola (laminar) with the uniform k and ε of the hydraulic diameter's estimate
 //! ([`KEpsilon::pipe_inlet`]).
 //!
@@ -34,7 +37,9 @@
 
 use std::time::Instant;
 
-use super::solver::{Cloud, Kernel, Kind, Motion, Physics, StepError, VelocityJump, Viscous};
+use super::solver::{
+    Cloud, InterfaceVelocity, Kernel, Kind, Motion, Physics, StepError, VelocityJump, Viscous,
+};
 use super::turbulence::KEpsilon;
 use crate::axisym::solver::WallFlux;
 use crate::tait::Tait;
@@ -89,6 +94,14 @@ pub struct ChannelSpec {
     /// How the particles move (default: with the water's x velocity, so that the rows
     /// keep their heights; [`Motion`]).
     pub motion: Motion,
+    /// The interfaces' velocity between the moving particles (default: the volumes' exact
+    /// rate, as the pipe's).
+    pub interface_velocity: InterfaceVelocity,
+    /// The particle-velocity correction's speed over U_b ([`Cloud::shift`]; along x only
+    /// when the particles move along x; default 0.1, the jet's: without it the k–ε
+    /// channel's rows bunched along x until the row by the wall lost its mass at
+    /// 96 H/U_b, README).
+    pub shift_over_speed: f64,
     /// The averaging window, in H/U_b.
     pub window: f64,
     /// The steady test: the relative change of the window's mean wall shear.
@@ -114,6 +127,8 @@ impl Default for ChannelSpec {
             velocity_jump: VelocityJump::Reconstructed,
             turbulence: Some(KEpsilon::default()),
             motion: Motion::Along(0),
+            interface_velocity: InterfaceVelocity::Exact,
+            shift_over_speed: 0.1,
             window: 40.0,
             tolerance: 5e-3,
             end: 4000.0,
@@ -133,6 +148,8 @@ pub struct RowSample {
     pub k: f64,
     /// Its dissipation, m²/s³.
     pub epsilon: f64,
+    /// Density over ρ0.
+    pub density_ratio: f64,
     /// y u_τ/ν.
     pub y_plus: f64,
     /// u/u_τ.
@@ -216,6 +233,12 @@ impl ChannelSpec {
                 self.width
             ));
         }
+        if !(0.0..=1.0).contains(&self.shift_over_speed) {
+            return bad(format!(
+                "correction {} × U_b: the range is 0–1",
+                self.shift_over_speed
+            ));
+        }
         if !(0.0..=1.0).contains(&self.velocity_diffusion) {
             return bad(format!(
                 "velocity diffusion {}: the range is 0–1 (AUSM+-up's K_u: 0.75)",
@@ -258,11 +281,26 @@ impl ChannelSpec {
     }
 }
 
+/// What a closed window shows ([`run`]'s progress).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Window {
+    /// Its end, in H/U_b.
+    pub end: f64,
+    /// The mean wall shear from the wall force, Pa.
+    pub wall_shear: f64,
+    /// From the drive, Pa.
+    pub drive_shear: f64,
+    /// The lowest and highest density over ρ0 of a fluid particle in it.
+    pub density_range: [f64; 2],
+    /// The mean density over ρ0 of the row by the wall in it.
+    pub wall_row_density: f64,
+}
+
 /// Runs the channel to its steady state (or `spec.end`); `progress` sees every closed
-/// window (its end in H/U_b, the wall shear from the wall force, from the drive).
+/// window.
 pub fn run(
     spec: &ChannelSpec,
-    mut progress: impl FnMut(f64, f64, f64),
+    mut progress: impl FnMut(&Window),
 ) -> Result<ChannelReport, ChannelError> {
     spec.check()?;
     let started = Instant::now();
@@ -297,6 +335,8 @@ pub fn run(
     cloud.wall_flux = WallFlux::Mirror;
     cloud.wall_spacing = dx;
     cloud.motion = spec.motion;
+    cloud.interface_velocity = spec.interface_velocity;
+    cloud.shift = spec.shift_over_speed * spec.bulk_speed;
     cloud.turbulence = spec.turbulence;
     let [k0, e0] = spec.turbulence.map_or([0.0; 2], |m| {
         m.pipe_inlet(spec.bulk_speed, 4.0 * height, spec.nu)
@@ -329,7 +369,8 @@ pub fn run(
     let (mut window_end, mut calm, mut steady_at) = (spec.window * unit, 0u32, None);
     let (mut sum_wall, mut sum_drive, mut sum_t) = (0.0, 0.0, 0.0);
     let mut previous: Option<f64> = None;
-    let mut rows = vec![[0.0f64; 5]; nz]; // Σ dt (z, u, k, ε, 1) per row in the window
+    let mut rows = vec![[0.0f64; 6]; nz]; // Σ dt (z, u, k, ε, 1, ρ/ρ0) per row in the window
+    let mut range = [f64::INFINITY, 0.0f64];
     loop {
         let t = cloud.time;
         let err = |source| ChannelError::Step { t, source };
@@ -344,7 +385,10 @@ pub fn run(
             let z = cloud.x[i][2];
             let row = ((z / dx) as usize).min(nz - 1);
             let u = cloud.momentum[i][0] / cloud.mass[i];
+            let density = cloud.mass[i] / (cloud.geometry.volume[i] * rho0);
+            range = [range[0].min(density), range[1].max(density)];
             let s = &mut rows[row];
+            s[5] += dt * density;
             s[0] += dt * z;
             s[1] += dt * u;
             s[2] += dt * cloud.k[i];
@@ -356,7 +400,14 @@ pub fn run(
         }
         let (wall, by_drive) = (sum_wall / sum_t, sum_drive / sum_t);
         windows.push((cloud.time / unit, wall, by_drive));
-        progress(cloud.time / unit, wall, by_drive);
+        progress(&Window {
+            end: cloud.time / unit,
+            wall_shear: wall,
+            drive_shear: by_drive,
+            density_range: range,
+            wall_row_density: rows[nz - 1][5] / rows[nz - 1][4],
+        });
+        range = [f64::INFINITY, 0.0];
         let change = previous.map_or(f64::INFINITY, |p: f64| (wall / p - 1.0).abs());
         calm = if change < spec.tolerance { calm + 1 } else { 0 };
         previous = Some(wall);
@@ -378,6 +429,7 @@ pub fn run(
                         u,
                         k: s[2] / s[4],
                         epsilon: s[3] / s[4],
+                        density_ratio: s[5] / s[4],
                         y_plus,
                         u_plus: u / u_tau,
                         log_law: (m.e * y_plus).ln() / m.kappa,
@@ -408,7 +460,7 @@ pub fn run(
         }
         window_end += spec.window * unit;
         (sum_wall, sum_drive, sum_t) = (0.0, 0.0, 0.0);
-        rows.iter_mut().for_each(|s| *s = [0.0; 5]);
+        rows.iter_mut().for_each(|s| *s = [0.0; 6]);
     }
 }
 

@@ -42,7 +42,7 @@ use crate::axisym::jet::{
     InletProfile, InletWidth, JetSpec, SteadyTest, developed_inlet, inlet_speeds, inlet_turbulence,
     left_alone,
 };
-use crate::axisym::solver::{InterfaceVelocity, SurfaceShift};
+use crate::axisym::solver::SurfaceShift;
 
 /// What the 3-D jet measured (the axisymmetric [`crate::axisym::jet::JetReport`]'s
 /// measures, over the full circle).
@@ -166,11 +166,6 @@ fn supported(spec: &JetSpec) -> Result<(), JetError> {
     if spec.surface_shift != SurfaceShift::Full {
         return Err(JetError::NotSupported(
             "the tangential correction at the free surface",
-        ));
-    }
-    if spec.interface_velocity != InterfaceVelocity::Mean {
-        return Err(JetError::NotSupported(
-            "the exact interface velocity (the mean only)",
         ));
     }
     physics(spec)
@@ -461,6 +456,7 @@ pub fn run(
     cloud.shift = spec.shift_over_speed * spec.speed;
     cloud.wall_flux = spec.wall_flux;
     cloud.wall_stop = spec.wall_stop;
+    cloud.interface_velocity = spec.interface_velocity;
     cloud.wall_spacing = dx;
     cloud.turbulence = spec.turbulence;
     for i in first..cloud.x.len() {

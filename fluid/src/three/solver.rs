@@ -26,9 +26,10 @@
 //! one axis only ([`Motion::Along`]; the fully developed channel,
 //! [`super::channel`]). Turbulence: the standard k–ε with wall functions
 //! ([`Cloud::turbulence`], [`super::turbulence`]), μ + μ_t in the stress and the wall's
-//! μ + μ_w in a mirror wall's traction. Not built in 3-D, each a typed
-//! [`StepError::NotSupported`]: the consistent reconstruction, the exact interface
-//! velocity, fixed particles.
+//! μ + μ_w in a mirror wall's traction. The interfaces move at the mean of their
+//! particles' velocities or at the volumes' exact rate ([`Cloud::interface_velocity`]).
+//! Not built in 3-D, each a typed [`StepError::NotSupported`]: the consistent
+//! reconstruction, fixed particles.
 
 // Component loops over (x, y, z) read as the formulas do.
 #![allow(clippy::needless_range_loop)]
@@ -39,7 +40,7 @@ use rayon::prelude::*;
 
 use super::turbulence::{self, Eddies, KEpsilon};
 use crate::ausm_plus::{Flux, State, flux_up_jump, flux_up_with};
-pub use crate::axisym::solver::{Kind, Motion, VelocityJump, Viscous, WallFlux};
+pub use crate::axisym::solver::{InterfaceVelocity, Kind, Motion, VelocityJump, Viscous, WallFlux};
 use crate::tait::Tait;
 
 /// The fluid's physics in 3-D.
@@ -267,6 +268,10 @@ pub struct Cloud {
     /// flow along a periodic axis keeps its rows of particles at their distances from the
     /// wall); [`Motion::Fixed`] is not built in 3-D.
     pub motion: Motion,
+    /// The interfaces' velocity between moving particles: the mean ½(ẋ_i + ẋ_j) (default)
+    /// or the exact rate of the volumes ([`InterfaceVelocity::Exact`]: the normal speed
+    /// (A_ij·ẋ_i − A_ji·ẋ_j)/|Γ_ij| of the parts of Γ_ij, [`Geometry::parts`]).
+    pub interface_velocity: InterfaceVelocity,
     /// The images at `x`, numbered after the particles in `neighbours` and
     /// `geometry` (their rows and volumes are partial; only the particles' are used).
     pub images: Images,
@@ -433,6 +438,7 @@ impl Cloud {
             symmetry,
             period,
             motion: Motion::Fluid,
+            interface_velocity: InterfaceVelocity::Mean,
             images,
             neighbours,
             geometry: g,
@@ -1042,32 +1048,38 @@ fn derivative(
                 })
                 .collect()
         });
+    // The velocity `v` of particle i with the particle-velocity correction added: away
+    // from every neighbour.
+    let corrected = |i: usize, mut v: V3| -> V3 {
+        if c.shift > 0.0 {
+            for &j in nb.row(i) {
+                let j = j as usize;
+                let o = sub(x[i], x[j]);
+                let d = norm(o);
+                let q = 1.0 - d / (h[i] + h[j]);
+                if d > 0.0 && q > 0.0 {
+                    let w = c.shift * q * q / d;
+                    for k in 0..3 {
+                        v[k] += w * o[k];
+                    }
+                }
+            }
+        }
+        v
+    };
     let xdot: Vec<V3> = (0..n)
         .into_par_iter()
         .map(|i| match kind[i] {
             Kind::Wall => [0.0; 3],
             Kind::Inlet => f.u[i],
+            // Along one axis: the fluid's velocity and the correction's along it.
             Kind::Fluid if let Motion::Along(a) = c.motion => {
                 let mut v = [0.0; 3];
-                v[a] = f.u[i][a];
+                v[a] = corrected(i, f.u[i])[a];
                 v
             }
             Kind::Fluid => {
-                let mut v = f.u[i];
-                if c.shift > 0.0 {
-                    for &j in nb.row(i) {
-                        let j = j as usize;
-                        let o = sub(x[i], x[j]);
-                        let d = norm(o);
-                        let q = 1.0 - d / (h[i] + h[j]);
-                        if d > 0.0 && q > 0.0 {
-                            let w = c.shift * q * q / d;
-                            for k in 0..3 {
-                                v[k] += w * o[k];
-                            }
-                        }
-                    }
-                }
+                let mut v = corrected(i, f.u[i]);
                 if c.wall_stop
                     && let Some((e, _, close)) = sides[i]
                     && close.is_finite()
@@ -1134,7 +1146,8 @@ fn derivative(
             let me = state(i);
             let (mut dm, mut dq) = (0.0, [0.0; 3]);
             let span = nb.offset[i]..nb.offset[i + 1];
-            for (&j, gij) in nb.row(i).iter().zip(&g.gamma[span]) {
+            let parts = &g.parts[span.clone()];
+            for (e, (&j, gij)) in nb.row(i).iter().zip(&g.gamma[span]).enumerate() {
                 let j = j as usize;
                 let len = norm(*gij);
                 if len == 0.0 {
@@ -1154,7 +1167,16 @@ fn derivative(
                     }
                 } else {
                     let other = state(j);
-                    let w: V3 = std::array::from_fn(|k| 0.5 * (xdot[i][k] + xdot[j][k]));
+                    let w: V3 = match c.interface_velocity {
+                        InterfaceVelocity::Mean => {
+                            std::array::from_fn(|k| 0.5 * (xdot[i][k] + xdot[j][k]))
+                        }
+                        InterfaceVelocity::Exact => {
+                            let [a, b] = parts[e];
+                            let swept = dot(a, xdot[i]) - dot(b, xdot[j]);
+                            n.map(|v| v * swept / len)
+                        }
+                    };
                     let d = sub(x[j], x[i]);
                     let rho = 0.5 * (f.rho[i] + f.rho[j]);
                     let hydro = rho * dot(physics.gravity, d);

@@ -2,7 +2,8 @@ use super::*;
 
 /// The laminar channel of the tests: H = 1 mm, U_b = 0.1 m/s and a liquid a thousand
 /// times as viscous as water (Re = 0.4 on 4H), so that the viscous limit sets the step
-/// and the flow settles within a few thousand steps.
+/// and the flow settles within a few thousand steps; no particle-velocity correction (a
+/// creeping parallel flow keeps its rows).
 fn laminar(per_height: usize) -> ChannelSpec {
     ChannelSpec {
         half_height: 1e-3,
@@ -10,6 +11,7 @@ fn laminar(per_height: usize) -> ChannelSpec {
         nu: 1e-3,
         per_height,
         turbulence: None,
+        shift_over_speed: 0.0,
         window: 0.05,
         tolerance: 1e-3,
         end: 5.0,
@@ -19,13 +21,14 @@ fn laminar(per_height: usize) -> ChannelSpec {
 
 #[test]
 fn the_laminar_channel_in_3d_is_plane_poiseuille_flow() {
-    // 8 rows across the half height on cubes in a 4 × 4 periodic cell: Darcy's f within
-    // 3 % of 96/Re (measured −2.5 %; −5.8 % at 4 rows: the mirror wall's traction is
-    // first order), every row's speed within 4 % of (3/2) U_b (1 − z²/H²) (measured
-    // +3.5 % in the row by the wall, under 1.6 % in the others), and the drive's
-    // momentum the wall's force (the cell passes no momentum elsewhere).
+    // 8 rows across the half height on cubes in a 4 × 4 periodic cell, the interfaces at
+    // the volumes' exact rate: Darcy's f within 3 % of 96/Re (measured −2.5 %; −5.2 % at
+    // 4 rows, −1.6 % at 16: the mirror wall's traction is first order), every row's
+    // speed within 4 % of (3/2) U_b (1 − z²/H²) (measured +3.5 % in the row by the wall,
+    // under 1.6 % in the others), and the drive's momentum the wall's force (the cell
+    // passes no momentum elsewhere).
     let spec = laminar(8);
-    let r = run(&spec, |_, _, _| {}).unwrap();
+    let r = run(&spec, |_| {}).unwrap();
     assert!(r.steady_at.is_some(), "not steady: {:?}", r.windows);
     assert!((r.laminar * r.reynolds - 96.0).abs() < 1e-9);
     let error = r.friction_factor / r.laminar - 1.0;
@@ -88,7 +91,7 @@ fn a_channel_out_of_range_is_refused_by_name() {
         ),
     ];
     for (spec, what) in cases {
-        let e = run(&spec, |_, _, _| {}).unwrap_err();
+        let e = run(&spec, |_| {}).unwrap_err();
         assert!(
             matches!(&e, ChannelError::Spec(m) if m.contains(what)),
             "{e} does not name {what}"

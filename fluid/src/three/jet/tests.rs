@@ -5,7 +5,7 @@ use fvpm::Method;
 fn the_3d_jet_refuses_what_it_does_not_build() {
     let k = JetSpec {
         per_diameter: 8,
-        interface_velocity: crate::axisym::solver::InterfaceVelocity::Exact,
+        surface_shift: crate::axisym::solver::SurfaceShift::Tangential,
         ..JetSpec::default()
     };
     let e = run(&k, Method::Exact, 1e-3, 0.02, |_, _| {});

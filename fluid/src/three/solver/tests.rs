@@ -542,6 +542,80 @@ fn a_quarter_with_two_symmetry_planes_moves_as_the_whole() {
 }
 
 #[test]
+fn the_exact_interface_velocity_keeps_a_uniform_flow_uniform_between_moving_particles() {
+    // Water of uniform density moving at a uniform velocity through a jittered block
+    // whose particles do not move with it (the particle-velocity correction moves them
+    // apart): with the interfaces at the volumes' exact rate every interior particle's
+    // mass changes as its volume does, dm_i/dt = ρ dV_i/dt (the geometric conservation
+    // law; dV/dt the central difference of the volumes along the particles' motion), to
+    // 10⁻⁶ of the largest (measured 2 × 10⁻⁹ on spheres, 5 × 10⁻¹⁰ on cubes); with the
+    // mean ½(ẋ_i + ẋ_j) it does not (8 % and 12 % off somewhere; the test: over 10⁻²).
+    let dx = 1e-3;
+    let physics = Physics {
+        viscosity: 0.0,
+        gravity: [0.0; 3],
+        ..Physics::default()
+    };
+    for kernel in KERNELS {
+        let (x, h) = block(5, dx, 0.3, kernel);
+        let n = x.len();
+        let rho = physics.eos.rho0;
+        let mut c = Cloud::at_rest(
+            x.clone(),
+            h.clone(),
+            vec![Kind::Fluid; n],
+            &vec![rho; n],
+            kernel,
+        )
+        .unwrap();
+        let u = [0.3, -0.2, 0.1];
+        for i in 0..n {
+            c.momentum[i] = u.map(|v| v * c.mass[i]);
+        }
+        c.shift = 0.5;
+        let mut off = [0.0; 2];
+        for (k, interface) in [InterfaceVelocity::Exact, InterfaceVelocity::Mean]
+            .into_iter()
+            .enumerate()
+        {
+            c.interface_velocity = interface;
+            let d = rates(&c, &physics);
+            let fastest = d.dx.iter().map(|v| norm(*v)).fold(0.0, f64::max);
+            let delta = 1e-6 * dx / fastest;
+            let volumes = |s: f64| {
+                let y: Vec<V3> = (0..n)
+                    .map(|i| std::array::from_fn(|e| x[i][e] + s * delta * d.dx[i][e]))
+                    .collect();
+                geometry_at(&y, &h, kernel, [false; 3], [None; 3])
+                    .unwrap()
+                    .2
+                    .volume
+            };
+            let (up, down) = (volumes(1.0), volumes(-1.0));
+            let rate: Vec<f64> = (0..n).map(|i| (up[i] - down[i]) / (2.0 * delta)).collect();
+            let largest = rate.iter().fold(0.0_f64, |m, r| m.max(r.abs())) * rho;
+            let interior = (0..n).filter(|&i| norm(c.geometry.boundary[i]) < 1e-9 * dx * dx);
+            let mut checked = 0;
+            for i in interior {
+                off[k] = f64::max(off[k], (d.dm[i] - rho * rate[i]).abs() / largest);
+                checked += 1;
+            }
+            assert!(checked >= 27, "{kernel:?}: {checked} interior particles");
+        }
+        assert!(
+            off[0] < 1e-6,
+            "{kernel:?}: exact interfaces {:e} off",
+            off[0]
+        );
+        assert!(
+            off[1] > 1e-2,
+            "{kernel:?}: mean interfaces only {:e} off",
+            off[1]
+        );
+    }
+}
+
+#[test]
 fn a_periodic_cell_moves_as_the_middle_of_tiled_copies() {
     // A jittered 5 × 5 × 4 block in a cell periodic along x and y (5 Δx), the plane z = 0
     // a symmetry plane, two layers of mirror-wall particles on top (the channel's cell),
