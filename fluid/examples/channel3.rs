@@ -3,7 +3,7 @@
 //! against plane Poiseuille's 96/Re (README "Fully developed channel flow in 3-D"):
 //! `cargo run --release -p fluid --example channel3 -- --per-height N [--laminar]
 //! [--speed U] [--half-height H] [--nu NU] [--width W] [--kernel cube|sphere] [--sound S]
-//! [--window W] [--end E] [--tolerance T] [--velocity-jump reconstructed|raw] [--viscous
+//! [--window W] [--end E] [--tolerance T] [--velocity-jump consistent|reconstructed|raw] [--viscous
 //! laplacian|stress] [--motion along|fluid] [--interface exact|mean] [--shift S]
 //! [--velocity-diffusion K] [--cfl C] [--csv F]` (`--shift`: the particle-velocity
 //! correction's speed over U_b).
@@ -51,8 +51,9 @@ fn main() -> Result<()> {
             "--velocity-jump" => {
                 spec.velocity_jump = match value()?.as_str() {
                     "reconstructed" => VelocityJump::Reconstructed,
+                    "consistent" => VelocityJump::Consistent,
                     "raw" => VelocityJump::Raw,
-                    other => bail!("--velocity-jump {other}: reconstructed or raw"),
+                    other => bail!("--velocity-jump {other}: reconstructed, consistent or raw"),
                 }
             }
             "--viscous" => {

@@ -523,14 +523,6 @@ impl Scene {
                     None | Some("axisymmetric") => {}
                     Some("3d") => {
                         let f = &self.fluid;
-                        if f.velocity_jump.as_deref() == Some("consistent") {
-                            return bad(
-                                "fluid.velocity_jump",
-                                "formulation = \"3d\": the consistent reconstruction is not \
-                                 built in 3-D (reconstructed or raw)"
-                                    .into(),
-                            );
-                        }
                         if let Some(k) = &f.kernel
                             && !matches!(k.as_str(), "cube" | "sphere")
                         {
@@ -889,7 +881,7 @@ mod tests {
             let e = Scene::parse(&text, "x.toml").unwrap_err().to_string();
             assert!(e.contains(needle) && e.contains("x.toml"), "{to}: {e}");
         }
-        // 3-D: k–ε or laminar, any inlet profile, no consistent reconstruction.
+        // 3-D: k–ε or laminar, any inlet profile, every velocity jump.
         let turbulent = FVPM.replacen(
             "standoff = 5e-3",
             "standoff = 5e-3\nformulation = \"3d\"",
@@ -957,11 +949,8 @@ mod tests {
             "velocity_jump = \"consistent\"",
             1,
         );
-        let e = Scene::parse(&consistent, "x.toml").unwrap_err().to_string();
-        assert!(
-            e.contains("the consistent reconstruction is not built in 3-D"),
-            "{e}"
-        );
+        let s = Scene::parse(&consistent, "x.toml").unwrap();
+        assert_eq!(s.fluid.velocity_jump.as_deref(), Some("consistent"));
         let e = Scene::parse(
             &GOOD.replacen(
                 "standoff = 5e-3",

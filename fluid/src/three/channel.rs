@@ -20,7 +20,7 @@
 //!
 //! Set-up, from the pipe's (nothing fitted): kernels of the volume of spheres 1.2
 //! spacings wide (cubes by default, the 3-D jet's), AUSM+-up with the velocity diffusion
-//! on the reconstructed jump (the pipe's consistent one is not built in 3-D), the
+//! on the consistent reconstruction (the pipe's: [`VelocityJump::Consistent`]), the
 //! two-point viscous operator ([`Viscous::Laplacian`]), the water's viscosity, the
 //! standard k–ε constants, sound at 10 × the start's centreline speed and the low-Mach
 //! scaling at its inverse, CFL 0.25, the particles moving with the water's x velocity
@@ -87,7 +87,9 @@ pub struct ChannelSpec {
     pub velocity_diffusion: f64,
     /// The viscous force's discretisation ([`Viscous`]).
     pub viscous: Viscous,
-    /// What the velocity diffusion acts on ([`VelocityJump`]; not the consistent one).
+    /// What the velocity diffusion acts on ([`VelocityJump`]; default the consistent
+    /// reconstruction, as the pipe's: on the reconstructed jump the k–ε channel's wall
+    /// shear read 21 % under Dean's, README).
     pub velocity_jump: VelocityJump,
     /// The turbulence model (none: laminar, against plane Poiseuille's f = 96/Re).
     pub turbulence: Option<KEpsilon>,
@@ -124,7 +126,7 @@ impl Default for ChannelSpec {
             cfl: 0.25,
             velocity_diffusion: crate::ausm_plus::K_U,
             viscous: Viscous::Laplacian,
-            velocity_jump: VelocityJump::Reconstructed,
+            velocity_jump: VelocityJump::Consistent,
             turbulence: Some(KEpsilon::default()),
             motion: Motion::Along(0),
             interface_velocity: InterfaceVelocity::Exact,

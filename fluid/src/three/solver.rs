@@ -27,9 +27,10 @@
 //! [`super::channel`]). Turbulence: the standard k–ε with wall functions
 //! ([`Cloud::turbulence`], [`super::turbulence`]), μ + μ_t in the stress and the wall's
 //! μ + μ_w in a mirror wall's traction. The interfaces move at the mean of their
-//! particles' velocities or at the volumes' exact rate ([`Cloud::interface_velocity`]).
-//! Not built in 3-D, each a typed [`StepError::NotSupported`]: the consistent
-//! reconstruction, fixed particles.
+//! particles' velocities or at the volumes' exact rate ([`Cloud::interface_velocity`]);
+//! the velocity diffusion acts on the raw, the reconstructed or the consistent jump
+//! ([`VelocityJump`]). Not built in 3-D, a typed [`StepError::NotSupported`]: fixed
+//! particles.
 
 // Component loops over (x, y, z) read as the formulas do.
 #![allow(clippy::needless_range_loop)]
@@ -59,8 +60,8 @@ pub struct Physics {
     pub pressure_floor: f64,
     /// AUSM+-up's velocity-diffusion coefficient K_u.
     pub velocity_diffusion: f64,
-    /// What the velocity diffusion acts on (raw or reconstructed; the consistent
-    /// reconstruction is not built in 3-D).
+    /// What the velocity diffusion acts on (raw, reconstructed, or reconstructed from
+    /// the kernels' centroids with a mirror wall's velocity extended: consistent).
     pub velocity_jump: VelocityJump,
     /// How the viscous force is discretised.
     pub viscous: Viscous,
@@ -339,13 +340,8 @@ pub struct Limiter {
 }
 
 impl Physics {
-    /// The options this solver does not build.
+    /// The options this solver does not build (none now: every velocity jump is built).
     pub fn check(&self) -> Result<(), StepError> {
-        if self.velocity_jump == VelocityJump::Consistent {
-            return Err(StepError::NotSupported(
-                "the consistent reconstruction (raw or reconstructed jump only)",
-            ));
-        }
         Ok(())
     }
 }
@@ -924,11 +920,22 @@ pub(crate) fn velocity_gradient(
     g: &Geometry,
     u: &[V3],
 ) -> [[f64; 3]; 3] {
+    gradient_with(i, nb, g, u[i], |j| u[j])
+}
+
+/// The velocity gradient of particle `i` (velocity `ui`) with its neighbours' velocities
+/// `u_of(j)`.
+fn gradient_with(
+    i: usize,
+    nb: &Neighbours,
+    g: &Geometry,
+    ui: V3,
+    u_of: impl Fn(usize) -> V3,
+) -> [[f64; 3]; 3] {
     let mut grad = [[0.0; 3]; 3];
     let gam = &g.gamma[nb.offset[i]..nb.offset[i + 1]];
-    let ui = u[i];
     for (&j, gij) in nb.row(i).iter().zip(gam) {
-        let uj = u[j as usize];
+        let uj = u_of(j as usize);
         for c in 0..3 {
             for d in 0..3 {
                 grad[c][d] += 0.5 * (ui[c] + uj[c]) * gij[d];
@@ -942,6 +949,90 @@ pub(crate) fn velocity_gradient(
         }
     }
     grad
+}
+
+/// Each particle's kernel centroid offset δ_i (m) and velocity gradient for the consistent
+/// reconstruction ([`VelocityJump::Consistent`]), particles then images.
+type Reconstruction = (Vec<V3>, Vec<[[f64; 3]; 3]>);
+
+/// The consistent reconstruction of the `n` particles at `x` (images after them, with
+/// kinds `kind`, neighbours `nb`, geometry `g`, velocities `u`), extended to the images:
+/// the kernel's centroid offset δ_i = Σ_j ¼|d_ij|² Γ_ij/V_i and the velocity gradient with
+/// a mirror wall's particles (`walls[i]`; none for particle walls) as the extension of
+/// the particle's own velocity, as the axisymmetric solver's
+/// ([`crate::axisym::solver::VelocityJump::Consistent`]): the approach through zero at
+/// the wall's surface, the velocity along the wall with the slope that carries the
+/// wall's stress, τ_w/(μ + μ_t) — `slope(i)` is (μ + μ_w)/(μ + μ_t), 1 when laminar (the
+/// no-slip line). The distance to the wall's surface is read along its normal, half the
+/// wall `spacing` short of the nearest wall particle's projection.
+#[allow(clippy::too_many_arguments)]
+fn consistent_reconstruction(
+    n: usize,
+    images: &Images,
+    (x, kind): (&[V3], &[Kind]),
+    (nb, g): (&Neighbours, &Geometry),
+    u: &[V3],
+    walls: &[Option<MirrorWall>],
+    slope: impl Fn(usize) -> f64 + Sync,
+    spacing: f64,
+) -> Reconstruction {
+    let (delta, grads): (Vec<V3>, Vec<[[f64; 3]; 3]>) = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let gam = &g.gamma[nb.offset[i]..nb.offset[i + 1]];
+            let mut delta = [0.0; 3];
+            for (&j, gij) in nb.row(i).iter().zip(gam) {
+                let d = sub(x[j as usize], x[i]);
+                let q = 0.25 * dot(d, d) / g.volume[i];
+                for k in 0..3 {
+                    delta[k] += q * gij[k];
+                }
+            }
+            let ui = u[i];
+            let grad = match walls.get(i).and_then(Option::as_ref) {
+                Some(w) if kind[i] != Kind::Wall => {
+                    let (nw, slope) = (w.normal, slope(i));
+                    let along = dot(ui, nw);
+                    let un = nw.map(|v| along * v);
+                    let ut: V3 = std::array::from_fn(|k| ui[k] - un[k]);
+                    let depth = |j: usize| dot(sub(x[j], x[i]), nw);
+                    let y = if spacing > 0.0 {
+                        let nearest = nb
+                            .row(i)
+                            .iter()
+                            .map(|&j| j as usize)
+                            .filter(|&j| kind[j] == Kind::Wall)
+                            .map(depth)
+                            .fold(f64::INFINITY, f64::min);
+                        (nearest - 0.5 * spacing).max(0.05 * spacing)
+                    } else {
+                        w.distance
+                    };
+                    gradient_with(i, nb, g, ui, |j| {
+                        if kind[j] != Kind::Wall {
+                            return u[j];
+                        }
+                        let beyond = (depth(j) - y).max(0.0);
+                        let (sn, st) = (-beyond / y, 1.0 - slope * (y + beyond) / y);
+                        std::array::from_fn(|k| sn * un[k] + st * ut[k])
+                    })
+                }
+                _ => gradient_with(i, nb, g, ui, |j| u[j]),
+            };
+            (delta, grad)
+        })
+        .unzip();
+    (
+        images.extend(&delta, reflect),
+        images.extend(&grads, mirrored_gradient),
+    )
+}
+
+/// A gradient ∂u_a/∂x_b reflected on the axes `flip`: its sign changes with each of a and
+/// b reflected.
+fn mirrored_gradient(gr: [[f64; 3]; 3], flip: [bool; 3]) -> [[f64; 3]; 3] {
+    let s = |d: usize| if flip[d] { -1.0 } else { 1.0 };
+    std::array::from_fn(|a| std::array::from_fn(|b| s(a) * s(b) * gr[a][b]))
 }
 
 /// u_j − ½ ∇u_j d − (u_i + ½ ∇u_i d) along `n`, d = x_j − x_i.
@@ -1024,12 +1115,25 @@ fn derivative(
             .into_par_iter()
             .map(|i| velocity_gradient(i, nb, g, &f.u))
             .collect();
-        // ∂u_a/∂x_b changes sign with each of a and b reflected.
-        images.extend(&own, |gr, flip| {
-            let s = |d: usize| if flip[d] { -1.0 } else { 1.0 };
-            std::array::from_fn(|a| std::array::from_fn(|b| s(a) * s(b) * gr[a][b]))
-        })
+        images.extend(&own, mirrored_gradient)
     });
+    let centred: Option<Reconstruction> =
+        (reconstruct && physics.velocity_jump == VelocityJump::Consistent).then(|| {
+            let slope = |i: usize| {
+                let m = mu(i);
+                if m > 0.0 { mu_wall(i) / m } else { 1.0 }
+            };
+            consistent_reconstruction(
+                n,
+                images,
+                (x, kind),
+                (nb, g),
+                &f.u,
+                &walls,
+                slope,
+                c.wall_spacing,
+            )
+        });
     let laplacian = physics.viscous == Viscous::Laplacian;
     // Deviatoric stress (μ + μ_t)(∇u + ∇uᵀ − ⅔ ∇·u I).
     let s: Option<Vec<[[f64; 3]; 3]>> =
@@ -1183,7 +1287,15 @@ fn derivative(
                     let jump = grads
                         .as_ref()
                         .filter(|_| reconstruct && !wall_i && !wall_j)
-                        .map(|gr| reconstructed_jump(f.u[i], f.u[j], &gr[i], &gr[j], d, n));
+                        .map(|gr| match &centred {
+                            // From the kernels' centroids x + δ.
+                            Some((delta, cg)) => {
+                                let dc: V3 =
+                                    std::array::from_fn(|k| d[k] + delta[j][k] - delta[i][k]);
+                                reconstructed_jump(f.u[i], f.u[j], &cg[i], &cg[j], dc, n)
+                            }
+                            None => reconstructed_jump(f.u[i], f.u[j], &gr[i], &gr[j], d, n),
+                        });
                     flux_up_jump(
                         &me,
                         &other,

@@ -203,12 +203,9 @@ fn what_the_3d_solver_does_not_build_is_a_typed_error() {
     let (x, h) = block(3, dx, 0.1, KERNELS[0]);
     let n = x.len();
     let mut c = Cloud::at_rest(x, h, vec![Kind::Fluid; n], &vec![998.2; n], Method::Exact).unwrap();
-    let physics = Physics {
-        velocity_jump: VelocityJump::Consistent,
-        ..Physics::default()
-    };
+    c.motion = Motion::Fixed;
     assert!(matches!(
-        c.step(1e-7, &physics),
+        c.step(1e-7, &Physics::default()),
         Err(StepError::NotSupported(_))
     ));
     // Two kernels at one point: the geometry's typed error.
@@ -611,6 +608,107 @@ fn the_exact_interface_velocity_keeps_a_uniform_flow_uniform_between_moving_part
             off[1] > 1e-2,
             "{kernel:?}: mean interfaces only {:e} off",
             off[1]
+        );
+    }
+}
+
+#[test]
+fn the_consistent_reconstruction_extends_couette_flow_into_a_mirror_wall() {
+    // Couette flow u_x = S (H − z) under a mirror wall whose surface is at z = H (two
+    // layers of wall particles above it), on a lattice periodic along x and y: the
+    // consistent reconstruction's gradient, with the wall particles' velocities the
+    // extension of each particle's own (the no-slip line when laminar), reads −S in every
+    // row, the wall's included (10⁻⁹), and its centroid offsets vanish on the lattice;
+    // the plain gradient, the wall particles at rest, is off in the rows that see the
+    // wall (measured 25 % on cubes, 28 % and 3.4 % in the two rows of spheres; the test:
+    // over 2 %), reading them as u = 0 where the line is below zero.
+    let dx = 1e-3;
+    let (w, rows) = (5usize, 7usize);
+    let height = rows as f64 * dx;
+    let shear = 100.0;
+    for kernel in KERNELS {
+        let (mut x, mut kind) = (Vec::new(), Vec::new());
+        for l in 0..rows + 2 {
+            for i in 0..w {
+                for j in 0..w {
+                    let at = |c: usize| (c as f64 + 0.5) * dx;
+                    x.push([at(i), at(j), at(l)]);
+                    kind.push(if l < rows { Kind::Fluid } else { Kind::Wall });
+                }
+            }
+        }
+        let n = x.len();
+        let side = w as f64 * dx;
+        let mut c = Cloud::at_rest_in(
+            x,
+            vec![kernel.of_sphere(1.2 * dx); n],
+            kind.clone(),
+            &vec![998.2; n],
+            kernel,
+            [false; 3],
+            [Some(side), Some(side), None],
+        )
+        .unwrap();
+        c.wall_flux = WallFlux::Mirror;
+        c.wall_spacing = dx;
+        for i in 0..n {
+            if kind[i] == Kind::Fluid {
+                c.momentum[i] = [c.mass[i] * shear * (height - c.x[i][2]), 0.0, 0.0];
+            }
+        }
+        let own = c.fields(&Physics::default()).unwrap();
+        let st = extended(
+            &c.images,
+            (&c.x, &c.kind, &c.h),
+            &own,
+            (&c.neighbours, &c.geometry),
+            true,
+        );
+        let walls: Vec<Option<MirrorWall>> = st
+            .sides
+            .iter()
+            .map(|side| {
+                side.map(|(normal, nearest, _)| MirrorWall {
+                    normal,
+                    distance: wall_distance(nearest, dx),
+                })
+            })
+            .collect();
+        let (delta, grads) = consistent_reconstruction(
+            n,
+            &c.images,
+            (&st.x, &st.kind),
+            (&c.neighbours, &c.geometry),
+            &st.f.u,
+            &walls,
+            |_| 1.0,
+            dx,
+        );
+        // The rows whose kernels reach no further down than the lattice's bottom row.
+        let (mut wall_row, mut checked) = (0, 0);
+        for i in (0..n).filter(|&i| kind[i] == Kind::Fluid && c.x[i][2] > 3.0 * dx) {
+            let g = grads[i];
+            assert!(
+                (g[0][2] / -shear - 1.0).abs() < 1e-9,
+                "{kernel:?} particle {i} at z = {:e}: ∂u/∂z {}",
+                c.x[i][2],
+                g[0][2]
+            );
+            assert!(norm(delta[i]) < 1e-12 * dx, "{kernel:?} δ {:?}", delta[i]);
+            checked += 1;
+            if walls[i].is_some() {
+                wall_row += 1;
+                let plain = velocity_gradient(i, &c.neighbours, &c.geometry, &st.f.u);
+                assert!(
+                    (plain[0][2] / -shear - 1.0).abs() > 0.02,
+                    "{kernel:?}: the plain gradient {} by the wall",
+                    plain[0][2]
+                );
+            }
+        }
+        assert!(
+            wall_row >= w * w && checked >= 3 * w * w,
+            "{kernel:?}: {wall_row} {checked}"
         );
     }
 }
