@@ -22,5 +22,6 @@
 
 pub mod ausm_plus;
 pub mod axisym;
+mod developed;
 pub mod tait;
 pub mod three;

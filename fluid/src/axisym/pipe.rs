@@ -41,6 +41,7 @@ use super::solver::{
     WallFlux,
 };
 use super::turbulence::KEpsilon;
+use crate::developed::{Steady, check_shared};
 use crate::tait::Tait;
 
 /// What the pipe cannot run.
@@ -214,21 +215,18 @@ impl PipeSpec {
             ("window", self.window),
             ("end", self.end),
         ];
-        for (what, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(format!("{what} {v}: must be positive"));
-            }
-        }
+        check_shared(
+            &positive,
+            self.kernel_ratio,
+            self.velocity_diffusion,
+            self.cfl,
+            self.tolerance,
+        )
+        .map_err(PipeError::Spec)?;
         if self.per_radius < 4 {
             return bad(format!(
                 "{} particles across the radius: at least 4",
                 self.per_radius
-            ));
-        }
-        if !(1.0..=2.0).contains(&self.kernel_ratio) {
-            return bad(format!(
-                "kernel ratio {}: the range is 1–2 spacings",
-                self.kernel_ratio
             ));
         }
         if (self.length as f64) < 4.0 * self.kernel_ratio + 0.5 {
@@ -237,18 +235,6 @@ impl PipeSpec {
                 self.length,
                 4.0 * self.kernel_ratio
             ));
-        }
-        if !(0.0..=1.0).contains(&self.velocity_diffusion) {
-            return bad(format!(
-                "velocity diffusion {}: the range is 0–1 (AUSM+-up's K_u: 0.75)",
-                self.velocity_diffusion
-            ));
-        }
-        if !(self.cfl > 0.0 && self.cfl <= 1.0) {
-            return bad(format!("CFL {}: the range is (0, 1]", self.cfl));
-        }
-        if !(self.tolerance > 0.0 && self.tolerance < 1.0) {
-            return bad(format!("tolerance {}: the range is (0, 1)", self.tolerance));
         }
         Ok(())
     }
@@ -350,9 +336,9 @@ pub fn run(
     let unit = radius / spec.bulk_speed;
     let wall_area = radius * nz as f64 * dx; // per radian
     let (mut steps, mut windows) = (0u64, Vec::new());
-    let (mut window_end, mut calm, mut steady_at) = (spec.window * unit, 0u32, None);
+    let (mut window_end, mut steady, mut steady_at) =
+        (spec.window * unit, Steady::new(spec.tolerance), None);
     let (mut sum_wall, mut sum_drive, mut sum_t) = (0.0, 0.0, 0.0);
-    let mut previous: Option<f64> = None;
     let mut rows = vec![[0.0f64; 5]; nr]; // Σ dt (y, u, k, ε, 1) per row in the window
     loop {
         let t = cloud.time;
@@ -381,11 +367,9 @@ pub fn run(
         let (wall, by_drive) = (sum_wall / sum_t, sum_drive / sum_t);
         windows.push((cloud.time / unit, wall, by_drive));
         progress(cloud.time / unit, wall, by_drive);
-        let change = previous.map_or(f64::INFINITY, |p: f64| (wall / p - 1.0).abs());
-        calm = if change < spec.tolerance { calm + 1 } else { 0 };
-        previous = Some(wall);
-        let done = calm >= 2 || cloud.time / unit >= spec.end;
-        if calm >= 2 {
+        let calm = steady.close(wall);
+        let done = calm || cloud.time / unit >= spec.end;
+        if calm {
             steady_at = Some(cloud.time / unit);
         }
         if done {

@@ -42,6 +42,7 @@ use super::solver::{
 };
 use super::turbulence::KEpsilon;
 use crate::axisym::solver::WallFlux;
+use crate::developed::{Steady, check_shared};
 use crate::tait::Tait;
 
 /// What the channel cannot run.
@@ -211,21 +212,18 @@ impl ChannelSpec {
             ("window", self.window),
             ("end", self.end),
         ];
-        for (what, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(format!("{what} {v}: must be positive"));
-            }
-        }
+        check_shared(
+            &positive,
+            self.kernel_ratio,
+            self.velocity_diffusion,
+            self.cfl,
+            self.tolerance,
+        )
+        .map_err(ChannelError::Spec)?;
         if self.per_height < 3 {
             return bad(format!(
                 "{} rows across the half height: at least 3",
                 self.per_height
-            ));
-        }
-        if !(1.0..=2.0).contains(&self.kernel_ratio) {
-            return bad(format!(
-                "kernel ratio {}: the range is 1–2 spacings",
-                self.kernel_ratio
             ));
         }
         let cell = 4.0 * self.kernel.of_sphere(self.kernel_ratio);
@@ -240,18 +238,6 @@ impl ChannelSpec {
                 "correction {} × U_b: the range is 0–1",
                 self.shift_over_speed
             ));
-        }
-        if !(0.0..=1.0).contains(&self.velocity_diffusion) {
-            return bad(format!(
-                "velocity diffusion {}: the range is 0–1 (AUSM+-up's K_u: 0.75)",
-                self.velocity_diffusion
-            ));
-        }
-        if !(self.cfl > 0.0 && self.cfl <= 1.0) {
-            return bad(format!("CFL {}: the range is (0, 1]", self.cfl));
-        }
-        if !(self.tolerance > 0.0 && self.tolerance < 1.0) {
-            return bad(format!("tolerance {}: the range is (0, 1)", self.tolerance));
         }
         Ok(())
     }
@@ -368,9 +354,9 @@ pub fn run(
     let unit = height / spec.bulk_speed;
     let wall_area = side * side;
     let (mut steps, mut windows) = (0u64, Vec::new());
-    let (mut window_end, mut calm, mut steady_at) = (spec.window * unit, 0u32, None);
+    let (mut window_end, mut steady, mut steady_at) =
+        (spec.window * unit, Steady::new(spec.tolerance), None);
     let (mut sum_wall, mut sum_drive, mut sum_t) = (0.0, 0.0, 0.0);
-    let mut previous: Option<f64> = None;
     let mut rows = vec![[0.0f64; 6]; nz]; // Σ dt (z, u, k, ε, 1, ρ/ρ0) per row in the window
     let mut range = [f64::INFINITY, 0.0f64];
     loop {
@@ -410,13 +396,11 @@ pub fn run(
             wall_row_density: rows[nz - 1][5] / rows[nz - 1][4],
         });
         range = [f64::INFINITY, 0.0];
-        let change = previous.map_or(f64::INFINITY, |p: f64| (wall / p - 1.0).abs());
-        calm = if change < spec.tolerance { calm + 1 } else { 0 };
-        previous = Some(wall);
-        if calm >= 2 {
+        let calm = steady.close(wall);
+        if calm {
             steady_at = Some(cloud.time / unit);
         }
-        if calm >= 2 || cloud.time / unit >= spec.end {
+        if calm || cloud.time / unit >= spec.end {
             let u_tau = (wall / rho0).sqrt();
             let m = spec.turbulence.unwrap_or_default();
             let rows = rows
