@@ -344,8 +344,10 @@ pub enum Motion {
     #[default]
     Fluid,
     /// With the fluid's velocity along one axis only (0: r or x, 1: z or y), neither
-    /// corrected nor stopped: a fully developed flow along a periodic axis keeps its rows
-    /// of particles at their distances from the wall. Moving with the fluid, a sustained
+    /// corrected nor stopped (in 3-D, [`crate::three::solver::Cloud::motion`]: any axis,
+    /// with the correction's component along it): a fully developed flow along a periodic
+    /// axis keeps its rows of particles at their distances from the wall. Moving with the
+    /// fluid, a sustained
     /// shear drifts the rows off their radii (0.05 spacings over 50 R/U in a laminar pipe)
     /// until, at ~55 R/U, the arrangement collapses onto the wall (measured, README).
     Along(usize),

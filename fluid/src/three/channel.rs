@@ -170,7 +170,8 @@ pub struct ChannelReport {
     pub reynolds: f64,
     /// The wall shear from the fluid's force on the wall particles, Pa (last window's mean).
     pub wall_shear: f64,
-    /// The wall shear from the drive's momentum, ρ G H, Pa (last window's mean).
+    /// The wall shear from the drive's momentum, Σ m G over the wall's area (ρ G H), Pa
+    /// (last window's mean).
     pub drive_shear: f64,
     /// u_τ = √(τ_w/ρ₀) from the wall force, m/s.
     pub friction_velocity: f64,
@@ -367,7 +368,7 @@ pub fn run(
         let du = drive(&mut cloud);
         steps += 1;
         sum_wall += dt * cloud.wall_force[0] / wall_area;
-        sum_drive += rho0 * du * height;
+        sum_drive += total * du / wall_area;
         sum_t += dt;
         for &i in &fluid {
             let z = cloud.x[i][2];

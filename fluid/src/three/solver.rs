@@ -1171,18 +1171,22 @@ fn derivative(
         }
         v
     };
+    // Along one axis: the fluid's velocity and the correction's along it.
+    let along = match c.motion {
+        Motion::Along(a) => Some(a),
+        _ => None,
+    };
     let xdot: Vec<V3> = (0..n)
         .into_par_iter()
-        .map(|i| match kind[i] {
-            Kind::Wall => [0.0; 3],
-            Kind::Inlet => f.u[i],
-            // Along one axis: the fluid's velocity and the correction's along it.
-            Kind::Fluid if let Motion::Along(a) = c.motion => {
+        .map(|i| match (kind[i], along) {
+            (Kind::Wall, _) => [0.0; 3],
+            (Kind::Inlet, _) => f.u[i],
+            (Kind::Fluid, Some(a)) => {
                 let mut v = [0.0; 3];
                 v[a] = corrected(i, f.u[i])[a];
                 v
             }
-            Kind::Fluid => {
+            (Kind::Fluid, None) => {
                 let mut v = corrected(i, f.u[i]);
                 if c.wall_stop
                     && let Some((e, _, close)) = sides[i]
