@@ -896,18 +896,22 @@ fn reconstructed_jump(ui: P2, uj: P2, grads: ([[f64; 2]; 2], [[f64; 2]; 2]), d: 
 /// reconstruction.
 type Reconstruction = (Vec<P2>, Vec<[[f64; 2]; 2]>);
 
+/// A particle's velocity gradient and hoop strain ([`velocity_gradient`]).
+type GradientHoop = ([[f64; 2]; 2], f64);
+
 /// The consistent reconstruction ([`VelocityJump::Consistent`]) of every particle: its
 /// kernel's centroid offset δ_i = Σ_j ¼|d_ij|² Γ_ij/V_i (m) and its velocity gradient with
 /// a mirror wall's particles (`walls[i]`, empty for particle walls) as the extension of
 /// its own velocity `u[i]`: the approach through zero at the wall's surface, the velocity
 /// along the wall with the slope that carries the wall's stress, τ_w/(μ + μ_t) =
 /// (u_t/y)(μ + μ_w)/(μ + μ_t) (`mu` the particles' μ + μ_t, `mu_wall` the wall's μ + μ_w
-/// under k–ε; laminar: the no-slip line).
+/// under k–ε; laminar: the no-slip line). A particle without a mirror wall keeps its
+/// plain gradient, `plain[i]` ([`velocity_gradient`]'s).
 fn consistent_reconstruction(
     c: &Cloud,
     x: &[P2],
     g: &Geometry,
-    u: &[P2],
+    (u, plain): (&[P2], &[GradientHoop]),
     walls: &[Option<MirrorWall>],
     mu: Option<&[f64]>,
     mu_wall: Option<&[f64]>,
@@ -967,7 +971,7 @@ fn consistent_reconstruction(
                     })
                     .0
                 }
-                _ => gradient_with(i, x, &c.h, g, ui, |j| u[j]).0,
+                _ => plain[i].0,
             };
             (delta, grad)
         })
@@ -1055,8 +1059,16 @@ fn derivative(
             .map(|i| velocity_gradient(i, x, &c.h, g, &f.u))
             .collect()
     });
-    let centred: Option<Reconstruction> = consistent.then(|| {
-        consistent_reconstruction(c, x, g, &f.u, &walls, mu.as_deref(), mu_wall.as_deref())
+    let centred: Option<Reconstruction> = grads.as_deref().filter(|_| consistent).map(|plain| {
+        consistent_reconstruction(
+            c,
+            x,
+            g,
+            (&f.u, plain),
+            &walls,
+            mu.as_deref(),
+            mu_wall.as_deref(),
+        )
     });
     let laplacian = physics.viscous == Viscous::Laplacian;
     let s = mu

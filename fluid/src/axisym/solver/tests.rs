@@ -872,10 +872,11 @@ fn parabola_jumps(nr: usize) -> (Vec<f64>, Vec<f64>) {
                 .flatten()
         })
         .collect();
-    let plain: Vec<[[f64; 2]; 2]> = (0..n)
-        .map(|i| velocity_gradient(i, x, &c.h, g, &u).0)
+    let grads: Vec<([[f64; 2]; 2], f64)> = (0..n)
+        .map(|i| velocity_gradient(i, x, &c.h, g, &u))
         .collect();
-    let (delta, consistent) = consistent_reconstruction(&c, x, g, &u, &walls, None, None);
+    let plain: Vec<[[f64; 2]; 2]> = grads.iter().map(|gr| gr.0).collect();
+    let (delta, consistent) = consistent_reconstruction(&c, x, g, (&u, &grads), &walls, None, None);
     let scale = dx * dx / (radius * radius);
     let (mut a, mut b) = (vec![0.0f64; nr], vec![0.0f64; nr]);
     for i in 0..n {
