@@ -3,10 +3,12 @@
 //! against plane Poiseuille's 96/Re (README "Fully developed channel flow in 3-D"):
 //! `cargo run --release -p fluid --example channel3 -- --per-height N [--laminar]
 //! [--speed U] [--half-height H] [--nu NU] [--width W] [--kernel cube|sphere] [--sound S]
-//! [--window W] [--end E] [--tolerance T] [--velocity-jump consistent|reconstructed|raw] [--viscous
-//! laplacian|stress] [--motion along|fluid] [--interface exact|mean] [--shift S]
-//! [--velocity-diffusion K] [--cfl C] [--csv F]` (`--shift`: the particle-velocity
-//! correction's speed over U_b).
+//! [--window W] [--end E] [--tolerance T] [--velocity-jump consistent|reconstructed|raw]
+//! [--viscous laplacian|stress] [--motion along|fluid] [--interface exact|mean] [--shift S]
+//! [--velocity-diffusion K] [--cfl C] [--wall-normal plane|interactions]
+//! [--limit-jump minmod|none] [--csv F]`
+//! (`--shift`: the particle-velocity correction's speed over U_b; `--wall-normal`: the
+//! wall's normal its plane's, the default, or Σ Γ_ij over the wall neighbours).
 
 use anyhow::{Context, Result, bail};
 use fluid::three::Method;
@@ -68,6 +70,20 @@ fn main() -> Result<()> {
                     "fluid" => Motion::Fluid,
                     "along" => Motion::Along(0),
                     other => bail!("--motion {other}: fluid or along"),
+                }
+            }
+            "--wall-normal" => {
+                spec.plane_wall = match value()?.as_str() {
+                    "plane" => true,
+                    "interactions" => false,
+                    other => bail!("--wall-normal {other}: plane or interactions"),
+                }
+            }
+            "--limit-jump" => {
+                spec.limit_jump = match value()?.as_str() {
+                    "minmod" => true,
+                    "none" => false,
+                    other => bail!("--limit-jump {other}: minmod or none"),
                 }
             }
             "--interface" => {

@@ -2,7 +2,9 @@
 //! solver's check (`fluid::three::jet`):
 //! `cargo run --release -p fluid --example jet3 -- [--per-diameter N] [--method exact|surface:P|cube]
 //! [--quarter] [--cfl C] [--k-epsilon] [--pipe N | --developed] [--interface exact|mean]
-//! [--max-time S] [--tolerance T] [--no-axisym]`.
+//! [--max-time S] [--tolerance T] [--no-axisym] [--wall-normal plane|interactions]`
+//! (`--wall-normal`: the plate's normal its plane's, or Σ Γ_ij over the wall neighbours,
+//! the default).
 //! Defaults: 8 per diameter, the exact sphere geometry (`cube`: cube-supported kernels
 //! of the spheres' volume, `fluid::three::Kernel::Cube`), the whole jet (`--quarter`: the
 //! quarter between two symmetry planes, `fluid::three::jet::Domain::Quarter`), 10 ms, 2 % between windows, the acoustic CFL number 0.25 (`JetSpec::cfl`); the paper's
@@ -29,6 +31,7 @@ fn main() -> Result<()> {
     let (mut max_time, mut tolerance, mut method, mut axisym) =
         (0.01, 0.02, Kernel::Sphere(Method::Exact), true);
     let mut domain = Domain::Whole;
+    let mut plane_wall = false;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut value = |name: &str| args.next().with_context(|| format!("{name} needs a value"));
@@ -56,6 +59,13 @@ fn main() -> Result<()> {
             "--cfl" => spec.cfl = value("--cfl")?.parse().context("--cfl: a number")?,
             "--no-axisym" => axisym = false,
             "--quarter" => domain = Domain::Quarter,
+            "--wall-normal" => {
+                plane_wall = match value("--wall-normal")?.as_str() {
+                    "plane" => true,
+                    "interactions" => false,
+                    v => bail!("--wall-normal {v:?}: expected plane or interactions"),
+                }
+            }
             "--k-epsilon" => spec.turbulence = Some(fluid::axisym::turbulence::KEpsilon::default()),
             "--pipe" => {
                 let n = value("--pipe")?
@@ -101,6 +111,7 @@ fn main() -> Result<()> {
     let setup = Setup {
         kernel: method,
         domain,
+        plane_wall,
     };
     let r = run(&spec, setup, max_time, tolerance, |w, _| {
         println!(

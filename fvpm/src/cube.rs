@@ -326,12 +326,14 @@ pub fn geometry(x: &[V3], h: &[f64], nb: &Neighbours) -> Result<Geometry, Geomet
         real: x.len(),
         source: &[],
         flip: &[],
+        shift: &[],
     };
     geometry_mirrored(x, h, nb, none)
 }
 
 /// Mirror images among the cubes: cube `real + k` is cube `source[k]` (a particle,
-/// `source[k] < real`) reflected through the planes x_d = 0 of the axes `flip[k]`.
+/// `source[k] < real`) reflected through the planes x_d = 0 of the axes `flip[k]` and
+/// then moved by `shift[k]` (a periodic cell's image; empty: no image is moved).
 #[derive(Debug, Clone, Copy)]
 pub struct Mirrors<'a> {
     /// Number of particles (the cubes before the images).
@@ -340,30 +342,44 @@ pub struct Mirrors<'a> {
     pub source: &'a [usize],
     /// The axes each image is reflected on.
     pub flip: &'a [[bool; 3]],
+    /// Each image's move after its reflection, m (one per image, or none at all).
+    pub shift: &'a [V3],
 }
 
 /// [`geometry`] of particles `0..mirrors.real` and their images, at the particles' cost:
-/// the particles' rows computed, an image j' of j (on the axes f) given j's row reflected,
-/// A_{j'i} = R_f A_{ji'} with i' the mirror of i on f, when every neighbour of j' has its
-/// mirror among j's (else its row is computed). A_{j'i} depends only on the kernels
-/// covering B_i ∩ ∂B_{j'}; for the reflection to be exact, every kernel of the whole
-/// symmetric cloud that reaches a particle's cube must be there: the particles on the
-/// planes' positive sides and every one within 2 max h of a plane imaged (as the 3-D
-/// solver's images are; an image farther out never reaches a particle's cube). Then Γ
-/// between a particle and an image, and the particles' rows, are those [`geometry`]
-/// gives to round-off. An image's entries against other images and its volume are those
-/// of the whole symmetric cloud, not of the truncated one: read the particles' rows only.
+/// the particles' rows computed, an image j' = T(j) of j (T: x ↦ R_f x + s) given j's
+/// row reflected, A_{j'i} = R_f A_{j T⁻¹(i)}, when every neighbour i of j' has its
+/// T⁻¹(i) among j's neighbours (else its row is computed). A_{j'i} depends only on the
+/// kernels covering B_i ∩ ∂B_{j'}; for the reflection to be exact, every kernel of the
+/// whole symmetric (or periodic) cloud that reaches a particle's cube must be there: the
+/// particles on the planes' positive sides (in the cell) and every one within 2 max h of
+/// a plane (an end) imaged, as the 3-D solver's images are; an image farther out never
+/// reaches a particle's cube. Then Γ between a particle and an image, and the particles'
+/// rows, are those [`geometry`] gives to round-off (a reflection is exact in floating
+/// point, a move is not: a moved image's row is its source's, the direct computation's to
+/// round-off). An image's entries against other images and its volume are those of the
+/// whole cloud, not of the truncated one: read the particles' rows only.
 pub fn geometry_mirrored(
     x: &[V3],
     h: &[f64],
     nb: &Neighbours,
     mirrors: Mirrors,
 ) -> Result<Geometry, GeometryError> {
-    let Mirrors { real, source, flip } = mirrors;
+    let Mirrors {
+        real,
+        source,
+        flip,
+        shift,
+    } = mirrors;
     assert!(
         real <= x.len() && source.len() == x.len() - real && flip.len() == source.len(),
         "one source and one flip per image"
     );
+    assert!(
+        shift.is_empty() || shift.len() == source.len(),
+        "one shift per image, or none"
+    );
+    let moved = |k: usize| shift.get(k).copied().unwrap_or([0.0; 3]);
     for i in 0..x.len() {
         if !(x[i].iter().all(|v| v.is_finite()) && h[i].is_finite() && h[i] > 0.0) {
             return Err(GeometryError::Invalid { i });
@@ -389,14 +405,15 @@ pub fn geometry_mirrored(
         by_source[fill[q]] = k;
         fill[q] += 1;
     }
-    let image_of = |q: usize, m: u8| {
+    // q's image reflected on the axes of mask m and then moved by t.
+    let image_of = |q: usize, m: u8, t: V3| {
         by_source[first[q]..first[q + 1]]
             .iter()
-            .find(|&&k| mask(flip[k]) == m)
+            .find(|&&k| mask(flip[k]) == m && moved(k) == t)
             .map(|&k| real + k)
     };
     let reflected = |k: usize| -> Option<Row> {
-        let (j, f) = (source[k], flip[k]);
+        let (j, f, t) = (source[k], flip[k], moved(k));
         let m = mask(f);
         let from = &rows[j];
         let row = nb.row(real + k);
@@ -409,13 +426,18 @@ pub fn geometry_mirrored(
         };
         for (slot, &i) in row.iter().enumerate() {
             let i = i as usize;
-            // i's mirror on the axes f: a particle's image, or an image's source or
-            // another of its images.
+            // T⁻¹(i) = R_f (x_i − t): a particle's image, or an image's source or
+            // another of its images (i = R_g q + t_g: T⁻¹(i) = R_f R_g q + R_f (t_g − t)).
             let partner = if i < real {
-                image_of(i, m)?
+                image_of(i, m, reflect(t.map(|v| -v), f))?
             } else {
-                let (q, g) = (source[i - real], mask(flip[i - real]));
-                if g == m { q } else { image_of(q, g ^ m)? }
+                let (q, g, tg) = (source[i - real], mask(flip[i - real]), moved(i - real));
+                let back = reflect(std::array::from_fn(|d| tg[d] - t[d]), f);
+                if g == m && back == [0.0; 3] {
+                    q
+                } else {
+                    image_of(q, g ^ m, back)?
+                }
             };
             let at = nb.position(j, partner as u32)? - nb.offset[j];
             out.a[slot] = reflect(from.a[at], f);

@@ -105,6 +105,14 @@ pub struct ChannelSpec {
     /// channel's rows bunched along x until the row by the wall lost its mass at
     /// 96 H/U_b, README).
     pub shift_over_speed: f64,
+    /// Whether the wall's normal is its plane's, (0, 0, 1) (default; [`Cloud::wall_plane`]),
+    /// or Σ Γ_ij over each particle's wall neighbours (false), which tilts as the rows
+    /// slide past the wall's lattice and drags them (README).
+    pub plane_wall: bool,
+    /// The reconstructed jump limited by the raw one ([`Physics::limit_jump`]; default
+    /// on: without it the velocity diffusion carried momentum up the log law's gradient
+    /// and the profile stood 6–9 % above the log law from y⁺ 120 out, README).
+    pub limit_jump: bool,
     /// The averaging window, in H/U_b.
     pub window: f64,
     /// The steady test: the relative change of the window's mean wall shear.
@@ -132,6 +140,8 @@ impl Default for ChannelSpec {
             motion: Motion::Along(0),
             interface_velocity: InterfaceVelocity::Exact,
             shift_over_speed: 0.1,
+            plane_wall: true,
+            limit_jump: true,
             window: 40.0,
             tolerance: 5e-3,
             end: 4000.0,
@@ -265,6 +275,7 @@ impl ChannelSpec {
             velocity_diffusion: self.velocity_diffusion,
             viscous: self.viscous,
             velocity_jump: self.velocity_jump,
+            limit_jump: self.limit_jump,
             ..Physics::default()
         }
     }
@@ -323,6 +334,7 @@ pub fn run(
     .map_err(err0)?;
     cloud.wall_flux = WallFlux::Mirror;
     cloud.wall_spacing = dx;
+    cloud.wall_plane = spec.plane_wall.then_some([0.0, 0.0, 1.0]);
     cloud.motion = spec.motion;
     cloud.interface_velocity = spec.interface_velocity;
     cloud.shift = spec.shift_over_speed * spec.bulk_speed;

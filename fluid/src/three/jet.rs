@@ -157,6 +157,7 @@ pub fn physics(spec: &JetSpec) -> Physics {
         pressure_floor: p.pressure_floor,
         velocity_diffusion: p.velocity_diffusion,
         velocity_jump: p.velocity_jump,
+        limit_jump: false,
         viscous: p.viscous,
     }
 }
@@ -361,6 +362,10 @@ pub struct Setup {
     pub kernel: Kernel,
     /// The whole jet or a quarter.
     pub domain: Domain,
+    /// Whether the plate's normal is its plane's, (0, 0, −1) ([`Cloud::wall_plane`]), or
+    /// Σ Γ_ij over each particle's wall neighbours (false, default: the jet's numbers in
+    /// the README were made so; the channel's default is the plane, README).
+    pub plane_wall: bool,
 }
 
 impl From<Kernel> for Setup {
@@ -368,6 +373,7 @@ impl From<Kernel> for Setup {
         Self {
             kernel,
             domain: Domain::Whole,
+            plane_wall: false,
         }
     }
 }
@@ -392,7 +398,11 @@ pub fn run(
     supported(spec)?;
     let started = Instant::now();
     let dx = 2.0 * spec.radius / spec.per_diameter as f64;
-    let Setup { kernel, domain } = setup.into();
+    let Setup {
+        kernel,
+        domain,
+        plane_wall,
+    } = setup.into();
     let h = kernel.of_sphere(spec.kernel_ratio * dx);
     let physics = physics(spec);
     let axisym = spec.physics();
@@ -458,6 +468,7 @@ pub fn run(
     cloud.wall_stop = spec.wall_stop;
     cloud.interface_velocity = spec.interface_velocity;
     cloud.wall_spacing = dx;
+    cloud.wall_plane = plane_wall.then_some([0.0, 0.0, -1.0]);
     cloud.turbulence = spec.turbulence;
     for i in first..cloud.x.len() {
         let k = (i - first) % columns.len();

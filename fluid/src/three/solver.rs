@@ -63,6 +63,12 @@ pub struct Physics {
     /// What the velocity diffusion acts on (raw, reconstructed, or reconstructed from
     /// the kernels' centroids with a mirror wall's velocity extended: consistent).
     pub velocity_jump: VelocityJump,
+    /// The reconstructed jump limited by the raw one (minmod: none where the two differ
+    /// in sign, else the smaller): a reconstruction across a curved profile (the log
+    /// law's by a wall) can turn the jump against the velocities' own difference, and the
+    /// velocity diffusion then carries momentum up the gradient (the 3-D channel, README).
+    /// Off by default (the jet's numbers were made without it).
+    pub limit_jump: bool,
     /// How the viscous force is discretised.
     pub viscous: Viscous,
 }
@@ -78,6 +84,7 @@ impl Default for Physics {
             pressure_floor: f64::NEG_INFINITY,
             velocity_diffusion: crate::ausm_plus::K_U,
             velocity_jump: VelocityJump::Reconstructed,
+            limit_jump: false,
             viscous: Viscous::Stress,
         }
     }
@@ -175,24 +182,10 @@ impl Images {
 
     /// The positions `x` (m, one per particle) followed by their images'.
     pub(crate) fn place(&self, x: &[V3]) -> Vec<V3> {
-        let mut out = Vec::with_capacity(x.len() + self.len());
-        out.extend_from_slice(x);
-        out.extend(
-            self.source
-                .iter()
-                .zip(&self.flip)
-                .zip(&self.shift)
-                .map(|((&s, &f), t)| {
-                    let r = reflect(x[s], f);
-                    std::array::from_fn(|d| r[d] + t[d])
-                }),
-        );
-        out
-    }
-
-    /// Whether an image is moved (a periodic cell's), not only reflected.
-    fn moved(&self) -> bool {
-        self.shift.iter().any(|t| t.iter().any(|&v| v != 0.0))
+        self.extend_moved(x, |p, f, t| {
+            let r = reflect(p, f);
+            std::array::from_fn(|d| r[d] + t[d])
+        })
     }
 
     /// Number of images.
@@ -208,13 +201,19 @@ impl Images {
     /// `v` (one entry per particle) followed by its images' entries, `mirror` mapping a
     /// source's entry to its image's.
     pub(crate) fn extend<T: Copy>(&self, v: &[T], mirror: impl Fn(T, [bool; 3]) -> T) -> Vec<T> {
+        self.extend_moved(v, |e, f, _| mirror(e, f))
+    }
+
+    /// [`Images::extend`] with each image's move too: `mirror(entry, flip, shift)`.
+    fn extend_moved<T: Copy>(&self, v: &[T], mirror: impl Fn(T, [bool; 3], V3) -> T) -> Vec<T> {
         let mut out = Vec::with_capacity(v.len() + self.len());
         out.extend_from_slice(v);
         out.extend(
             self.source
                 .iter()
                 .zip(&self.flip)
-                .map(|(&s, &f)| mirror(v[s], f)),
+                .zip(&self.shift)
+                .map(|((&s, &f), &t)| mirror(v[s], f, t)),
         );
         out
     }
@@ -299,6 +298,12 @@ pub struct Cloud {
     /// The wall particles' spacing, m (the distance to a mirror wall's surface is the
     /// nearest wall particle's less half of it).
     pub wall_spacing: f64,
+    /// The walls' unit normal (into them) when they are one plane, or none. A fluid
+    /// particle's wall normal is then the plane's, not Σ Γ_ij over its wall neighbours,
+    /// which tilts as the particle slides past the wall particles' lattice: a tilted
+    /// normal gives a particle sliding along the wall an approach speed, and the mirror
+    /// wall's Riemann problem turns it into a drag (README, the 3-D channel).
+    pub wall_plane: Option<V3>,
     /// The fluid's force on each wall particle over the last step, N (0 for the others).
     pub wall_load: Vec<V3>,
     /// The turbulence model (none: laminar, and nothing is paid for it).
@@ -446,6 +451,7 @@ impl Cloud {
             wall_flux: WallFlux::Particle,
             wall_stop: false,
             wall_spacing: 0.0,
+            wall_plane: None,
             wall_load: vec![[0.0; 3]; n],
             turbulence: None,
             k: vec![0.0; n],
@@ -474,7 +480,7 @@ impl Cloud {
             (&self.x, &self.kind, &self.h),
             &own,
             (&self.neighbours, &self.geometry),
-            self.turbulence.is_some(),
+            self.turbulence.is_some().then_some(self.wall_plane),
         ))
     }
 
@@ -700,14 +706,15 @@ pub(crate) fn geometry_at(
         }
     };
     let found = match kernel {
-        // The images' rows are their sources' reflected, at no geometry cost of their own
-        // (a moved image's row is computed as a particle's: partial, and not read).
-        Kernel::Cube if !images.moved() => {
+        // The images' rows are their sources' reflected (and moved), at no geometry cost
+        // of their own.
+        Kernel::Cube => {
             let nb = Neighbours::find_cubes(&xe, &he);
             let mirrors = cube::Mirrors {
                 real: x.len(),
                 source: &images.source,
                 flip: &images.flip,
+                shift: &images.shift,
             };
             cube::geometry_mirrored(&xe, &he, &nb, mirrors)
                 .map(|g| (nb, g))
@@ -825,13 +832,14 @@ pub(crate) fn wall_distance(nearest: f64, spacing: f64) -> f64 {
 }
 
 /// What particle `i` sees of the wall particles among its neighbours ([`Side`]); none
-/// without a wall neighbour.
+/// without a wall neighbour. The normal is `plane`'s when the walls are one plane
+/// ([`Cloud::wall_plane`]), else Σ Γ_ij over the wall neighbours.
 fn wall_side(
     i: usize,
     (kind, h): (&[Kind], &[f64]),
     x: &[V3],
-    nb: &Neighbours,
-    g: &Geometry,
+    (nb, g): (&Neighbours, &Geometry),
+    plane: Option<V3>,
 ) -> Option<Side> {
     let (mut nearest, mut close, mut normal) = (f64::INFINITY, f64::INFINITY, [0.0; 3]);
     let gam = &g.gamma[nb.offset[i]..nb.offset[i + 1]];
@@ -850,7 +858,8 @@ fn wall_side(
         }
     }
     let len = norm(normal);
-    (nearest.is_finite() && len > 0.0).then(|| (normal.map(|v| v / len), nearest, close))
+    let normal = plane.unwrap_or_else(|| normal.map(|v| v / len));
+    (nearest.is_finite() && len > 0.0).then_some((normal, nearest, close))
 }
 
 /// The particles then their images at one state.
@@ -869,15 +878,15 @@ pub(crate) struct Extended {
 }
 
 /// The particles at `x` (kinds, kernels), their fields `own`, then their `images`'; with
-/// `sides`, what each non-wall particle sees of the walls at neighbours and geometry
-/// `(nb, g)` (an image's own geometry row is partial and not read: its side is its
-/// source's reflected).
+/// `sides` (the walls' plane, if one: [`Cloud::wall_plane`]), what each non-wall particle
+/// sees of the walls at neighbours and geometry `(nb, g)` (an image's own geometry row is
+/// partial and not read: its side is its source's reflected).
 pub(crate) fn extended(
     images: &Images,
     (x, kind, h): (&[V3], &[Kind], &[f64]),
     own: &Fields,
     (nb, g): (&Neighbours, &Geometry),
-    sides: bool,
+    sides: Option<Option<V3>>,
 ) -> Extended {
     let n = x.len();
     let f = Fields {
@@ -889,12 +898,12 @@ pub(crate) fn extended(
     let x = images.place(x);
     let kind = images.extend(kind, |v, _| v);
     let h = images.extend(h, |v, _| v);
-    let sides = if sides {
+    let sides = if let Some(plane) = sides {
         let own: Vec<Option<Side>> = (0..n)
             .into_par_iter()
             .map(|i| {
                 (kind[i] != Kind::Wall)
-                    .then(|| wall_side(i, (&kind, &h), &x, nb, g))
+                    .then(|| wall_side(i, (&kind, &h), &x, (nb, g), plane))
                     .flatten()
             })
             .collect();
@@ -964,14 +973,15 @@ type Reconstruction = (Vec<V3>, Vec<[[f64; 3]; 3]>);
 /// the wall's surface, the velocity along the wall with the slope that carries the
 /// wall's stress, τ_w/(μ + μ_t) — `slope(i)` is (μ + μ_w)/(μ + μ_t), 1 when laminar (the
 /// no-slip line). The distance to the wall's surface is read along its normal, half the
-/// wall `spacing` short of the nearest wall particle's projection.
+/// wall `spacing` short of the nearest wall particle's projection. A particle without a
+/// mirror wall keeps its plain gradient, `plain[i]` ([`velocity_gradient`]'s).
 #[allow(clippy::too_many_arguments)]
 fn consistent_reconstruction(
     n: usize,
     images: &Images,
     (x, kind): (&[V3], &[Kind]),
     (nb, g): (&Neighbours, &Geometry),
-    u: &[V3],
+    (u, plain): (&[V3], &[[[f64; 3]; 3]]),
     walls: &[Option<MirrorWall>],
     slope: impl Fn(usize) -> f64 + Sync,
     spacing: f64,
@@ -1017,7 +1027,7 @@ fn consistent_reconstruction(
                         std::array::from_fn(|k| sn * un[k] + st * ut[k])
                     })
                 }
-                _ => gradient_with(i, nb, g, ui, |j| u[j]),
+                _ => plain[i],
             };
             (delta, grad)
         })
@@ -1074,7 +1084,7 @@ fn derivative(
         (x, &c.kind, &c.h),
         &own,
         (nb, g),
-        mirror || c.wall_stop || c.turbulence.is_some(),
+        (mirror || c.wall_stop || c.turbulence.is_some()).then_some(c.wall_plane),
     );
     let (x, kind, h) = (&x[..], &kind[..], &h[..]);
     let walls: Vec<Option<MirrorWall>> = if mirror {
@@ -1117,8 +1127,10 @@ fn derivative(
             .collect();
         images.extend(&own, mirrored_gradient)
     });
-    let centred: Option<Reconstruction> =
-        (reconstruct && physics.velocity_jump == VelocityJump::Consistent).then(|| {
+    let centred: Option<Reconstruction> = grads
+        .as_deref()
+        .filter(|_| reconstruct && physics.velocity_jump == VelocityJump::Consistent)
+        .map(|plain| {
             let slope = |i: usize| {
                 let m = mu(i);
                 if m > 0.0 { mu_wall(i) / m } else { 1.0 }
@@ -1128,7 +1140,7 @@ fn derivative(
                 images,
                 (x, kind),
                 (nb, g),
-                &f.u,
+                (&f.u, &plain[..n]),
                 &walls,
                 slope,
                 c.wall_spacing,
@@ -1299,6 +1311,17 @@ fn derivative(
                                 reconstructed_jump(f.u[i], f.u[j], &cg[i], &cg[j], dc, n)
                             }
                             None => reconstructed_jump(f.u[i], f.u[j], &gr[i], &gr[j], d, n),
+                        })
+                        .map(|jump| {
+                            if !physics.limit_jump {
+                                return jump;
+                            }
+                            let raw = dot(sub(f.u[j], f.u[i]), n);
+                            if jump * raw <= 0.0 {
+                                0.0
+                            } else {
+                                jump.signum() * jump.abs().min(raw.abs())
+                            }
                         });
                     flux_up_jump(
                         &me,

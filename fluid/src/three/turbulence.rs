@@ -14,8 +14,8 @@
 //!
 //! Next to a wall (a fluid particle with a wall particle among its neighbours), y_P is
 //! the distance to the wall's surface (the nearest wall particle's less half the wall
-//! spacing, as the mirror wall's), U_P the speed along the wall (normal Σ Γ_ij over the
-//! wall neighbours): above y⁺_lam = 11.53 the log law gives τ_w, the production
+//! spacing, as the mirror wall's), U_P the speed along the wall (normal the walls' plane's,
+//! [`super::solver::Cloud::wall_plane`], or Σ Γ_ij over the wall neighbours): above y⁺_lam = 11.53 the log law gives τ_w, the production
 //! τ_w u_τ/(κ y_P) and ε = C_μ^¾ k^{3/2}/(κ y_P); the wall's two-point traction takes
 //! μ + μ_w = τ_w y_P/U_P, the particle's faces to the water μ + ρ C_μ k²/ε. A wall
 //! particle's μ_t is the mean μ_w of its fluid neighbours next to it (a wall of particles

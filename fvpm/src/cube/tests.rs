@@ -292,6 +292,40 @@ fn mirrored_block(drop: &[usize]) -> MirroredBlock {
     (x, h, real, source, flip)
 }
 
+/// Γ, volumes and boundary vectors of the particles (`0..real`) in `taken` against
+/// `direct` (to 10⁻¹²), `entry(i, e)` seeing each compared entry's difference e; the
+/// number compared and the number of entries between images that differ (by more than
+/// 10⁻⁶: the whole cloud's where the truncated one's edge is).
+fn compare_rows(
+    nb: &Neighbours,
+    (direct, taken): (&Geometry, &Geometry),
+    real: usize,
+    mut entry: impl FnMut(usize, f64),
+) -> (usize, usize) {
+    let tol = 1e-12;
+    let (mut compared, mut whole_cloud) = (0, 0);
+    for i in 0..direct.volume.len() {
+        for (s, &j) in nb.row(i).iter().enumerate() {
+            let k = nb.offset[i] + s;
+            let e = norm(sub(direct.gamma[k], taken.gamma[k]));
+            if i < real || (j as usize) < real {
+                assert!(e < tol, "Γ_{i},{j} {e:e}");
+                compared += 1;
+                entry(i, e);
+            } else if e > 1e-6 {
+                whole_cloud += 1;
+            }
+        }
+    }
+    for i in 0..real {
+        let e = (direct.volume[i] - taken.volume[i]).abs();
+        assert!(e < tol, "V_{i} {e:e}");
+        let e = norm(sub(direct.boundary[i], taken.boundary[i]));
+        assert!(e < tol, "Γ_{i}^b {e:e}");
+    }
+    (compared, whole_cloud)
+}
+
 #[test]
 fn images_take_their_sources_rows_reflected() {
     // Whole, and with images missing: the rows that meet them are computed, the rest
@@ -306,33 +340,98 @@ fn images_take_their_sources_rows_reflected() {
             real,
             source: &source,
             flip: &flip,
+            shift: &[],
         };
         let by_reflection = geometry_mirrored(&x, &h, &nb, mirrors).unwrap();
-        let tol = 1e-12;
-        let (mut compared, mut whole_cloud) = (0, 0);
-        for i in 0..x.len() {
-            for (s, &j) in nb.row(i).iter().enumerate() {
-                let k = nb.offset[i] + s;
-                let e = norm(sub(direct.gamma[k], by_reflection.gamma[k]));
-                if i < real || (j as usize) < real {
-                    assert!(e < tol, "Γ_{i},{j} {e:e} (drop {drop:?})");
-                    compared += 1;
-                } else if e > 1e-6 {
-                    // Between images at the truncated cloud's edge: the whole cloud's.
-                    whole_cloud += 1;
-                }
-            }
-        }
-        assert!(compared > 900, "{compared}");
+        let (compared, whole_cloud) = compare_rows(&nb, (&direct, &by_reflection), real, |_, _| {});
+        assert!(compared > 900, "{compared} (drop {drop:?})");
         assert!(
             whole_cloud > 0,
             "the images' rows were computed, not reflected"
         );
-        for i in 0..real {
-            let e = (direct.volume[i] - by_reflection.volume[i]).abs();
-            assert!(e < tol, "V_{i} {e:e}");
-            let e = norm(sub(direct.boundary[i], by_reflection.boundary[i]));
-            assert!(e < tol, "Γ_{i}^b {e:e}");
+    }
+}
+
+#[test]
+fn moved_images_take_their_sources_rows() {
+    // A jittered 4 × 4 × 3 block in a cell periodic along x and y (4 m) on the symmetry
+    // plane z = 0, with the images the 3-D solver makes (every particle within two kernel
+    // sizes of an end or the plane, moved a cell and reflected, the corners' by every
+    // combination): the images' rows taken from their sources' (a move is not exact in
+    // floating point) give the particles' Γ, volumes and boundary vectors of the direct
+    // computation over the same cloud to 10⁻¹².
+    let mut lcg = Lcg(5);
+    let (mut x, mut h) = (Vec::new(), Vec::new());
+    let l = 4.0;
+    for i in 0..4 {
+        for j in 0..4 {
+            for k in 0..3 {
+                let mut r = || 0.3 * (lcg.uniform() - 0.5);
+                x.push([
+                    0.5 + i as f64 + r(),
+                    0.5 + j as f64 + r(),
+                    0.5 + k as f64 + r(),
+                ]);
+                h.push(0.6 + 0.2 * lcg.uniform());
+            }
         }
     }
+    let real = x.len();
+    let reach = 2.0 * h.iter().fold(0.0_f64, |m, &v| m.max(v));
+    let (mut source, mut flip, mut shift) = (Vec::new(), Vec::new(), Vec::new());
+    for q in 0..real {
+        let p = x[q];
+        let moves = |d: usize| {
+            let mut m = vec![0.0];
+            if p[d] < reach {
+                m.push(l);
+            }
+            if p[d] >= l - reach {
+                m.push(-l);
+            }
+            m
+        };
+        for &sx in &moves(0) {
+            for &sy in &moves(1) {
+                for fz in [false, true] {
+                    if (sx, sy, fz) == (0.0, 0.0, false) || (fz && p[2] >= reach) {
+                        continue;
+                    }
+                    source.push(q);
+                    flip.push([false, false, fz]);
+                    shift.push([sx, sy, 0.0]);
+                }
+            }
+        }
+    }
+    for k in 0..source.len() {
+        let r = reflect(x[source[k]], flip[k]);
+        x.push(std::array::from_fn(|d| r[d] + shift[k][d]));
+        h.push(h[source[k]]);
+    }
+    assert!(source.len() > real, "{} images", source.len());
+    let nb = Neighbours::find_cubes(&x, &h);
+    let direct = geometry(&x, &h, &nb).unwrap();
+    let mirrors = Mirrors {
+        real,
+        source: &source,
+        flip: &flip,
+        shift: &shift,
+    };
+    let taken = geometry_mirrored(&x, &h, &nb, mirrors).unwrap();
+    let moved = |i: usize| i >= real && shift[i - real] != [0.0; 3];
+    // A moved image's row taken from its source's differs from the direct one by
+    // round-off (a computed row would be the direct one bit for bit).
+    let mut rounded = 0;
+    let (compared, whole_cloud) = compare_rows(&nb, (&direct, &taken), real, |i, e| {
+        if moved(i) && e > 0.0 {
+            rounded += 1;
+        }
+    });
+    assert!(compared > 1500, "{compared}");
+    assert!(whole_cloud > 0, "the images' rows were computed, not taken");
+    assert!(
+        rounded > 100,
+        "{rounded}: the moved images' rows were computed, not taken"
+    );
 }

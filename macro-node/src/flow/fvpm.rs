@@ -300,6 +300,7 @@ pub fn field_in(
                 Some("quarter") => fluid::three::jet::Domain::Quarter,
                 _ => fluid::three::jet::Domain::Whole,
             },
+            plane_wall: false,
         };
         let r = fluid::three::jet::run(&spec, setup, MAX_TRANSITS * transit, TOLERANCE, |w, _| {
             progress(&Window {

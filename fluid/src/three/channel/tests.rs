@@ -98,3 +98,59 @@ fn a_channel_out_of_range_is_refused_by_name() {
         );
     }
 }
+
+#[test]
+fn the_k_epsilon_channel_in_3d_at_four_rows_has_blasius_friction_and_the_log_law() {
+    // The jet's Re = 3 × 10⁴ on 4H with k–ε and the wall function (`ChannelSpec`'s
+    // defaults: the wall's plane normal, the limited jump) at 4 rows, run to 12 H/U_b
+    // from the 1/7 law at the bulk speed (2,486 steps): measured τ_w 306 Pa, f +2.1 % of
+    // Blasius on 4H (−7.1 % of Dean's), u⁺ +3.3 / +0.2 / −0.3 / −1.8 % off the log law at
+    // y⁺ 52 / 156 / 260 / 363. The test holds f within 10 % of Blasius on 4H (the
+    // issue's), every row within 6 % of the log law, the drive's momentum the wall's
+    // force to 10⁻⁴ (the windows are not yet steady) and the density within 0.2 % of ρ0:
+    // the coarse guard of what the 8- to 16-row channels measure (README).
+    let spec = ChannelSpec {
+        per_height: 4,
+        window: 4.0,
+        tolerance: 1e-12,
+        end: 12.0,
+        ..ChannelSpec::default()
+    };
+    let r = run(&spec, |_| {}).unwrap();
+    assert_eq!(r.windows.len(), 3, "{:?}", r.windows);
+    let error = r.friction_factor / r.blasius - 1.0;
+    assert!(
+        error.abs() < 0.1,
+        "f {} against Blasius's {} on 4H",
+        r.friction_factor,
+        r.blasius
+    );
+    assert!(
+        (r.drive_shear / r.wall_shear - 1.0).abs() < 1e-4,
+        "drive {} Pa, wall {} Pa",
+        r.drive_shear,
+        r.wall_shear
+    );
+    assert_eq!(r.rows.len(), 4);
+    assert!(
+        (30.0..70.0).contains(&r.rows[0].y_plus),
+        "the row by the wall at y⁺ {}",
+        r.rows[0].y_plus
+    );
+    for (l, row) in r.rows.iter().enumerate() {
+        let off = row.u_plus / row.log_law - 1.0;
+        assert!(
+            off.abs() < 0.06,
+            "row {l} at y⁺ {}: u⁺ {} against the log law's {}",
+            row.y_plus,
+            row.u_plus,
+            row.log_law
+        );
+        assert!(row.k > 0.0 && row.epsilon > 0.0, "row {l}: {row:?}");
+        assert!(
+            (row.density_ratio - 1.0).abs() < 2e-3,
+            "row {l}: density {} ρ0",
+            row.density_ratio
+        );
+    }
+}

@@ -662,7 +662,7 @@ fn the_consistent_reconstruction_extends_couette_flow_into_a_mirror_wall() {
             (&c.x, &c.kind, &c.h),
             &own,
             (&c.neighbours, &c.geometry),
-            true,
+            Some(None),
         );
         let walls: Vec<Option<MirrorWall>> = st
             .sides
@@ -674,12 +674,15 @@ fn the_consistent_reconstruction_extends_couette_flow_into_a_mirror_wall() {
                 })
             })
             .collect();
+        let plain: Vec<[[f64; 3]; 3]> = (0..n)
+            .map(|i| velocity_gradient(i, &c.neighbours, &c.geometry, &st.f.u))
+            .collect();
         let (delta, grads) = consistent_reconstruction(
             n,
             &c.images,
             (&st.x, &st.kind),
             (&c.neighbours, &c.geometry),
-            &st.f.u,
+            (&st.f.u, &plain),
             &walls,
             |_| 1.0,
             dx,
@@ -698,11 +701,10 @@ fn the_consistent_reconstruction_extends_couette_flow_into_a_mirror_wall() {
             checked += 1;
             if walls[i].is_some() {
                 wall_row += 1;
-                let plain = velocity_gradient(i, &c.neighbours, &c.geometry, &st.f.u);
                 assert!(
-                    (plain[0][2] / -shear - 1.0).abs() > 0.02,
+                    (plain[i][0][2] / -shear - 1.0).abs() > 0.02,
                     "{kernel:?}: the plain gradient {} by the wall",
-                    plain[0][2]
+                    plain[i][0][2]
                 );
             }
         }
@@ -1097,6 +1099,84 @@ fn water_sliding_over_a_mirror_wall_feels_the_log_laws_stress() {
             checked,
             4 * rows,
             "{kernel:?}: {checked} particles next to the wall"
+        );
+    }
+}
+
+#[test]
+fn a_stream_along_a_plane_mirror_wall_is_dragged_only_by_a_tilted_normal() {
+    // Inviscid water streaming at U = 1 m/s along x under a mirror wall (two layers of
+    // wall particles above z = 4Δx) in a cell periodic along x and y (5Δx) on a symmetry
+    // plane, the fluid particles jittered by up to ±0.2 Δx along x (three seeds), moving
+    // with the water; the velocity diffusion on the raw jump (nil between the fluid
+    // particles: a reconstructed one reads the wall particles at rest). With the wall's
+    // normal its plane's (`Cloud::wall_plane`) no fluid particle feels a force (10⁻¹² of
+    // ρ a U Δx²; measured 1.6 × 10⁻¹⁵): nothing approaches the wall. With Σ Γ_ij over the
+    // wall neighbours the normal tilts, the sliding particles approach the wall along it
+    // and the mirror's Riemann problem pushes them back along the tilt: the stream is
+    // dragged at every seed (measured over ten seeds: 0.3–1.1 × 10⁻³ N on spheres,
+    // 7–16 × 10⁻³ N on cubes; the test asks for 10⁻³ ρ a U Δx², 10⁻⁴ N).
+    let dx = 1e-3;
+    let physics = Physics {
+        gravity: [0.0; 3],
+        viscosity: 0.0,
+        velocity_jump: VelocityJump::Raw,
+        ..Physics::default()
+    };
+    let scale = 998.2 * 100.0 * 1.0 * dx * dx;
+    for (kernel, seed) in KERNELS
+        .into_iter()
+        .flat_map(|k| (1..4).map(move |s| (k, s)))
+    {
+        let (mut x, mut kind) = (Vec::new(), Vec::new());
+        let mut r = jitter(seed);
+        for l in 0..6 {
+            for i in 0..5 {
+                for j in 0..5 {
+                    let off = if l < 4 { 0.4 * r() * dx } else { 0.0 };
+                    let at = |c: usize| (c as f64 + 0.5) * dx;
+                    x.push([at(i) + off, at(j), at(l)]);
+                    kind.push(if l < 4 { Kind::Fluid } else { Kind::Wall });
+                }
+            }
+        }
+        let n = x.len();
+        let side = 5.0 * dx;
+        let mut c = Cloud::at_rest_in(
+            x,
+            vec![kernel.of_sphere(1.2 * dx); n],
+            kind.clone(),
+            &vec![998.2; n],
+            kernel,
+            [false, false, true],
+            [Some(side), Some(side), None],
+        )
+        .unwrap();
+        c.wall_flux = WallFlux::Mirror;
+        c.wall_spacing = dx;
+        for i in 0..n {
+            if kind[i] == Kind::Fluid {
+                c.momentum[i] = [c.mass[i], 0.0, 0.0];
+            }
+        }
+        // The stream's x force and the largest force on a fluid particle, N.
+        let forces = |c: &Cloud| -> (f64, f64) {
+            let d = rates(c, &physics);
+            let fluid = (0..n).filter(|&i| kind[i] == Kind::Fluid);
+            let largest = fluid.clone().map(|i| norm(d.dq[i])).fold(0.0, f64::max);
+            (fluid.map(|i| d.dq[i][0]).sum::<f64>(), largest)
+        };
+        c.wall_plane = Some([0.0, 0.0, 1.0]);
+        let (_, largest) = forces(&c);
+        assert!(
+            largest < 1e-12 * scale,
+            "{kernel:?} seed {seed}: a force of {largest:e} N with the plane's normal"
+        );
+        c.wall_plane = None;
+        let (drag, _) = forces(&c);
+        assert!(
+            drag < -1e-3 * scale,
+            "{kernel:?} seed {seed}: the tilted normal's drag {drag:e} N"
         );
     }
 }
