@@ -5,7 +5,8 @@
 //! [--radius R] [--length L] [--sound S] [--start power|uniform] [--window W] [--end E]
 //! [--tolerance T] [--velocity-jump consistent|reconstructed|raw] [--viscous
 //! laplacian|stress] [--motion along|fluid|fixed] [--interface exact|mean]
-//! [--velocity-diffusion K] [--csv F]`.
+//! [--velocity-diffusion K] [--wall-normal plane|interactions] [--limit-jump minmod|none]
+//! [--csv F]`.
 
 use anyhow::{Context, Result, bail};
 use fluid::axisym::pipe::{PipeSpec, PipeStart, run};
@@ -66,6 +67,20 @@ fn main() -> Result<()> {
                     "along" => Motion::Along(1),
                     "fixed" => Motion::Fixed,
                     other => bail!("--motion {other}: fluid, along or fixed"),
+                }
+            }
+            "--wall-normal" => {
+                spec.plane_wall = match value()?.as_str() {
+                    "plane" => true,
+                    "interactions" => false,
+                    other => bail!("--wall-normal {other}: plane or interactions"),
+                }
+            }
+            "--limit-jump" => {
+                spec.limit_jump = match value()?.as_str() {
+                    "minmod" => true,
+                    "none" => false,
+                    other => bail!("--limit-jump {other}: minmod or none"),
                 }
             }
             "--interface" => {

@@ -342,6 +342,7 @@ impl JetSpec {
             pressure_floor: self.pressure_floor,
             velocity_diffusion: self.velocity_diffusion,
             velocity_jump: self.velocity_jump,
+            limit_jump: false,
             viscous: self.viscous,
         }
     }

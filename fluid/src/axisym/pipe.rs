@@ -104,6 +104,12 @@ pub struct PipeSpec {
     /// How the particles move (default: with the water's axial velocity, so that the rows
     /// keep their radii; [`Motion`]).
     pub motion: Motion,
+    /// Whether the wall's normal is its line's, (1, 0) ([`Cloud::wall_plane`]), or Σ Γ_ij
+    /// over each particle's wall neighbours (false, default).
+    pub plane_wall: bool,
+    /// The reconstructed jump limited by the raw one ([`Physics::limit_jump`]; default
+    /// off).
+    pub limit_jump: bool,
     /// The averaging window, in R/U_b.
     pub window: f64,
     /// The steady test: the relative change of the window's mean wall shear.
@@ -130,6 +136,8 @@ impl Default for PipeSpec {
             start: PipeStart::default(),
             interface_velocity: InterfaceVelocity::Exact,
             motion: Motion::Along(1),
+            plane_wall: false,
+            limit_jump: false,
             window: 20.0,
             tolerance: 5e-3,
             end: 2000.0,
@@ -260,6 +268,7 @@ impl PipeSpec {
             velocity_diffusion: self.velocity_diffusion,
             viscous: self.viscous,
             velocity_jump: self.velocity_jump,
+            limit_jump: self.limit_jump,
             ..Physics::default()
         }
     }
@@ -306,6 +315,7 @@ pub fn run(
     .map_err(err0)?;
     cloud.wall_flux = WallFlux::Mirror;
     cloud.wall_spacing = dx;
+    cloud.wall_plane = spec.plane_wall.then_some([1.0, 0.0]);
     cloud.interface_velocity = spec.interface_velocity;
     cloud.motion = spec.motion;
     cloud.turbulence = spec.turbulence;

@@ -78,6 +78,9 @@ pub struct Physics {
     pub velocity_diffusion: f64,
     /// What the velocity diffusion acts on between two fluid particles ([`VelocityJump`]).
     pub velocity_jump: VelocityJump,
+    /// The reconstructed jump limited by the raw one (minmod; off by default: the
+    /// numbers in the README were made without it; [`crate::three::solver::Physics::limit_jump`]).
+    pub limit_jump: bool,
     /// How the viscous (and eddy-viscous) force is discretised ([`Viscous`]).
     pub viscous: Viscous,
 }
@@ -147,6 +150,7 @@ impl Default for Physics {
             pressure_floor: f64::NEG_INFINITY,
             velocity_diffusion: crate::ausm_plus::K_U,
             velocity_jump: VelocityJump::default(),
+            limit_jump: false,
             viscous: Viscous::default(),
         }
     }
@@ -279,6 +283,11 @@ pub struct Cloud {
     /// The wall particles' spacing, m: a fluid particle's distance to the wall surface
     /// is its distance to the nearest wall particle less half of it (the wall function).
     pub wall_spacing: f64,
+    /// The walls' unit normal (into them) when they are one line of the (r, z) plane
+    /// (a pipe's wall, a plate), or none: a fluid particle's wall normal is then the
+    /// line's, not Σ Γ_ij over its wall neighbours, which tilts as the particle slides
+    /// past the wall's particles (off by default; [`crate::three::solver::Cloud::wall_plane`]).
+    pub wall_plane: Option<P2>,
     /// The fluid's pressure on each wall particle over the last step, Pa (0 for the other
     /// kinds): the normal part of the fluid's force on it (along Σ_j Γ_ij over its fluid
     /// neighbours) over its wetted area Σ_j |Γ_ij|.
@@ -451,6 +460,7 @@ impl Cloud {
             k: vec![0.0; n],
             epsilon: vec![0.0; n],
             wall_spacing: 0.0,
+            wall_plane: None,
             wall_pressure: vec![0.0; n],
             wall_load: vec![[0.0; 2]; n],
         })
@@ -807,7 +817,10 @@ pub(crate) fn wall_side(i: usize, c: &Cloud, x: &[P2], g: &Geometry) -> Option<(
         }
     }
     let len = normal[0].hypot(normal[1]);
-    (nearest.is_finite() && len > 0.0).then(|| ([normal[0] / len, normal[1] / len], nearest, close))
+    let normal = c
+        .wall_plane
+        .unwrap_or_else(|| [normal[0] / len, normal[1] / len]);
+    (nearest.is_finite() && len > 0.0).then_some((normal, nearest, close))
 }
 
 fn mirror_wall(c: &Cloud, side: Option<(P2, f64, f64)>) -> Option<MirrorWall> {
@@ -1283,6 +1296,18 @@ fn derivative(
                                         d,
                                         n,
                                     ),
+                                }
+                            })
+                            .map(|jump| {
+                                if !physics.limit_jump {
+                                    return jump;
+                                }
+                                let raw =
+                                    (f.u[j][0] - f.u[i][0]) * n[0] + (f.u[j][1] - f.u[i][1]) * n[1];
+                                if jump * raw <= 0.0 {
+                                    0.0
+                                } else {
+                                    jump.signum() * jump.abs().min(raw.abs())
                                 }
                             });
                         flux_up_jump(
