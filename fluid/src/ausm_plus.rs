@@ -133,6 +133,18 @@ pub fn flux_up_with<const D: usize>(
     flux_up_jump(l, r, n, w, hydrostatic, mach_ref, ku, None)
 }
 
+/// A reconstructed velocity jump (m/s) limited by the raw one, `raw` = (u_R − u_L)·n:
+/// minmod — none where the two differ in sign, else the smaller (a reconstruction across
+/// a curved profile can turn the jump against the velocities' own difference, and the
+/// velocity diffusion then carries momentum up the gradient).
+pub fn limited_jump(jump: f64, raw: f64) -> f64 {
+    if jump * raw <= 0.0 {
+        0.0
+    } else {
+        jump.signum() * jump.abs().min(raw.abs())
+    }
+}
+
 /// [`flux_up_with`] whose velocity diffusion acts on `jump` (m/s; none: the states'
 /// (u_R − u_L)·n): the jump of the velocities reconstructed to the interface from each
 /// side's gradient, which vanishes for a linear field, so that the diffusion damps the

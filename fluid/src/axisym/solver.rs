@@ -38,7 +38,7 @@ use rayon::prelude::*;
 use super::disc::{DiscError, disc_geometry_periodic};
 use super::geometry::{Frame, Geometry, GeometryError, P2, Periodic, geometry};
 use super::turbulence::KEpsilon;
-use crate::ausm_plus::{State, flux, flux_up_jump, flux_up_with};
+use crate::ausm_plus::{State, flux, flux_up_jump, flux_up_with, limited_jump};
 use crate::tait::Tait;
 
 /// What a particle is.
@@ -1298,17 +1298,12 @@ fn derivative(
                                     ),
                                 }
                             })
-                            .map(|jump| {
-                                if !physics.limit_jump {
-                                    return jump;
-                                }
-                                let raw =
-                                    (f.u[j][0] - f.u[i][0]) * n[0] + (f.u[j][1] - f.u[i][1]) * n[1];
-                                if jump * raw <= 0.0 {
-                                    0.0
-                                } else {
-                                    jump.signum() * jump.abs().min(raw.abs())
-                                }
+                            .map(|jump| match physics.limit_jump {
+                                true => limited_jump(
+                                    jump,
+                                    (f.u[j][0] - f.u[i][0]) * n[0] + (f.u[j][1] - f.u[i][1]) * n[1],
+                                ),
+                                false => jump,
                             });
                         flux_up_jump(
                             &me,

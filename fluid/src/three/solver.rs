@@ -40,7 +40,7 @@ use fvpm::{Geometry, GeometryError, Method, Neighbours, cube, geometry};
 use rayon::prelude::*;
 
 use super::turbulence::{self, Eddies, KEpsilon};
-use crate::ausm_plus::{Flux, State, flux_up_jump, flux_up_with};
+use crate::ausm_plus::{Flux, State, flux_up_jump, flux_up_with, limited_jump};
 pub use crate::axisym::solver::{InterfaceVelocity, Kind, Motion, VelocityJump, Viscous, WallFlux};
 use crate::tait::Tait;
 
@@ -1312,16 +1312,9 @@ fn derivative(
                             }
                             None => reconstructed_jump(f.u[i], f.u[j], &gr[i], &gr[j], d, n),
                         })
-                        .map(|jump| {
-                            if !physics.limit_jump {
-                                return jump;
-                            }
-                            let raw = dot(sub(f.u[j], f.u[i]), n);
-                            if jump * raw <= 0.0 {
-                                0.0
-                            } else {
-                                jump.signum() * jump.abs().min(raw.abs())
-                            }
+                        .map(|jump| match physics.limit_jump {
+                            true => limited_jump(jump, dot(sub(f.u[j], f.u[i]), n)),
+                            false => jump,
                         });
                     flux_up_jump(
                         &me,
