@@ -190,6 +190,11 @@ impl Neighbours {
         self.len() == 0
     }
 
+    /// For every entry of the rows, the position of the reverse entry ([`reverse`]).
+    pub fn reverse(&self) -> Vec<Option<u32>> {
+        reverse(&self.offset, &self.index)
+    }
+
     /// Position of `j` in row `i`, if it is there.
     pub fn position(&self, i: usize, j: u32) -> Option<usize> {
         self.row(i)
@@ -197,6 +202,32 @@ impl Neighbours {
             .ok()
             .map(|k| self.offset[i] + k)
     }
+}
+
+/// For every entry of rows `offset`/`index` (row `i` is `index[offset[i]..offset[i + 1]]`,
+/// each row sorted), the position in `index` of the reverse entry: entry `k` of row `i`
+/// naming `j` maps to the entry of row `j` naming `i`, none where row `j` lacks `i`. One
+/// pass over the rows in order, a cursor per row that only moves forward: what a binary
+/// search of every partner's row would find, without the search.
+pub fn reverse(offset: &[usize], index: &[u32]) -> Vec<Option<u32>> {
+    let n = offset.len().saturating_sub(1);
+    let mut cursor: Vec<usize> = offset[..n].to_vec();
+    let mut out = vec![None; index.len()];
+    for i in 0..n {
+        for k in offset[i]..offset[i + 1] {
+            let j = index[k] as usize;
+            let end = offset[j + 1];
+            let c = &mut cursor[j];
+            while *c < end && (index[*c] as usize) < i {
+                *c += 1;
+            }
+            if *c < end && index[*c] as usize == i {
+                out[k] = Some(*c as u32);
+                *c += 1;
+            }
+        }
+    }
+    out
 }
 
 #[cfg(test)]
@@ -231,6 +262,31 @@ mod tests {
                 .collect();
             assert_eq!(nb.row(i), &want[..], "row {i}");
         }
+    }
+
+    #[test]
+    fn the_reverse_entries_are_the_searched_ones() {
+        // Rows with entries missing from their partners' rows (asymmetric), against
+        // `position` entry by entry.
+        let rows: [&[u32]; 5] = [&[1, 2, 4], &[0, 3], &[0, 1, 4], &[1], &[0, 3]];
+        let mut nb = Neighbours {
+            offset: vec![0],
+            index: Vec::new(),
+        };
+        for r in rows {
+            nb.index.extend_from_slice(r);
+            nb.offset.push(nb.index.len());
+        }
+        let rev = nb.reverse();
+        let mut missing = 0;
+        for i in 0..nb.len() {
+            for k in nb.offset[i]..nb.offset[i + 1] {
+                let want = nb.position(nb.index[k] as usize, i as u32);
+                assert_eq!(rev[k].map(|q| q as usize), want, "row {i}, entry {k}");
+                missing += usize::from(want.is_none());
+            }
+        }
+        assert_eq!(missing, 3, "the test's rows lack three partners");
     }
 
     #[test]

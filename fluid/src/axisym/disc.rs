@@ -201,6 +201,7 @@ pub fn disc_geometry_periodic(
         let d = [x[j][0] - x[i][0], x[j][1] - x[i][1]];
         period.map_or(d, |p| p.nearest(d))
     };
+    let reverse = fvpm::neighbours::reverse(&neighbours.offset, &neighbours.index);
     let (mut gamma, mut parts) = (vec![[0.0; 2]; m], vec![[[0.0; 2]; 2]; m]);
     let sums: Vec<(f64, f64)> = split_rows(&mut gamma, &neighbours.offset)
         .into_par_iter()
@@ -211,13 +212,10 @@ pub fn disc_geometry_periodic(
             let k0 = neighbours.offset[i];
             for (e, &j) in neighbours.row(i).iter().enumerate() {
                 let j = j as usize;
-                let (aji, bji, cji) = neighbours.row(j).binary_search(&(i as u32)).map_or(
-                    ([0.0; 2], 0.0, 0.0),
-                    |r| {
-                        let q = neighbours.offset[j] + r;
-                        (pa[q], pb[q], pc[q])
-                    },
-                );
+                let (aji, bji, cji) = reverse[k0 + e].map_or(([0.0; 2], 0.0, 0.0), |q| {
+                    let q = q as usize;
+                    (pa[q], pb[q], pc[q])
+                });
                 let aij = pa[k0 + e];
                 gamma[e] = [aij[0] - aji[0], aij[1] - aji[1]];
                 parts[e] = [aij, aji];

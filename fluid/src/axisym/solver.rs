@@ -228,6 +228,15 @@ pub enum StepError {
     },
 }
 
+/// What [`Cloud::step_deferring`] leaves to its caller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Owed {
+    /// The geometry at the step's end ([`Cloud::rebuild`]): moving kernels.
+    pub(crate) geometry: bool,
+    /// The turbulence's advance, on that geometry: k–ε.
+    pub(crate) turbulence: bool,
+}
+
 /// A particle cloud and its state.
 #[derive(Debug, Clone)]
 pub struct Cloud {
@@ -497,22 +506,35 @@ impl Cloud {
 
     /// One Heun step of `dt` (s).
     pub fn step(&mut self, dt: f64, physics: &Physics) -> Result<(), StepError> {
-        if self.step_deferring_geometry(dt, physics)? {
+        let owed = self.step_deferring(dt, physics)?;
+        self.settle(owed, dt, physics)
+    }
+
+    /// What [`Cloud::step_deferring`] left: the geometry at the step's end and the
+    /// turbulence's advance on it, in that order ([`Cloud::settle`]).
+    pub(crate) fn settle(
+        &mut self,
+        owed: Owed,
+        dt: f64,
+        physics: &Physics,
+    ) -> Result<(), StepError> {
+        if owed.geometry {
             self.rebuild()?;
+        }
+        if owed.turbulence
+            && let Some(model) = self.turbulence
+        {
+            model.advance(self, dt, physics)?;
         }
         Ok(())
     }
 
-    /// [`Cloud::step`] that leaves the geometry at the step's end to the caller where
-    /// nothing in the step needs it (laminar: k–ε advances on it): returns whether
-    /// [`Cloud::rebuild`] must follow before the cloud is used — after the caller has
-    /// added or removed particles, so that one geometry serves (the jet's inlet and
-    /// outlet change the particles on a quarter of its steps at 32 per diameter).
-    pub(crate) fn step_deferring_geometry(
-        &mut self,
-        dt: f64,
-        physics: &Physics,
-    ) -> Result<bool, StepError> {
+    /// [`Cloud::step`] that leaves to the caller the geometry at the step's end (moving
+    /// kernels) and the turbulence's advance on it, which [`Cloud::settle`] does — after
+    /// the caller has added or removed particles, so that one geometry serves (the jet's
+    /// inlet and outlet change the particles on a quarter of its steps at 32 per
+    /// diameter; k–ε then advances on the particles that stay).
+    pub(crate) fn step_deferring(&mut self, dt: f64, physics: &Physics) -> Result<Owed, StepError> {
         let k1 = derivative(
             &self.x,
             &self.geometry,
@@ -557,13 +579,10 @@ impl Cloud {
         if let Some(p) = period {
             self.x.iter_mut().for_each(|x| *x = p.wrap(*x));
         }
-        let deferred = moving && self.turbulence.is_none();
-        if moving && !deferred {
-            self.geometry = self.kernel.geometry(frame, period, &self.x, &self.h)?;
-        }
-        if let Some(model) = self.turbulence {
-            model.advance(self, dt, physics)?;
-        }
+        let owed = Owed {
+            geometry: moving,
+            turbulence: self.turbulence.is_some(),
+        };
         self.wall_force = [
             0.5 * (k1.wall_force[0] + k2.wall_force[0]),
             0.5 * (k1.wall_force[1] + k2.wall_force[1]),
@@ -581,7 +600,7 @@ impl Cloud {
             .map(|(a, b)| [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])])
             .collect();
         self.time += dt;
-        Ok(deferred)
+        Ok(owed)
     }
 
     /// Adds a particle at `x` with kernel radius `h`, mass `mass` (kg per radian),
