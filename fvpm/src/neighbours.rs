@@ -280,9 +280,10 @@ mod tests {
         let rev = nb.reverse();
         let mut missing = 0;
         for i in 0..nb.len() {
-            for k in nb.offset[i]..nb.offset[i + 1] {
-                let want = nb.position(nb.index[k] as usize, i as u32);
-                assert_eq!(rev[k].map(|q| q as usize), want, "row {i}, entry {k}");
+            let k0 = nb.offset[i];
+            for (e, (&j, got)) in nb.row(i).iter().zip(&rev[k0..]).enumerate() {
+                let want = nb.position(j as usize, i as u32);
+                assert_eq!(got.map(|q| q as usize), want, "row {i}, entry {}", k0 + e);
                 missing += usize::from(want.is_none());
             }
         }

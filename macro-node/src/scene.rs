@@ -851,8 +851,8 @@ mod tests {
                 "fluid.particle_shift: -0.1: the range is 0–1",
             ),
             (
-                "particle_shift = 0.1",
-                "particle_shift = 0.1\ncfl = 0.7",
+                "cfl = 0.25",
+                "cfl = 0.7",
                 "fluid.cfl: 0.7: the range is 0.05–0.5",
             ),
             (
