@@ -80,7 +80,7 @@ use std::time::Instant;
 
 use super::field::{Averager, AxisymField};
 use super::solver::{
-    Cloud, InterfaceVelocity, Kernel, Kind, Limiter, Owed, Physics, StepError, SurfaceShift,
+    Cloud, InterfaceVelocity, Kernel, Kind, Limiter, Physics, StepError, SurfaceShift,
     VelocityJump, Viscous, WallFlux,
 };
 use super::turbulence::KEpsilon;
@@ -618,7 +618,7 @@ pub fn run(
             shortest_by = by;
         }
         window_dt = [window_dt[0].min(dt), window_dt[1].max(dt)];
-        let owed = cloud.step_deferring(dt, &physics).map_err(err)?;
+        let stale = cloud.step_deferring_geometry(dt, &physics).map_err(err)?;
         steps += 1;
         particle_steps += cloud.x.len() as u64;
         particles_max = particles_max.max(cloud.x.len());
@@ -692,16 +692,10 @@ pub fn run(
         }
         // The step's end geometry (one, after the inlet and the outlet) and k–ε's advance
         // on it, for the particles that stay.
-        cloud
-            .settle(
-                Owed {
-                    geometry: changed || owed.geometry,
-                    ..owed
-                },
-                dt,
-                &physics,
-            )
-            .map_err(err)?;
+        if changed || stale {
+            cloud.rebuild().map_err(err)?;
+        }
+        cloud.advance_turbulence(dt, &physics).map_err(err)?;
         // Averages over the current window: the plate's pressure at its centre, and the
         // mean of the fluid particles within a spacing of it (r < Δx, 0 ≤ z < 1.5 Δx).
         // The plate's force: its particles' out to the plate radius. Past it the wall

@@ -228,15 +228,6 @@ pub enum StepError {
     },
 }
 
-/// What [`Cloud::step_deferring`] leaves to its caller.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) struct Owed {
-    /// The geometry at the step's end ([`Cloud::rebuild`]): moving kernels.
-    pub(crate) geometry: bool,
-    /// The turbulence's advance, on that geometry: k–ε.
-    pub(crate) turbulence: bool,
-}
-
 /// A particle cloud and its state.
 #[derive(Debug, Clone)]
 pub struct Cloud {
@@ -504,37 +495,36 @@ impl Cloud {
         )
     }
 
-    /// One Heun step of `dt` (s).
+    /// One Heun step of `dt` (s): the geometry at the predictor's positions and, for
+    /// moving kernels, at the step's end, then k and ε at the step's end
+    /// ([`Cloud::advance_turbulence`]).
     pub fn step(&mut self, dt: f64, physics: &Physics) -> Result<(), StepError> {
-        let owed = self.step_deferring(dt, physics)?;
-        self.settle(owed, dt, physics)
-    }
-
-    /// What [`Cloud::step_deferring`] left: the geometry at the step's end and the
-    /// turbulence's advance on it, in that order ([`Cloud::settle`]).
-    pub(crate) fn settle(
-        &mut self,
-        owed: Owed,
-        dt: f64,
-        physics: &Physics,
-    ) -> Result<(), StepError> {
-        if owed.geometry {
+        if self.step_deferring_geometry(dt, physics)? {
             self.rebuild()?;
         }
-        if owed.turbulence
-            && let Some(model) = self.turbulence
-        {
-            model.advance(self, dt, physics)?;
-        }
-        Ok(())
+        self.advance_turbulence(dt, physics)
     }
 
-    /// [`Cloud::step`] that leaves to the caller the geometry at the step's end (moving
-    /// kernels) and the turbulence's advance on it, which [`Cloud::settle`] does — after
-    /// the caller has added or removed particles, so that one geometry serves (the jet's
-    /// inlet and outlet change the particles on a quarter of its steps at 32 per
-    /// diameter; k–ε then advances on the particles that stay).
-    pub(crate) fn step_deferring(&mut self, dt: f64, physics: &Physics) -> Result<Owed, StepError> {
+    /// k and ε of the fluid particles advanced over the step `dt` (s) just taken, at the
+    /// cloud's state; nothing when laminar.
+    pub fn advance_turbulence(&mut self, dt: f64, physics: &Physics) -> Result<(), StepError> {
+        match self.turbulence {
+            Some(model) => model.advance(self, dt, physics),
+            None => Ok(()),
+        }
+    }
+
+    /// [`Cloud::step`] without the geometry at the step's end and k–ε's advance on it:
+    /// returns whether [`Cloud::rebuild`] must follow (moving kernels), and then
+    /// [`Cloud::advance_turbulence`] must, before the cloud is used — after the caller has
+    /// added or removed particles, so that one geometry serves (the jet's inlet and
+    /// outlet change the particles on a quarter of its steps at 32 per diameter) and k–ε
+    /// advances on the particles that stay, as in the 3-D solver.
+    pub(crate) fn step_deferring_geometry(
+        &mut self,
+        dt: f64,
+        physics: &Physics,
+    ) -> Result<bool, StepError> {
         let k1 = derivative(
             &self.x,
             &self.geometry,
@@ -579,10 +569,6 @@ impl Cloud {
         if let Some(p) = period {
             self.x.iter_mut().for_each(|x| *x = p.wrap(*x));
         }
-        let owed = Owed {
-            geometry: moving,
-            turbulence: self.turbulence.is_some(),
-        };
         self.wall_force = [
             0.5 * (k1.wall_force[0] + k2.wall_force[0]),
             0.5 * (k1.wall_force[1] + k2.wall_force[1]),
@@ -600,7 +586,7 @@ impl Cloud {
             .map(|(a, b)| [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])])
             .collect();
         self.time += dt;
-        Ok(owed)
+        Ok(moving)
     }
 
     /// Adds a particle at `x` with kernel radius `h`, mass `mass` (kg per radian),
